@@ -47,7 +47,7 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
     return prop, scr, candidates, events, last
 
 
-def bench_collide(sizes, *, interval=20.0, span=60.0, chunk=None, margin=1.0, radius=1.0, mode="collide",
+def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, radius=1.0, mode="collide",
                   threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, out=print):
     """Print and return the table (list of dict rows); times in seconds, see the module docstring."""
     from .collisions import CollisionConfig, Screener
@@ -103,8 +103,9 @@ def _all_pairs(sim, screener, last, screen_per_chunk):
 def add_arguments(parser):
     """Options of ``avid-warp bench collide`` on ``parser`` (the ``collide`` sub-parser)."""
     parser.add_argument("--n", default="1000,10000,100000,1000000", help="comma-separated population sizes")
-    parser.add_argument("--interval", type=float, default=20.0, help="collision interval [s] (20 s: fastest measured for LEO shells of 1e4-1e5)")
-    parser.add_argument("--span", type=float, default=60.0, help="simulated span [s]")
+    parser.add_argument("--interval", type=float, default=60.0,
+                        help="collision interval [s] (60 s: fastest measured on one CPU thread for 2e4 LEO objects)")
+    parser.add_argument("--span", type=float, default=720.0, help="simulated span [s]")
     parser.add_argument("--chunk", type=float, default=None,
                         help="span of one advance_dense + screen [s] (default min(span, 6 intervals))")
     parser.add_argument("--radius", type=float, default=1.0, help="bounding radius of every object [m]")

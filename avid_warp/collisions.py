@@ -7,7 +7,8 @@ Hermite polynomial through (r, v, a) at both ends.
 
 * ``CollisionConfig``: validated settings (collision interval, margin, mode, capacities).
 * ``Screener``: swept broad phase (``wp.HashGrid`` of each object's enclosing sphere of its curved
-  path over each interval, hashed relative to a local origin) + continuous closest approach of every
+  path over each interval, hashed relative to a local origin and grouped by interval and radial
+  shell of the path's distance range from the Earth's centre) + continuous closest approach of every
   candidate pair; buffers are kept between calls and grow on overflow (nothing is dropped).
   ``screen(...)`` is the one-call form.
 * ``brute_force_screen``: all-pairs reference (exact polynomial roots in NumPy, or an all-pairs Warp
@@ -190,9 +191,14 @@ class Screener:
     local_origin: hash positions relative to the population's bounding-box corner (False only to
     demonstrate what a global grid does at 7e6 m).
 
-    After ``screen``, ``stats`` holds: n_points, active, candidates (pairs after the exact sphere test),
-    visits (raw hash-grid neighbours visited), cell [m], dims, origin [m], candidate_grows,
-    event_grows, events.
+    After ``screen``, ``stats`` holds: n_points, active, candidates (pairs after the exact sphere and
+    radial tests), visits (raw hash-grid neighbours visited), cell [m], dims, origin [m], radial_bins,
+    radial_bin_width [m], candidate_grows, event_grows, events.
+
+    Tuning attributes (chosen from LEO measurements, see docs/performance.md): ``cell_factor`` (cell
+    edge / typical swept radius), ``radial_bins`` (False: one shell, the plain sphere grid),
+    ``radial_bin_factor`` (shell width / typical radial width), ``max_radial_bins``,
+    ``sort_queries`` (issue grid queries in (group, cell) order; None: on CUDA only).
     """
 
     def __init__(self, config, device=None, *, local_origin=True):
@@ -205,11 +211,19 @@ class Screener:
         self.config = config
         self.device = None if device is None else pick_device(device)
         self.local_origin = bool(local_origin)
-        # cell edge / typical swept-sphere radius. Measured on LEO shells, one CPU thread, 20 s interval:
-        # 2e4 objects screen in 0.35 s at 8 against 0.47-0.52 s at 4 (2 and 1 are far slower); 1e5
-        # objects take the same time at 4 and 8. Large cells win while the query overhead per cell
-        # outweighs the points visited, i.e. for sparse populations.
-        self.cell_factor = 8.0
+        # cell edge / typical swept-sphere radius. Measured on LEO shells, one CPU thread: without radial
+        # shells, 8 beat 4 at 2e4 objects (20 s interval); with them few points share a (cell, shell), so
+        # larger cells (fewer binary searches per query) win: at 2e4 objects and a 60 s interval, 16
+        # takes 0.19 s of queries per 720 s against 0.24 s at 8.
+        self.cell_factor = 16.0
+        # radial shells (groups of the grid): bins of a few mean radial widths; ``radial_bins=False``
+        # gives the plain sphere grid (for comparison)
+        self.radial_bins = True
+        self.radial_bin_factor = 4.0
+        self.max_radial_bins = 4096
+        # queries in (group, cell) order: None = on CUDA only (on one CPU thread the sort did not pay:
+        # 2e4 LEO objects screened 1.2x slower with it)
+        self.sort_queries = None
         self.cand_capacity = config.candidate_capacity
         self.event_capacity = config.event_capacity
         self.stats = {}
@@ -238,25 +252,41 @@ class Screener:
         total = n * m
         centre = self._buffer("centre", total, wp.vec3d)
         hull = self._buffer("hull", total, wp.float64)
-        wp.launch(self.k.swept_spheres, dim=(m, n), inputs=[times_d, r, v, a, active, n, wp.vec3d(0.0, 0.0, 0.0),
-                                                           centre, hull], device=self.device)
-        return centre, hull
+        radial = self._buffer("radial", total, wp.vec2d)
+        wp.launch(self.k.swept_spheres, dim=(m, n), inputs=[times_d, r, v, a, active, n, centre, hull, radial],
+                  device=self.device)
+        return centre, hull, radial
 
-    def _population_stats(self, centre, hull, radius, n, total):
+    def _population_stats(self, centre, hull, radial, radius, n, total):
         wp = self.wp
         block = max(256, -(-total // 2048))
         n_blocks = -(-total // block)
         blocks = self._buffers.get("stat_blocks")
+        n_stats = self.k.STAT_COUNT
         if blocks is None or blocks.shape[0] < n_blocks:
-            blocks = wp.empty((n_blocks, 10), dtype=wp.float64, device=self.device)
+            blocks = wp.empty((n_blocks, n_stats), dtype=wp.float64, device=self.device)
             self._buffers["stat_blocks"] = blocks
-        stats = self._buffer("stats", 10, wp.float64)
-        wp.launch(self.k.sphere_stats_blocks, dim=n_blocks, inputs=[centre, hull, radius, n, total, block, blocks],
-                  device=self.device)
+        stats = self._buffer("stats", n_stats, wp.float64)
+        wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
+                  inputs=[centre, hull, radial, radius, n, total, block, blocks], device=self.device)
         wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
-        s = stats.numpy()[:10]
-        return {"lo": s[0:3], "hi": s[3:6], "mean_reach": s[6] / max(s[9], 1.0), "hull_max": s[7],
-                "radius_max": s[8], "active": int(s[9])}
+        s = stats.numpy()[:n_stats]
+        active = max(s[9], 1.0)
+        return {"lo": s[0:3], "hi": s[3:6], "mean_reach": s[6] / active, "hull_max": s[7],
+                "radius_max": s[8], "active": int(s[9]), "radial_min": s[10], "radial_max": s[11],
+                "typical_radial_width": math.exp(s[12] / active)}
+
+    def _radial_bins(self, pop):
+        """Radial shells of the grid's groups: ``radial_bin_factor`` typical (geometric-mean) radial widths
+        wide (ranges wider than a bin go to the wide bin), at most ``max_radial_bins``."""
+        span = max(pop["radial_max"] - pop["radial_min"], 0.0)
+        width = max(self.radial_bin_factor * pop["typical_radial_width"], span / self.max_radial_bins, 1e-9)
+        if not self.radial_bins:
+            width = 2.0 * span + 1.0  # one bin: a plain sphere grid (everything narrower than the span)
+        count = int(min(self.max_radial_bins, math.floor(span / width) + 1))
+        bins = self.k.RadialBins()
+        bins.r_min, bins.width, bins.count = float(pop["radial_min"]), float(width), count
+        return bins
 
     def _grid_layout(self, pop, total_active):
         """Cell [m] and dims from the population: cells ~ 2x a typical swept sphere, at most ~8 cells
@@ -281,22 +311,37 @@ class Screener:
             dims = np.maximum(np.floor(dims * scale).astype(np.int64), 1)
         return cell, tuple(int(d) for d in dims)
 
-    def _hash(self, centre, hull, n, total, pop):
+    def _hash(self, centre, hull, radial, bins, n, total, pop):
         wp = self.wp
         cell, dims = self._grid_layout(pop, pop["active"])
         origin = pop["lo"] if self.local_origin else np.zeros(3)
         points = self._buffer("points", total, wp.vec3d)
         groups = self._buffer("groups", total, wp.int32)
         wp.launch(self.k.relative_points, dim=total, inputs=[centre, wp.vec3d(*origin), points], device=self.device)
-        wp.launch(self.k.grid_groups, dim=total, inputs=[hull, n, groups], device=self.device)
+        wp.launch(self.k.grid_groups, dim=total, inputs=[hull, radial, n, bins, groups], device=self.device)
         if self._grid is None or self._grid_dims != dims:
             self._grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
             self._grid_dims = dims
         self._grid.build(points[:total], cell, groups=groups[:total])
-        self.stats.update(cell=cell, dims=dims, origin=origin)
+        self._query_order(points, groups, cell, pop, total)
+        self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
         return points
 
-    def _candidates(self, method, radius, centre, hull, points, n, m, pop):
+    def _query_order(self, points, groups, cell, pop, total):
+        """Point indices sorted by (group, cell): the order the grid queries run in."""
+        wp = self.wp
+        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
+        dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 2]
+        keys = self._buffer("order_keys", 2 * total, wp.int64)
+        order = self._buffer("order", 2 * total, wp.int32)
+        wp.launch(self.k.query_order_keys, dim=total, inputs=[points, groups, cell, *dims, keys, order],
+                  device=self.device)
+        sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
+        if sort:
+            wp.utils.radix_sort_pairs(keys, order, total)
+        self._order = order
+
+    def _candidates(self, method, radius, centre, hull, radial, bins, points, n, m, pop):
         wp = self.wp
         cfg = self.config
         total = n * m
@@ -308,12 +353,13 @@ class Screener:
             visits = self._counter("cand_visits", wp.int64)
             if method == "grid":
                 wp.launch(self.k.query_pairs, dim=total,
-                          inputs=[self._grid.id, radius, centre, hull, points, n, float(pop["hull_max"]),
-                                  float(pop["radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap,
-                                  count, visits] + cand, device=self.device)
+                          inputs=[self._grid.id, radius, centre, hull, radial, points, self._order, n, bins,
+                                  float(pop["hull_max"]), float(pop["radius_max"]), cfg.margin, cfg.threshold,
+                                  cfg.mode_id, cap, count, visits] + cand, device=self.device)
             else:
                 wp.launch(self.k.all_pairs, dim=(m, n),
-                          inputs=[radius, centre, hull, n, cfg.margin, cfg.threshold, cfg.mode_id, cap, count] + cand,
+                          inputs=[radius, centre, hull, radial, n, cfg.margin, cfg.threshold, cfg.mode_id, cap,
+                                  count] + cand,
                           device=self.device)
             found = int(count.numpy()[0])
             if found <= cap:
@@ -373,13 +419,14 @@ class Screener:
         if n < 2:
             return empty_records()
         times_d = wp.array(times, dtype=wp.float64, device=self.device)
-        centre, hull = self._spheres(times_d, r, v, a, active, n, m)
-        pop = self._population_stats(centre, hull, radius, n, n * m)
+        centre, hull, radial = self._spheres(times_d, r, v, a, active, n, m)
+        pop = self._population_stats(centre, hull, radial, radius, n, n * m)
         self.stats["active"] = pop["active"]
         if pop["active"] < 2:
             return empty_records()
-        points = self._hash(centre, hull, n, n * m, pop) if method == "grid" else None
-        cand, n_cand = self._candidates(method, radius, centre, hull, points, n, m, pop)
+        bins = self._radial_bins(pop)
+        points = self._hash(centre, hull, radial, bins, n, n * m, pop) if method == "grid" else None
+        cand, n_cand = self._candidates(method, radius, centre, hull, radial, bins, points, n, m, pop)
         return self._closest_approach(times_d, r, v, a, radius, cand, n_cand, m)
 
     def candidates(self):
@@ -391,9 +438,10 @@ class Screener:
         out = np.stack([j, a, b], axis=1)
         return out[np.lexsort((b, a, j))]
 
-    def swept_spheres(self, times, dense_r, dense_v, dense_a, radius, active, count):
+    def swept_spheres(self, times, dense_r, dense_v, dense_a, radius, active, count, *, radial=False):
         """Enclosing spheres of each object's path per interval: (centre (m, N, 3) [m], radius (m, N) [m]:
-        control-point hull radius + the object's radius; -1 for inactive objects)."""
+        control-point hull radius + the object's radius; -1 for inactive objects), and with
+        ``radial=True`` also the bounds (m, N, 2) [m] of the path's distance from the frame origin."""
         wp = self.wp
         times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, self.config)
         if self.device is None:
@@ -403,10 +451,11 @@ class Screener:
         rad = _to_device(wp, radius, wp.float64, self.device, "radius").numpy()[:n]
         act = _to_device(wp, active, wp.int32, self.device, "active")
         m = times.size - 1
-        centre, hull = self._spheres(wp.array(times, dtype=wp.float64, device=self.device), *arrs, act, n, m)
+        centre, hull, rng = self._spheres(wp.array(times, dtype=wp.float64, device=self.device), *arrs, act, n, m)
         c = centre.numpy()[: n * m].reshape(m, n, 3)
         h = hull.numpy()[: n * m].reshape(m, n)
-        return c, np.where(h >= 0.0, h + rad[None, :], -1.0)
+        spheres = (c, np.where(h >= 0.0, h + rad[None, :], -1.0))
+        return spheres + (rng.numpy()[: n * m].reshape(m, n, 2),) if radial else spheres
 
 
 def _records_from_buffers(ints, floats, vecs, found):

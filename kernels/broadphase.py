@@ -12,8 +12,13 @@ quintic Hermite polynomial through (r, v, a) at both ends (the same polynomial a
   bound the speed |dp/ds| the same way.
 
 Broad phase: one point per (object, interval), the centre of its swept sphere taken relative to a
-local origin, hashed in a float64 ``wp.HashGrid`` grouped by interval; candidate pairs are exact
-sphere-sphere overlaps, appended below a capacity (the host grows and retries on overflow).
+local origin, hashed in a float64 ``wp.HashGrid`` grouped by (interval, radial shell): each path's
+range of distance from the Earth's centre over the interval is bounded from its control points, and
+a query visits only the shells a partner's range can overlap (``RadialBins``). A LEO path over 60 s
+spans ~450 km but only a few km radially, so this per-interval perigee-apogee filter removes most
+neighbours before any distance is computed. Candidate pairs pass both exact tests (sphere overlap,
+radial ranges within reach) and are appended below a capacity (the host grows and retries on
+overflow).
 
 Closest approach of a candidate pair: sampling of |dp(s)| on a coarse and, where a Lipschitz bound
 cannot rule an event out, a fine grid; every sign change (- to +) of g = dp . dp' is refined by
@@ -118,25 +123,67 @@ def quintic_curv(q: Quintic, s: wp.float64) -> wp.vec3d:
         + wp.float64(2.0) * q.c2
 
 
+@wp.struct
+class ControlPoints:
+    """Bernstein control points b0..b5 [m] of one interval's path (the path lies in their convex hull)."""
+
+    b0: wp.vec3d
+    b1: wp.vec3d
+    b2: wp.vec3d
+    b3: wp.vec3d
+    b4: wp.vec3d
+    b5: wp.vec3d
+
+
 @wp.func
-def control_points_sphere(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
-                          h: wp.float64, origin: wp.vec3d) -> wp.vec4d:
-    """Sphere (centre - origin [m], radius [m]) around the Bernstein control points of the interval's
-    path; packed as (cx, cy, cz, radius). The centre is the middle of their bounding box."""
+def control_points(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
+                   h: wp.float64) -> ControlPoints:
+    """Control points of the quintic Hermite path through (p, v, a) at both ends of an interval of h [s]."""
     fifth = wp.float64(0.2)
     hh = h * h / wp.float64(20.0)
-    b0 = p0 - origin
-    b5 = p1 - origin
-    b1 = b0 + (fifth * h) * v0
-    b2 = b0 + (wp.float64(2.0) * fifth * h) * v0 + hh * a0
-    b4 = b5 - (fifth * h) * v1
-    b3 = b5 - (wp.float64(2.0) * fifth * h) * v1 + hh * a1
-    lo = wp.min(wp.min(wp.min(b0, b1), wp.min(b2, b3)), wp.min(b4, b5))
-    hi = wp.max(wp.max(wp.max(b0, b1), wp.max(b2, b3)), wp.max(b4, b5))
+    cp = ControlPoints()
+    cp.b0 = p0
+    cp.b5 = p1
+    cp.b1 = p0 + (fifth * h) * v0
+    cp.b2 = p0 + (wp.float64(2.0) * fifth * h) * v0 + hh * a0
+    cp.b4 = p1 - (fifth * h) * v1
+    cp.b3 = p1 - (wp.float64(2.0) * fifth * h) * v1 + hh * a1
+    return cp
+
+
+@wp.func
+def control_points_sphere(cp: ControlPoints) -> wp.vec4d:
+    """Sphere (centre [m], radius [m]) around the control points, packed as (cx, cy, cz, radius); the
+    centre is the middle of their bounding box."""
+    lo = wp.min(wp.min(wp.min(cp.b0, cp.b1), wp.min(cp.b2, cp.b3)), wp.min(cp.b4, cp.b5))
+    hi = wp.max(wp.max(wp.max(cp.b0, cp.b1), wp.max(cp.b2, cp.b3)), wp.max(cp.b4, cp.b5))
     c = wp.float64(0.5) * (lo + hi)
-    r = wp.max(wp.max(wp.max(wp.length(b0 - c), wp.length(b1 - c)), wp.max(wp.length(b2 - c), wp.length(b3 - c))),
-               wp.max(wp.length(b4 - c), wp.length(b5 - c)))
+    r = wp.max(wp.max(wp.max(wp.length(cp.b0 - c), wp.length(cp.b1 - c)),
+                      wp.max(wp.length(cp.b2 - c), wp.length(cp.b3 - c))),
+               wp.max(wp.length(cp.b4 - c), wp.length(cp.b5 - c)))
     return wp.vec4d(c[0], c[1], c[2], r)
+
+
+@wp.func
+def radial_range(cp: ControlPoints, centre: wp.vec3d) -> wp.vec2d:
+    """Bounds [m] of the distance from the frame origin (the Earth's centre) along the path: every x in
+    the control points' hull has |x| <= max |b_k| and |x| >= x . u >= min b_k . u for the unit vector u
+    towards the hull's centre. A short LEO arc's range is its radial drift plus its sagitta (~0.4 km
+    for 20 s), against a swept sphere of ~75 km: the per-interval form of the classical perigee-apogee
+    filter. Widened by a few ulps so rounding never cuts a pair."""
+    u = wp.normalize(centre)
+    lo = wp.min(wp.min(wp.min(wp.dot(cp.b0, u), wp.dot(cp.b1, u)), wp.min(wp.dot(cp.b2, u), wp.dot(cp.b3, u))),
+                wp.min(wp.dot(cp.b4, u), wp.dot(cp.b5, u)))
+    hi = wp.max(wp.max(wp.max(wp.length(cp.b0), wp.length(cp.b1)), wp.max(wp.length(cp.b2), wp.length(cp.b3))),
+                wp.max(wp.length(cp.b4), wp.length(cp.b5)))
+    slack = wp.float64(1.0e-12) * hi + wp.float64(1.0e-9)
+    return wp.vec2d(wp.max(lo - slack, wp.float64(0.0)), hi + slack)
+
+
+@wp.func
+def radial_gap(lo_a: wp.float64, hi_a: wp.float64, lo_b: wp.float64, hi_b: wp.float64) -> wp.float64:
+    """Separation [m] of two radial ranges (0 when they overlap): a lower bound of the objects' distance."""
+    return wp.max(wp.max(lo_b - hi_a, lo_a - hi_b), wp.float64(0.0))
 
 
 @wp.func
@@ -323,24 +370,34 @@ def swept_spheres(
     active: wp.array(dtype=wp.int32),
     # params
     n: int,
-    origin: wp.vec3d,
     # out
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
 ):
-    """Per (interval j, object i) -> point j n + i: centre - origin [m] and control-point radius [m]
-    of the swept path (radius -1 marks an inactive object)."""
+    """Per (interval j, object i) -> point j n + i: centre [m] and control-point radius [m] of the swept
+    path (radius -1 marks an inactive object), and its radial range [m]."""
     j, i = wp.tid()
     p = j * n + i
     if active[i] == 0:
         sphere_centre[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
         sphere_hull[p] = wp.float64(-1.0)
+        radial[p] = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
         return
     h = times[j + 1] - times[j]
-    sph = control_points_sphere(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
-                                dense_a[i, j + 1], h, origin)
-    sphere_centre[p] = wp.vec3d(sph[0], sph[1], sph[2])
+    cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
+                        dense_a[i, j + 1], h)
+    sph = control_points_sphere(cp)
+    centre = wp.vec3d(sph[0], sph[1], sph[2])
+    sphere_centre[p] = centre
     sphere_hull[p] = sph[3]
+    radial[p] = radial_range(cp, centre)
+
+
+STAT_COUNT = 13
+"""Population statistics per block: min xyz, max xyz, sum of hull + radius, max hull, max radius,
+active count, min radial low, max radial high, sum of log(radial width + 1 mm) (a geometric mean:
+a few eccentric objects do not widen every shell)."""
 
 
 @wp.kernel
@@ -348,6 +405,7 @@ def sphere_stats_blocks(
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
     radius: wp.array(dtype=wp.float64),
     # params
     n: int,
@@ -356,7 +414,7 @@ def sphere_stats_blocks(
     # out
     stats: wp.array2d(dtype=wp.float64),
 ):
-    """Per block of points: min xyz, max xyz, sum of hull + radius, max hull, max radius, active count."""
+    """Per block of points: the ``STAT_COUNT`` statistics (folded by ``sphere_stats_reduce``)."""
     b = wp.tid()
     big = wp.float64(1.0e300)
     lo = wp.vec3d(big, big, big)
@@ -365,6 +423,9 @@ def sphere_stats_blocks(
     h_max = wp.float64(0.0)
     r_max = wp.float64(0.0)
     cnt = wp.float64(0.0)
+    rad_lo = big
+    rad_hi = -big
+    width_sum = wp.float64(0.0)
     start = b * block
     end = wp.min(start + block, total)
     for p in range(start, end):
@@ -378,27 +439,33 @@ def sphere_stats_blocks(
             h_max = wp.max(h_max, hull)
             r_max = wp.max(r_max, rad)
             cnt += wp.float64(1.0)
-    stats[b, 0] = lo[0]
-    stats[b, 1] = lo[1]
-    stats[b, 2] = lo[2]
-    stats[b, 3] = hi[0]
-    stats[b, 4] = hi[1]
-    stats[b, 5] = hi[2]
+            rr = radial[p]
+            rad_lo = wp.min(rad_lo, rr[0])
+            rad_hi = wp.max(rad_hi, rr[1])
+            width_sum += wp.log(rr[1] - rr[0] + wp.float64(1.0e-3))
+    for c in range(3):
+        stats[b, c] = lo[c]
+        stats[b, 3 + c] = hi[c]
     stats[b, 6] = s_sum
     stats[b, 7] = h_max
     stats[b, 8] = r_max
     stats[b, 9] = cnt
+    stats[b, 10] = rad_lo
+    stats[b, 11] = rad_hi
+    stats[b, 12] = width_sum
 
 
 @wp.kernel
 def sphere_stats_reduce(blocks: wp.array2d(dtype=wp.float64), n_blocks: int, stats: wp.array(dtype=wp.float64)):
     """One thread: fold the block statistics in a fixed order (bit-reproducible on every device)."""
     big = wp.float64(1.0e300)
-    for c in range(10):
+    for c in range(STAT_COUNT):
         stats[c] = wp.float64(0.0)
     for c in range(3):
         stats[c] = big
         stats[3 + c] = -big
+    stats[10] = big
+    stats[11] = -big
     for b in range(n_blocks):
         for c in range(3):
             stats[c] = wp.min(stats[c], blocks[b, c])
@@ -407,15 +474,40 @@ def sphere_stats_reduce(blocks: wp.array2d(dtype=wp.float64), n_blocks: int, sta
         stats[7] = wp.max(stats[7], blocks[b, 7])
         stats[8] = wp.max(stats[8], blocks[b, 8])
         stats[9] = stats[9] + blocks[b, 9]
+        stats[10] = wp.min(stats[10], blocks[b, 10])
+        stats[11] = wp.max(stats[11], blocks[b, 11])
+        stats[12] = stats[12] + blocks[b, 12]
+
+
+@wp.struct
+class RadialBins:
+    """Radial shells grouping the hash grid: bin k holds points whose radial range starts in
+    [r_min + k width, r_min + (k + 1) width) and is at most ``width`` wide; wider ranges (eccentric or
+    fast radial motion) share the extra bin ``count``. Group of a point = interval * (count + 1) + bin."""
+
+    r_min: wp.float64  # [m]
+    width: wp.float64  # [m]
+    count: int
+
+
+@wp.func
+def radial_bin(bins: RadialBins, r_lo: wp.float64) -> int:
+    k = int(wp.floor((r_lo - bins.r_min) / bins.width))
+    return wp.clamp(k, 0, bins.count - 1)
 
 
 @wp.kernel
-def grid_groups(sphere_hull: wp.array(dtype=wp.float64), n: int, groups: wp.array(dtype=wp.int32)):
-    """Hash-grid group of each point: its interval, or -1 for inactive objects (never visited)."""
+def grid_groups(sphere_hull: wp.array(dtype=wp.float64), radial: wp.array(dtype=wp.vec2d), n: int,
+                bins: RadialBins, groups: wp.array(dtype=wp.int32)):
+    """Hash-grid group of each point (``RadialBins``), or -1 for inactive objects (never visited)."""
     p = wp.tid()
-    g = p / n
-    if sphere_hull[p] < wp.float64(0.0):
-        g = -1
+    g = int(-1)
+    if sphere_hull[p] >= wp.float64(0.0):
+        rr = radial[p]
+        k = bins.count
+        if rr[1] - rr[0] <= bins.width:
+            k = radial_bin(bins, rr[0])
+        g = (p / n) * (bins.count + 1) + k
     groups[p] = g
 
 
@@ -425,6 +517,21 @@ def relative_points(sphere_centre: wp.array(dtype=wp.vec3d), origin: wp.vec3d, p
     however small the cells are (at 7e6 m a 1 mm cell would be cell 7e9)."""
     p = wp.tid()
     points[p] = sphere_centre[p] - origin
+
+
+@wp.kernel
+def query_order_keys(points: wp.array(dtype=wp.vec3d), groups: wp.array(dtype=wp.int32), cell: wp.float64,
+                     dim_x: wp.int64, dim_y: wp.int64, dim_z: wp.int64, keys: wp.array(dtype=wp.int64),
+                     order: wp.array(dtype=wp.int32)):
+    """Sort key (group, cell) of each point: queries issued in this order visit the same cells one after
+    another (cache-friendly on the CPU, coherent warps on the GPU) instead of jumping across the grid."""
+    p = wp.tid()
+    c = points[p] / cell
+    cx = wp.clamp(wp.int64(wp.floor(c[0])), wp.int64(0), dim_x - wp.int64(1))
+    cy = wp.clamp(wp.int64(wp.floor(c[1])), wp.int64(0), dim_y - wp.int64(1))
+    cz = wp.clamp(wp.int64(wp.floor(c[2])), wp.int64(0), dim_z - wp.int64(1))
+    keys[p] = (wp.int64(groups[p]) * dim_z + cz) * (dim_x * dim_y) + cy * dim_x + cx
+    order[p] = p
 
 
 @wp.func
@@ -440,6 +547,26 @@ def append_candidate(ia: int, ib: int, j: int, capacity: int, cand_count: wp.arr
         cand_j[slot] = j
 
 
+@wp.func
+def pair_is_candidate(p: int, q: int, n: int, j: int, ia: int, ca: wp.vec3d, hull_a: wp.float64, ra: wp.float64,
+                      rad_a: wp.vec2d, radius: wp.array(dtype=wp.float64), sphere_centre: wp.array(dtype=wp.vec3d),
+                      sphere_hull: wp.array(dtype=wp.float64), radial: wp.array(dtype=wp.vec2d),
+                      margin: wp.float64, threshold: wp.float64, mode: int) -> int:
+    """Object index of q when (a, q) can come within their reach on interval j, else -1: their swept
+    spheres overlap and their radial ranges are within reach (both necessary, the test is symmetric)."""
+    hull_b = sphere_hull[q]
+    if hull_b < wp.float64(0.0):
+        return -1
+    ib = q - j * n
+    reach = pair_reach(ra, radius[ib], margin, threshold, mode)
+    rad_b = radial[q]
+    if radial_gap(rad_a[0], rad_a[1], rad_b[0], rad_b[1]) > reach:
+        return -1
+    if wp.length(sphere_centre[q] - ca) > hull_a + hull_b + reach:
+        return -1
+    return ib
+
+
 @wp.kernel
 def query_pairs(
     # model
@@ -448,9 +575,12 @@ def query_pairs(
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
     points: wp.array(dtype=wp.vec3d),
+    order: wp.array(dtype=wp.int32),
     # params
     n: int,
+    bins: RadialBins,
     hull_max: wp.float64,
     radius_max: wp.float64,
     margin: wp.float64,
@@ -464,8 +594,10 @@ def query_pairs(
     cand_b: wp.array(dtype=wp.int32),
     cand_j: wp.array(dtype=wp.int32),
 ):
-    """Candidate pairs (a < b, interval j) whose swept spheres overlap (exact test after the grid)."""
-    p = wp.tid()
+    """Candidate pairs (a < b, interval j) whose swept spheres overlap and whose radial ranges are
+    within reach: grid queries in every radial bin a partner can start in, and in the wide bin.
+    Thread t queries point order[t]."""
+    p = order[wp.tid()]
     hull_a = sphere_hull[p]
     if hull_a < wp.float64(0.0):
         return
@@ -473,20 +605,28 @@ def query_pairs(
     ia = p - j * n
     ra = radius[ia]
     ca = sphere_centre[p]
-    reach = hull_a + hull_max + pair_reach(ra, radius_max, margin, threshold, mode)
+    rad_a = radial[p]
+    reach_max = pair_reach(ra, radius_max, margin, threshold, mode)
+    reach = hull_a + hull_max + reach_max
     # slack for the rounding of centres taken relative to the origin
     reach = reach * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-    query = wp.hash_grid_query(grid, points[p], reach, j)
-    q = int(0)
+    # a binned partner's range starts in [lo_a - reach - width, hi_a + reach]
+    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
+    k_hi = radial_bin(bins, rad_a[1] + reach_max)
     visits = wp.int64(0)
-    while wp.hash_grid_query_next(query, q):
-        visits += wp.int64(1)
-        if q > p and q / n == j:
-            hull_b = sphere_hull[q]
-            if hull_b >= wp.float64(0.0):
-                ib = q - j * n
-                limit = hull_a + hull_b + pair_reach(ra, radius[ib], margin, threshold, mode)
-                if wp.length(sphere_centre[q] - ca) <= limit:
+    base = j * (bins.count + 1)
+    for kk in range(k_lo, k_hi + 2):
+        k = kk
+        if kk == k_hi + 1:
+            k = bins.count  # the wide bin
+        query = wp.hash_grid_query(grid, points[p], reach, base + k)
+        q = int(0)
+        while wp.hash_grid_query_next(query, q):
+            visits += wp.int64(1)
+            if q > p:
+                ib = pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull,
+                                       radial, margin, threshold, mode)
+                if ib >= 0:
                     append_candidate(ia, ib, j, capacity, cand_count, cand_a, cand_b, cand_j)
     wp.atomic_add(cand_visits, 0, visits)
 
@@ -498,6 +638,7 @@ def all_pairs(
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
     # params
     n: int,
     margin: wp.float64,
@@ -518,13 +659,12 @@ def all_pairs(
         return
     ca = sphere_centre[p]
     ra = radius[ia]
+    rad_a = radial[p]
     for ib in range(ia + 1, n):
         q = j * n + ib
-        hull_b = sphere_hull[q]
-        if hull_b >= wp.float64(0.0):
-            limit = hull_a + hull_b + pair_reach(ra, radius[ib], margin, threshold, mode)
-            if wp.length(sphere_centre[q] - ca) <= limit:
-                append_candidate(ia, ib, j, capacity, cand_count, cand_a, cand_b, cand_j)
+        if pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull, radial,
+                             margin, threshold, mode) >= 0:
+            append_candidate(ia, ib, j, capacity, cand_count, cand_a, cand_b, cand_j)
 
 
 # -- closest approach of the candidates --------------------------------------------------------------

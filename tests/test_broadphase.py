@@ -61,16 +61,31 @@ def assert_same_records(rec, ref, t_tol=1e-9, d_tol=1e-6):
     np.testing.assert_allclose(rec["v_rel"], ref["v_rel"], rtol=1e-9, atol=1e-6)
 
 
-def sphere_overlaps(centre, radius, reach):
-    """All-pairs (interval, a, b) whose enclosing spheres are within ``reach`` (NumPy reference)."""
+def sphere_overlaps(centre, radius, reach, radial=None, rad=None):
+    """All-pairs (interval, a, b) whose enclosing spheres are within ``reach`` (NumPy reference); with
+    ``radial`` (m, N, 2) and the object radii ``rad``, also their radial ranges within
+    rad_a + rad_b + reach (the broad phase's second necessary condition)."""
     out = []
     for j in range(centre.shape[0]):
         ok = radius[j] >= 0
         d = np.linalg.norm(centre[j][:, None] - centre[j][None], axis=-1)
         lim = radius[j][:, None] + radius[j][None] + reach
-        a, b = np.nonzero(np.triu(d <= lim, 1) & ok[:, None] & ok[None])
+        near = d <= lim
+        if radial is not None:
+            lo, hi = radial[j][:, 0], radial[j][:, 1]
+            gap = np.maximum(np.maximum(lo[None] - hi[:, None], lo[:, None] - hi[None]), 0.0)
+            near &= gap <= rad[:, None] + rad[None] + reach
+        a, b = np.nonzero(np.triu(near, 1) & ok[:, None] & ok[None])
         out += [(j, int(x), int(y)) for x, y in zip(a, b)]
     return out
+
+
+def assert_radial_bounds_hold(radial, path, t, m, tol=1e-6):
+    """Every sampled point of each interval's true path lies within the interval's radial range."""
+    for j in range(m):
+        for s in np.linspace(0.0, 1.0, 41):
+            dist = np.linalg.norm(path(t[j] + s * (t[j + 1] - t[j])), axis=1)
+            assert np.all(dist >= radial[j][:, 0] - tol) and np.all(dist <= radial[j][:, 1] + tol)
 
 
 # -- configuration ----------------------------------------------------------------------------------
@@ -118,12 +133,16 @@ def test_no_missed_collisions_against_all_pairs(device, acc):
     assert np.all(rec["miss"] <= rec["contact"])
     # the enclosing spheres hold the whole path; the broad phase's candidates are exactly the
     # overlapping spheres (all-pairs check)
-    centre, radius = scr.swept_spheres(t, r, v, a, rad, act, n)
+    centre, radius, radial = scr.swept_spheres(t, r, v, a, rad, act, n, radial=True)
     for j in range(3):
         for s in np.linspace(0.0, 1.0, 41):
             gap = np.linalg.norm(path(t[j] + s) - centre[j], axis=1) - (radius[j] - rad)
             assert np.max(gap) < 1e-6
-    assert scr.candidates().tolist() == [list(x) for x in sorted(sphere_overlaps(centre, radius, cfg.margin))]
+    assert_radial_bounds_hold(radial, path, t, 3)
+    assert np.all(radial[..., 1] - radial[..., 0] < radius[..., None][..., 0] * 2.0 + 1e-6)
+    expected = sorted(sphere_overlaps(centre, radius, cfg.margin, radial, rad))
+    assert scr.candidates().tolist() == [list(x) for x in expected]
+    assert len(expected) < len(sphere_overlaps(centre, radius, cfg.margin))  # the radial test prunes
 
 
 def test_conjunction_mode_matches_all_pairs(device):
@@ -205,6 +224,54 @@ def test_curved_orbits_caught_by_polynomial_enclosure(device):
         assert np.all(sag > 1e3)  # km of bending per interval, radii of metres
 
 
+# -- radial shells ------------------------------------------------------------------------------------
+def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
+    """Real orbits in a 200 km thick shell plus eccentric objects crossing it near perigee (radial speeds
+    of ~1.4 km/s: ranges wider than a shell, screened through the wide bin): the binned grid reports
+    exactly the all-pairs records, and the plain sphere grid's, while visiting far fewer points."""
+    from avid_warp import Body, GravityModel, Simulation, Sphere
+    from avid_warp.frames import Earth
+    from avid_warp.generators import elements_to_cartesian, leo_shell
+
+    n = 1200
+    r, v = leo_shell(n, seed=11, alt_min=700e3, alt_max=900e3, ecc_max=1e-3)
+    k = 30
+    rng = np.random.default_rng(12)
+    re, ve = elements_to_cartesian(np.full(k, (6378137.0 + 800e3) / 0.8), np.full(k, 0.2),
+                                   np.arccos(rng.uniform(-1, 1, k)), rng.uniform(0, 2 * np.pi, k),
+                                   rng.uniform(0, 2 * np.pi, k), rng.uniform(0.2, 0.4, k))
+    sim = Simulation("ECI", GravityModel.zonal(2), earth=Earth.non_rotating(), device=device, attitude=False)
+    sim.add_many(Body("debris", 1.0, shape=Sphere(1.0)), r=np.vstack([r, re]), v=np.vstack([v, ve]))
+    times, dr, dv, da = sim.advance_dense(60.0, 30.0)
+    pop = sim.population
+    args = (times, dr, dv, da, pop.obj_radius, pop.obj_active, pop.obj_count)
+    cfg = CollisionConfig(interval=30.0, mode="conjunction", conjunction_threshold=40e3)
+    binned = Screener(cfg, device)
+    rec = binned.screen(*args)
+    plain = Screener(cfg, device)
+    plain.radial_bins = False
+    assert plain.screen(*args).tobytes() == rec.tobytes()
+    assert len(rec) >= 5
+    assert_same_records(rec, brute_force_screen(*args, config=cfg), t_tol=1e-6, d_tol=1e-6)
+    assert binned.stats["radial_bins"] >= 5 and plain.stats["radial_bins"] == 1
+    _, _, radial = binned.swept_spheres(*args, radial=True)
+    width = radial[..., 1] - radial[..., 0]
+    assert np.all(width[:, n:] > binned.stats["radial_bin_width"])  # the eccentric ones are "wide"
+    assert np.all(width[:, :n] < binned.stats["radial_bin_width"])
+    assert binned.stats["visits"] < plain.stats["visits"] / 1.5  # a 40 km reach spans many shells
+    # collide mode (reach of metres): candidates are exactly the all-pairs sphere + radial overlaps,
+    # found with a fraction of the plain grid's visits
+    hit = CollisionConfig(interval=30.0, margin=500.0)
+    binned, plain = Screener(hit, device), Screener(hit, device)
+    plain.radial_bins = False
+    binned.screen(*args)
+    plain.screen(*args)
+    centre, radius, radial = binned.swept_spheres(*args, radial=True)
+    expected = sorted(sphere_overlaps(centre, radius, hit.margin, radial, pop.numpy("obj_radius")[:n + k]))
+    assert binned.candidates().tolist() == [list(x) for x in expected] and len(expected) >= 1
+    assert binned.stats["visits"] < plain.stats["visits"] / 3
+
+
 # -- positions at 7e6 m with tiny cells -------------------------------------------------------------
 def test_local_origin_keeps_small_cells_correct(device):
     """Millimetre objects at 7e6 m: 1 mm-class cells would be cell index ~4e9 in a global grid (past
@@ -215,15 +282,18 @@ def test_local_origin_keeps_small_cells_correct(device):
                                                rmin=5e-5, rmax=2e-4, centre=np.full(3, 7.0e6 / np.sqrt(3.0)))
     cfg = CollisionConfig(interval=1.0, margin=0.0)
     local = Screener(cfg, device)
+    local.cell_factor = 4.0  # millimetre cells (the default factor gives ~3 mm, index ~1.4e9: still in int32)
     rec = local.screen(t, r, v, a, rad, act, n)
     assert local.stats["cell"] < 1e-2 and np.max(np.abs(r)) / local.stats["cell"] > 2**31
-    centre, radius = local.swept_spheres(t, r, v, a, rad, act, n)
-    overlaps = sorted(sphere_overlaps(centre, radius, 0.0))
+    centre, radius, radial = local.swept_spheres(t, r, v, a, rad, act, n, radial=True)
+    overlaps = sorted(sphere_overlaps(centre, radius, 0.0, radial, rad))
     assert len(overlaps) >= 10
     assert local.candidates().tolist() == [list(x) for x in overlaps]
     assert local.stats["visits"] < 20 * n * 2
     assert_same_records(rec, brute_force_screen(t, r, v, a, rad, act, n, config=cfg), t_tol=1e-7, d_tol=1e-9)
     naive = Screener(cfg, device, local_origin=False)
+    naive.cell_factor = 4.0
+    naive.radial_bins = False  # one radial shell: the grid alone decides what is visited
     naive.screen(t, r, v, a, rad, act, n)
     assert naive.stats["visits"] >= n * n * 2  # degenerate: everything in one cell
     assert naive.candidates().tolist() == local.candidates().tolist()  # (Warp clamps, so only slow here)
