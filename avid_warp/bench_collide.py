@@ -6,7 +6,8 @@ chunk is screened by a ``collisions.Screener``. Reported per N: collision interv
 simulated object-seconds per wall second (overall, and of the screening alone), the propagation and
 screening wall times kept apart, candidate pairs per interval, events found, and for N <= --brute-max
 the wall time of the all-pairs reference (an all-pairs Warp broad phase feeding the same
-closest-approach kernel) on one chunk and its ratio to the hash-grid screen. Compilation is excluded
+closest-approach kernel) on one chunk and its ratio to the hash-grid screen, and for every N the same
+ratio for the plain sphere grid (no radial shells: the previous version). Compilation is excluded
 (a small warm-up run first).
 """
 
@@ -48,7 +49,7 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
 
 
 def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, radius=1.0, mode="collide",
-                  threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, out=print):
+                  threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, sort_queries=None, out=print):
     """Print and return the table (list of dict rows); times in seconds, see the module docstring."""
     from .collisions import CollisionConfig, Screener
     from .device import pick_device
@@ -63,7 +64,7 @@ def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, r
     out(f"# bench collide: LEO shell, zonal J2..J{degree}, collision interval {interval:g} s, span {span:g} s "
         f"(chunks of {chunk:g} s), radius {radius:g} m + margin {margin:g} m, mode {mode}, device {dev}")
     out(f"{'N':>9} {'prop s':>9} {'screen s':>9} {'intervals/s':>11} {'obj-s/s':>10} {'scr obj-s/s':>11} "
-        f"{'cand/intv':>10} {'events':>7} {'allpairs s':>10} {'x allpairs':>10}")
+        f"{'cand/intv':>10} {'events':>7} {'allpairs s':>10} {'x allpairs':>10} {'x plain':>8}")
     warm_r, warm_v = leo_shell(8, seed=1)
     warm = _simulation(warm_r, warm_v, degree=degree, radius=radius, device=dev)
     _run(warm, Screener(cfg, dev), chunk, chunk, rtol)  # compile everything outside the timings
@@ -72,18 +73,20 @@ def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, r
         r, v = leo_shell(n, seed=n)
         sim = _simulation(r, v, degree=degree, radius=radius, device=dev)
         screener = Screener(cfg, dev)
-        prop, scr, cand, events, last = _run(sim, screener, span, chunk, rtol, keep_last=n <= brute_max)
+        screener.sort_queries = sort_queries
+        prop, scr, cand, events, last = _run(sim, screener, span, chunk, rtol, keep_last=True)
         row = {"n": n, "prop_s": prop, "screen_s": scr, "intervals_per_s": intervals / (prop + scr),
                "obj_s_per_s": n * span / (prop + scr), "screen_obj_s_per_s": n * span / scr,
                "candidates_per_interval": cand / intervals, "events": events, "allpairs_s": None, "ratio": None}
-        if last is not None:
+        if n <= brute_max:
             row["allpairs_s"], row["ratio"] = _all_pairs(sim, screener, last, scr / n_chunks)
+        row["plain_ratio"] = _plain_grid(sim, cfg, dev, last, scr / n_chunks)
         rows.append(row)
         ap = "-" if row["allpairs_s"] is None else f"{row['allpairs_s']:.3g}"
         ratio = "-" if row["ratio"] is None else f"{row['ratio']:.1f}"
         out(f"{n:>9} {prop:>9.3g} {scr:>9.3g} {row['intervals_per_s']:>11.3g} {row['obj_s_per_s']:>10.3e} "
             f"{row['screen_obj_s_per_s']:>11.3e} {row['candidates_per_interval']:>10.3g} {events:>7} {ap:>10} "
-            f"{ratio:>10}")
+            f"{ratio:>10} {row['plain_ratio']:>8.2f}")
     return rows
 
 
@@ -98,6 +101,25 @@ def _all_pairs(sim, screener, last, screen_per_chunk):
     if ref.tobytes() != rec.tobytes():
         raise RuntimeError(f"all-pairs reference disagrees with the hash-grid screen ({len(ref)} vs {len(rec)} events)")
     return wall, wall / max(screen_per_chunk, 1e-12)
+
+
+def _plain_grid(sim, cfg, dev, last, screen_per_chunk):
+    """Screen time of the plain sphere grid (one radial shell) on the last chunk over the binned grid's
+    mean chunk time (a warm-up call sizes its buffers first); both must report the same events."""
+    from .collisions import Screener
+
+    (dense, rec) = last
+    pop = sim.population
+    plain = Screener(cfg, dev)
+    plain.radial_bins = False
+    args = (*dense, pop.obj_radius, pop.obj_active, pop.obj_count)
+    plain.screen(*args)
+    start = time.perf_counter()
+    ref = plain.screen(*args)
+    wall = time.perf_counter() - start
+    if ref.tobytes() != rec.tobytes():
+        raise RuntimeError(f"plain grid disagrees with the radial-shell grid ({len(ref)} vs {len(rec)} events)")
+    return wall / max(screen_per_chunk, 1e-12)
 
 
 def add_arguments(parser):
@@ -116,13 +138,16 @@ def add_arguments(parser):
     parser.add_argument("--rtol", type=float, default=1e-10, help="DOP853 relative tolerance")
     parser.add_argument("--brute-max", type=int, default=10_000, help="largest N timed against all pairs")
     parser.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
+    parser.add_argument("--sort-queries", choices=("auto", "on", "off"), default="auto",
+                        help="run grid queries in (group, cell) order (auto: on CUDA only)")
 
 
 def main(args):
     sizes = [int(float(x)) for x in args.n.split(",")]
     return bench_collide(sizes, interval=args.interval, span=args.span, chunk=args.chunk, margin=args.margin,
                          radius=args.radius, mode=args.mode, threshold=args.threshold, degree=args.degree,
-                         rtol=args.rtol, brute_max=args.brute_max, device=args.device)
+                         rtol=args.rtol, brute_max=args.brute_max, device=args.device,
+                         sort_queries={"auto": None, "on": True, "off": False}[args.sort_queries])
 
 
 def cli():
