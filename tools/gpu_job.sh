@@ -28,6 +28,8 @@ case "$1" in
   big)
     timeout 200 python -m avid_warp.cli bench collide --device cuda:0 --n 10000000 --span 720 --interval "${2:-10}" \
       --brute-max 0 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide_1e7.txt" ;;
+  ratio)
+    timeout 300 python tools/gpu_ratio.py 1000000 86400 1800 2>&1 | grep -v "CUDA warning" | tee "$out/ratio.txt" ;;
   agree)
     timeout 200 python tools/gpu_agree.py 2>&1 | grep -v "CUDA warning" | tee "$out/agree.txt" ;;
 esac
