@@ -32,9 +32,11 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
     prop = scr = 0.0
     candidates = events = 0
     last = None
+    out = None
     for _ in range(int(round(span / chunk))):
         start = time.perf_counter()
-        dense = sim.advance_dense(chunk, screener.config.interval, rtol=rtol)
+        dense = sim.advance_dense(chunk, screener.config.interval, rtol=rtol, out=out)
+        out = dense[1:]  # reuse the buffers (they end up holding the last chunk)
         wp.synchronize_device(sim.device)
         mid = time.perf_counter()
         pop = sim.population

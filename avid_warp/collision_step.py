@@ -58,6 +58,7 @@ class CollisionStepper:
         self.log = CollisionLog()
         self.conjunctions = []
         self._screeners = {}
+        self._dense = None  # dense-output buffers, reused while their shape fits
         self._ignored = {}  # (a, b) -> time until which a bounding-sphere-only "impact" is ignored
 
     @property
@@ -119,9 +120,12 @@ class CollisionStepper:
         return sim.population.numpy("obj_steps_accepted") if t_to > t_from else 0
 
     def _dense_arrays(self, m):
+        """Dense-output buffers (obj_capacity, m + 1), kept for the next stretch of the same shape."""
         wp = self.sim.wp
-        cap = self.sim.population.obj_capacity
-        return [wp.empty((cap, m + 1), dtype=wp.vec3d, device=self.sim.device) for _ in range(3)]
+        shape = (self.sim.population.obj_capacity, m + 1)
+        if self._dense is None or self._dense[0].shape != shape:
+            self._dense = [wp.empty(shape, dtype=wp.vec3d, device=self.sim.device) for _ in range(3)]
+        return self._dense
 
     def _save(self):
         pop = self.sim.population

@@ -500,7 +500,7 @@ class Simulation:
             for i in ids:
                 self.events.detected(self, self.t, "reentry", [int(i)])
 
-    def advance_dense(self, duration, dense_dt, *, rtol=1e-10, atol=1e-9, h_max=None):
+    def advance_dense(self, duration, dense_dt, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
         """Advance the state by ``duration`` [s] with DOP853 and return its dense output on device.
 
         Returns (times (m + 1,) [s], dense_r, dense_v, dense_a): Warp arrays of shape
@@ -508,6 +508,10 @@ class Simulation:
         the simulation frame at times t + j dense_dt, from each step's quintic Hermite interpolant
         (the integrator's steps are not shortened to land on them). This is what the collision
         pipeline screens. ``duration`` must be a whole multiple of ``dense_dt``.
+
+        out: optional (dense_r, dense_v, dense_a) arrays of that shape to fill instead of allocating
+        new ones (a loop of equal chunks then reuses its buffers: on the CPU, fresh 0.5 GB arrays per
+        chunk at 1e6 objects cost their page faults every time).
         """
         wp = self.wp
         duration = float(duration)
@@ -517,7 +521,14 @@ class Simulation:
             raise ValueError(f"duration ({duration} s) must be a whole multiple of dense_dt ({dense_dt} s)")
         integ = DOP853(rtol=rtol, atol=atol, h_max=h_max)
         cap = self.population.obj_capacity
-        arrays = [wp.empty((cap, m + 1), dtype=wp.vec3d, device=self.device) for _ in range(3)]
+        if out is None:
+            arrays = [wp.empty((cap, m + 1), dtype=wp.vec3d, device=self.device) for _ in range(3)]
+        else:
+            arrays = list(out)
+            for name, arr in zip(("dense_r", "dense_v", "dense_a"), arrays):
+                if tuple(arr.shape) != (cap, m + 1) or arr.dtype != wp.vec3d or arr.device != self.device:
+                    raise ValueError(f"out {name} must be a vec3d array of shape ({cap}, {m + 1}) on {self.device}, "
+                                     f"got {arr.dtype.__name__} {tuple(arr.shape)} on {arr.device}")
         t_a, t_b = self.t, self.t + duration
         self._advance(integ, t_a, t_b, self._state_arrays(), self.population.obj_h, dense=(dense_dt, *arrays))
         self._check_status(t_a, None)

@@ -295,3 +295,14 @@ def test_dense_output_matches_kepler_between_steps(device):
         assert np.all(np.linalg.norm(dv[:, j] - v_ref, axis=1) < 2e-5)  # m/s
         assert np.all(np.linalg.norm(da[:, j] - a_ref, axis=1) < 2e-6)  # m/s^2
     assert np.allclose(dr[:, -1], sim.state()["r"], rtol=0, atol=0)  # the last sample is the end state
+    # the next chunk written into the same buffers equals a freshly allocated one, bit for bit
+    twin = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False)
+    twin.add_many(SAT, r=r0, v=v0)
+    twin.advance_dense(1200.0, 10.0, h_max=60.0)
+    reused = sim.advance_dense(1200.0, 10.0, h_max=60.0, out=(dense_r, dense_v, dense_a))
+    fresh = twin.advance_dense(1200.0, 10.0, h_max=60.0)
+    assert reused[1] is dense_r
+    for a, b in zip(reused[1:], fresh[1:]):
+        assert a.numpy()[:3].tobytes() == b.numpy()[:3].tobytes()
+    with pytest.raises(ValueError, match="out dense_r must be a vec3d array of shape"):
+        sim.advance_dense(600.0, 10.0, out=(dense_r, dense_v, dense_a))
