@@ -8,6 +8,8 @@ forms on the axis and on the equatorial plane; the height is the projection on t
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
 GEODETIC_MAX_ITER = wp.constant(80)  # most Newton/bisection iterations [-]
 GEODETIC_BETA_TOL = wp.constant(wp.float64(1e-15))  # converged step of beta [rad]
 HALF_PI = wp.constant(wp.float64(1.5707963267948966))

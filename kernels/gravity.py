@@ -28,6 +28,8 @@ the host packs per j = 2..N+1 four float64 (ZONAL_STRIDE): (2j-1)/(j-1), j/(j-1)
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
 GRAVITY_POINT = wp.constant(0)
 GRAVITY_ZONAL = wp.constant(1)
 GRAVITY_HARMONICS = wp.constant(2)

@@ -190,7 +190,7 @@ def make_integrators(derivative, angular_kick):
         return out
 
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def dop853_interval(
         # params
         p: DynParams,
@@ -380,7 +380,7 @@ def make_integrators(derivative, angular_kick):
         steps_accepted[i] = accepted
         steps_rejected[i] = rejected
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def rk4_steps(
         # params
         p: DynParams,
@@ -424,7 +424,7 @@ def make_integrators(derivative, angular_kick):
         store_state(y, r, v, q, w, i)
         status[i] = code
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def evaluate_rates(
         # params
         p: DynParams,
@@ -447,7 +447,7 @@ def make_integrators(derivative, angular_kick):
         acc[i] = dy.v
         w_dot[i] = dy.w
 
-    @wp.kernel(module="unique")
+    @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def exact_interval(
         # params
         p: DynParams,

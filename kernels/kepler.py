@@ -8,6 +8,8 @@ fallback, then the Lagrange coefficients f, g, fdot, gdot.
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
 KEPLER_MAX_ITER = wp.constant(200)  # most root-finding iterations [-]
 KEPLER_TOL = wp.constant(wp.float64(8.881784197001252e-16))  # 4 eps: converged relative step [-]
 KEPLER_STALL_TOL = wp.constant(wp.float64(1e-9))  # relative step counted as the rounding floor [-]

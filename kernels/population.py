@@ -4,6 +4,8 @@ from typing import Any
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
 EVENT_REENTRY = wp.constant(1)
 
 

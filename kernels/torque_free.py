@@ -17,6 +17,8 @@ Special functions (float64):
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
 LANDEN_LEVELS = 6
 """Landen steps: m goes 1/2 -> 3e-2 -> 6e-5 -> 2e-10 -> 2e-21 -> 3e-43 -> ~1e-86 [-]."""
 
