@@ -84,3 +84,28 @@ def test_force_term_rejects_non_warp_functions():
         ForceTerm(push_x, n_user=-1)
     with pytest.raises(TypeError, match="terms"):
         Simulation(terms=[push_x])
+
+
+def test_no_kernel_builds_adjoint_code():
+    """Every kernel is forward-only: with adjoints the DOP853 module took 97 s to compile for CUDA
+    (sm_90, NVRTC) instead of 3.3 s, and the cold-cache suite 2m43s instead of 1m12s."""
+    import importlib
+    import pkgutil
+
+    import avid_warp.kernels as kernels
+    from avid_warp.forces import kernels_for
+
+    def forward_only(kernel):
+        return kernel.options.get("enable_backward", kernel.module.options["enable_backward"]) is False
+
+    sim = Simulation("ECI", GravityModel.zonal(2), device="cpu")
+    generated = list(kernels_for(sim.terms))
+    assert len(generated) == 4 and all(forward_only(k) for k in generated)
+    found = 0
+    for info in pkgutil.iter_modules(kernels.__path__):
+        module = importlib.import_module(f"avid_warp.kernels.{info.name}")
+        for obj in vars(module).values():
+            if isinstance(obj, wp.Kernel):
+                found += 1
+                assert forward_only(obj), f"{info.name}.{obj.key} would compile adjoint code"
+    assert found >= 20
