@@ -196,7 +196,7 @@ class Screener:
     radial_bin_width [m], candidate_grows, event_grows, events.
 
     Tuning attributes (chosen from LEO measurements, see docs/performance.md): ``cell_factor`` (cell
-    edge / typical swept radius), ``radial_bins`` (False: one shell, the plain sphere grid),
+    edge / typical swept radius), ``radial_bins`` (False: one shell, a sphere-only grid),
     ``radial_bin_factor`` (shell width / typical radial width), ``max_radial_bins``,
     ``sort_queries`` (issue grid queries in (group, cell) order; None: on CUDA only).
     """
@@ -276,14 +276,20 @@ class Screener:
                 "radius_max": s[8], "active": int(s[9]), "radial_min": s[10], "radial_max": s[11],
                 "typical_radial_width": math.exp(s[12] / active)}
 
-    def _radial_bins(self, pop):
+    def _radial_bins(self, pop, m):
         """Radial shells of the grid's groups: ``radial_bin_factor`` typical (geometric-mean) radial widths
-        wide (ranges wider than a bin go to the wide bin), at most ``max_radial_bins``."""
+        wide and at least the largest pair reach (a query then spans a handful of shells even for a
+        large conjunction threshold); ranges wider than a bin go to the wide bin. At most
+        ``max_radial_bins``, and few enough that the group ids m (count + 1) fit in int32."""
+        max_count = min(self.max_radial_bins, (2**31 - 1) // m - 1)
+        if max_count < 1:
+            raise ValueError(f"too many collision intervals in one screen ({m}): at most {2**30 - 1}")
         span = max(pop["radial_max"] - pop["radial_min"], 0.0)
-        width = max(self.radial_bin_factor * pop["typical_radial_width"], span / self.max_radial_bins, 1e-9)
+        reach = 2.0 * pop["radius_max"] + max(self.config.margin, self.config.threshold)
+        width = max(self.radial_bin_factor * pop["typical_radial_width"], reach, span / max_count, 1e-9)
         if not self.radial_bins:
-            width = 2.0 * span + 1.0  # one bin: a plain sphere grid (everything narrower than the span)
-        count = int(min(self.max_radial_bins, math.floor(span / width) + 1))
+            width = 2.0 * span + 1.0  # one bin: every range is narrower than the span
+        count = int(min(max_count, math.floor(span / width) + 1))
         bins = self.k.RadialBins()
         bins.r_min, bins.width, bins.count = float(pop["radial_min"]), float(width), count
         return bins
@@ -424,7 +430,7 @@ class Screener:
         self.stats["active"] = pop["active"]
         if pop["active"] < 2:
             return empty_records()
-        bins = self._radial_bins(pop)
+        bins = self._radial_bins(pop, m)
         points = self._hash(centre, hull, radial, bins, n, n * m, pop) if method == "grid" else None
         cand, n_cand = self._candidates(method, radius, centre, hull, radial, bins, points, n, m, pop)
         return self._closest_approach(times_d, r, v, a, radius, cand, n_cand, m)

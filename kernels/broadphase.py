@@ -166,11 +166,12 @@ def control_points_sphere(cp: ControlPoints) -> wp.vec4d:
 
 @wp.func
 def radial_range(cp: ControlPoints, centre: wp.vec3d) -> wp.vec2d:
-    """Bounds [m] of the distance from the frame origin (the Earth's centre) along the path: every x in
-    the control points' hull has |x| <= max |b_k| and |x| >= x . u >= min b_k . u for the unit vector u
-    towards the hull's centre. A short LEO arc's range is its radial drift plus its sagitta (~0.4 km
-    for 20 s), against a swept sphere of ~75 km: the per-interval form of the classical perigee-apogee
-    filter. Widened by a few ulps so rounding never cuts a pair."""
+    """Bounds [m] of the distance from the frame origin (the Earth's centre in ECI and ECF) along the
+    path: every x in the control points' hull has |x| <= max |b_k| and |x| >= x . u >= min b_k . u for
+    the unit vector u towards the hull's centre (valid for any origin). A short LEO arc's range is its
+    radial drift plus its sagitta (~0.4 km for 20 s), against a swept sphere of ~75 km: the
+    per-interval form of the classical perigee-apogee filter. Widened by 1e-12 relative + 1 nm (~1e4
+    ulps at 7e6 m) so rounding never cuts a pair."""
     u = wp.normalize(centre)
     lo = wp.min(wp.min(wp.min(wp.dot(cp.b0, u), wp.dot(cp.b1, u)), wp.min(wp.dot(cp.b2, u), wp.dot(cp.b3, u))),
                 wp.min(wp.dot(cp.b4, u), wp.dot(cp.b5, u)))
@@ -492,8 +493,10 @@ class RadialBins:
 
 @wp.func
 def radial_bin(bins: RadialBins, r_lo: wp.float64) -> int:
-    k = int(wp.floor((r_lo - bins.r_min) / bins.width))
-    return wp.clamp(k, 0, bins.count - 1)
+    """Bin of a range starting at r_lo [m], clamped to [0, count - 1] before the integer conversion (a
+    float past int32 would convert to INT_MIN on the CPU and clamp to bin 0)."""
+    k = wp.clamp(wp.floor((r_lo - bins.r_min) / bins.width), wp.float64(0.0), wp.float64(bins.count - 1))
+    return int(k)
 
 
 @wp.kernel

@@ -253,12 +253,9 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     assert plain.screen(*args).tobytes() == rec.tobytes()
     assert len(rec) >= 5
     assert_same_records(rec, brute_force_screen(*args, config=cfg), t_tol=1e-6, d_tol=1e-6)
-    assert binned.stats["radial_bins"] >= 5 and plain.stats["radial_bins"] == 1
-    _, _, radial = binned.swept_spheres(*args, radial=True)
-    width = radial[..., 1] - radial[..., 0]
-    assert np.all(width[:, n:] > binned.stats["radial_bin_width"])  # the eccentric ones are "wide"
-    assert np.all(width[:, :n] < binned.stats["radial_bin_width"])
-    assert binned.stats["visits"] < plain.stats["visits"] / 1.5  # a 40 km reach spans many shells
+    assert binned.stats["radial_bins"] >= 4 and plain.stats["radial_bins"] == 1
+    assert binned.stats["radial_bin_width"] >= 40e3  # shells at least one reach wide
+    assert binned.stats["visits"] < plain.stats["visits"] / 1.5
     # collide mode (reach of metres): candidates are exactly the all-pairs sphere + radial overlaps,
     # found with a fraction of the plain grid's visits
     hit = CollisionConfig(interval=30.0, margin=500.0)
@@ -270,6 +267,34 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     expected = sorted(sphere_overlaps(centre, radius, hit.margin, radial, pop.numpy("obj_radius")[:n + k]))
     assert binned.candidates().tolist() == [list(x) for x in expected] and len(expected) >= 1
     assert binned.stats["visits"] < plain.stats["visits"] / 3
+    width = radial[..., 1] - radial[..., 0]
+    assert np.all(width[:, n:] > binned.stats["radial_bin_width"])  # the eccentric ones are "wide"
+    assert np.all(width[:, :n] < binned.stats["radial_bin_width"])
+
+
+def test_radial_shells_with_a_reach_far_beyond_the_shell_widths(device):
+    """Objects at rest (radial widths of ~1e-5 m) spread over 1 m radially, with conjunction thresholds
+    up to 1e7 m: shells are at least one reach wide, so a query spans a handful of them, and every
+    sphere-overlap pair within reach is still a candidate (a reach / width ratio past int32 once
+    converted to a wrong shell index on the CPU)."""
+    rng = np.random.default_rng(1)
+    n, m = 200, 2
+    r0 = np.zeros((n, 3))
+    r0[:, 0] = 7.0e6 + rng.uniform(0.0, 1.0, n)
+    r0[:, 1:] = rng.uniform(-10e3, 10e3, (n, 2))
+    t = np.arange(m + 1) * 1.0
+    r = np.repeat(r0[:, None], m + 1, axis=1)
+    zero = np.zeros_like(r)
+    rad, act = np.full(n, 1.0), np.ones(n, np.int32)
+    for threshold in (1.0e3, 1.0e7):
+        cfg = CollisionConfig(interval=1.0, mode="conjunction", conjunction_threshold=threshold)
+        grid, ref = Screener(cfg, device), Screener(cfg, device)
+        rec = grid.screen(t, r, zero, zero, rad, act, n)
+        ref.screen(t, r, zero, zero, rad, act, n, method="all_pairs")
+        assert grid.stats["radial_bin_width"] >= threshold and grid.stats["radial_bins"] <= 2
+        assert grid.candidates().tolist() == ref.candidates().tolist()
+        assert len(rec) == 0  # at rest: no minimum inside an interval
+    assert len(grid.candidates()) == m * n * (n - 1) // 2  # 1e7 m: every pair is within reach
 
 
 # -- positions at 7e6 m with tiny cells -------------------------------------------------------------
