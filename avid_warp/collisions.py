@@ -318,34 +318,28 @@ class Screener:
         return cell, tuple(int(d) for d in dims)
 
     def _hash(self, centre, hull, radial, bins, n, total, pop):
+        """Build the grid over the points (relative to the local origin) and the order of the queries."""
         wp = self.wp
         cell, dims = self._grid_layout(pop, pop["active"])
         origin = pop["lo"] if self.local_origin else np.zeros(3)
+        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
+        key_dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 2]  # unwrapped, for the order
         points = self._buffer("points", total, wp.vec3d)
         groups = self._buffer("groups", total, wp.int32)
-        wp.launch(self.k.relative_points, dim=total, inputs=[centre, wp.vec3d(*origin), points], device=self.device)
-        wp.launch(self.k.grid_groups, dim=total, inputs=[hull, radial, n, bins, groups], device=self.device)
+        keys = self._buffer("order_keys", 2 * total, wp.int64)  # radix sort needs 2x room
+        order = self._buffer("order", 2 * total, wp.int32)
+        wp.launch(self.k.grid_inputs, dim=total, inputs=[centre, hull, radial, n, bins, wp.vec3d(*origin), cell,
+                                                         *key_dims, points, groups, keys, order], device=self.device)
         if self._grid is None or self._grid_dims != dims:
             self._grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
             self._grid_dims = dims
         self._grid.build(points[:total], cell, groups=groups[:total])
-        self._query_order(points, groups, cell, pop, total)
-        self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
-        return points
-
-    def _query_order(self, points, groups, cell, pop, total):
-        """Point indices sorted by (group, cell): the order the grid queries run in."""
-        wp = self.wp
-        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
-        dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 2]
-        keys = self._buffer("order_keys", 2 * total, wp.int64)
-        order = self._buffer("order", 2 * total, wp.int32)
-        wp.launch(self.k.query_order_keys, dim=total, inputs=[points, groups, cell, *dims, keys, order],
-                  device=self.device)
         sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
         if sort:
             wp.utils.radix_sort_pairs(keys, order, total)
         self._order = order
+        self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
+        return points
 
     def _candidates(self, method, radius, centre, hull, radial, bins, points, n, m, pop):
         wp = self.wp

@@ -500,10 +500,34 @@ def radial_bin(bins: RadialBins, r_lo: wp.float64) -> int:
 
 
 @wp.kernel
-def grid_groups(sphere_hull: wp.array(dtype=wp.float64), radial: wp.array(dtype=wp.vec2d), n: int,
-                bins: RadialBins, groups: wp.array(dtype=wp.int32)):
-    """Hash-grid group of each point (``RadialBins``), or -1 for inactive objects (never visited)."""
+def grid_inputs(
+    # state in
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    # params
+    n: int,
+    bins: RadialBins,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: wp.int64,
+    dim_y: wp.int64,
+    dim_z: wp.int64,
+    # out
+    points: wp.array(dtype=wp.vec3d),
+    groups: wp.array(dtype=wp.int32),
+    order_keys: wp.array(dtype=wp.int64),
+    order: wp.array(dtype=wp.int32),
+):
+    """Everything the hash grid and its queries need, in one pass over the points:
+    * the sphere centre relative to the local origin [m] (the grid's int32 cell index stays in range
+      however small the cells are: at 7e6 m a 1 mm cell would be cell 7e9);
+    * the group (``RadialBins``), or -1 for inactive objects (never visited);
+    * a sort key (group, cell) and the identity order: queries issued in key order visit the same
+      cells one after another (coherent warps on the GPU) instead of jumping across the grid."""
     p = wp.tid()
+    rel = sphere_centre[p] - origin
+    points[p] = rel
     g = int(-1)
     if sphere_hull[p] >= wp.float64(0.0):
         rr = radial[p]
@@ -512,28 +536,11 @@ def grid_groups(sphere_hull: wp.array(dtype=wp.float64), radial: wp.array(dtype=
             k = radial_bin(bins, rr[0])
         g = (p / n) * (bins.count + 1) + k
     groups[p] = g
-
-
-@wp.kernel
-def relative_points(sphere_centre: wp.array(dtype=wp.vec3d), origin: wp.vec3d, points: wp.array(dtype=wp.vec3d)):
-    """Sphere centres relative to the local origin [m]: the hash grid's int32 cell index stays in range
-    however small the cells are (at 7e6 m a 1 mm cell would be cell 7e9)."""
-    p = wp.tid()
-    points[p] = sphere_centre[p] - origin
-
-
-@wp.kernel
-def query_order_keys(points: wp.array(dtype=wp.vec3d), groups: wp.array(dtype=wp.int32), cell: wp.float64,
-                     dim_x: wp.int64, dim_y: wp.int64, dim_z: wp.int64, keys: wp.array(dtype=wp.int64),
-                     order: wp.array(dtype=wp.int32)):
-    """Sort key (group, cell) of each point: queries issued in this order visit the same cells one after
-    another (cache-friendly on the CPU, coherent warps on the GPU) instead of jumping across the grid."""
-    p = wp.tid()
-    c = points[p] / cell
-    cx = wp.clamp(wp.int64(wp.floor(c[0])), wp.int64(0), dim_x - wp.int64(1))
-    cy = wp.clamp(wp.int64(wp.floor(c[1])), wp.int64(0), dim_y - wp.int64(1))
-    cz = wp.clamp(wp.int64(wp.floor(c[2])), wp.int64(0), dim_z - wp.int64(1))
-    keys[p] = (wp.int64(groups[p]) * dim_z + cz) * (dim_x * dim_y) + cy * dim_x + cx
+    c = rel / cell  # cell coordinates clamped as floats, then converted (no int64 overflow)
+    cx = wp.int64(wp.clamp(wp.floor(c[0]), wp.float64(0.0), wp.float64(dim_x - wp.int64(1))))
+    cy = wp.int64(wp.clamp(wp.floor(c[1]), wp.float64(0.0), wp.float64(dim_y - wp.int64(1))))
+    cz = wp.int64(wp.clamp(wp.floor(c[2]), wp.float64(0.0), wp.float64(dim_z - wp.int64(1))))
+    order_keys[p] = (wp.int64(g) * dim_z + cz) * (dim_x * dim_y) + cy * dim_x + cx
     order[p] = p
 
 

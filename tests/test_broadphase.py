@@ -251,6 +251,10 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     plain = Screener(cfg, device)
     plain.radial_bins = False
     assert plain.screen(*args).tobytes() == rec.tobytes()
+    for sort in (False, True):  # queries in (group, cell) order or not: the same records
+        ordered = Screener(cfg, device)
+        ordered.sort_queries = sort
+        assert ordered.screen(*args).tobytes() == rec.tobytes()
     assert len(rec) >= 5
     assert_same_records(rec, brute_force_screen(*args, config=cfg), t_tol=1e-6, d_tol=1e-6)
     assert binned.stats["radial_bins"] >= 4 and plain.stats["radial_bins"] == 1
