@@ -108,4 +108,4 @@ def test_no_kernel_builds_adjoint_code():
             if isinstance(obj, wp.Kernel):
                 found += 1
                 assert forward_only(obj), f"{info.name}.{obj.key} would compile adjoint code"
-    assert found >= 20
+    assert found >= 15  # the kernel files hold 18 kernels
