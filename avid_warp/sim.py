@@ -300,6 +300,8 @@ class Simulation:
 
     def _check_status(self, t, traj):
         pop = self.population
+        if not self._any_failed():
+            return
         status = pop.numpy("obj_status")
         active = pop.numpy("obj_active")
         bad = np.nonzero((status != 0) & (active != 0))[0]
@@ -309,6 +311,22 @@ class Simulation:
             raise SimulationError(
                 f"integration failed at t = {t:.6g} s for {bad.size} object(s) ({names}...): {STATUS_TEXT[code]}",
                 partial=traj, objects=bad)
+
+    def _any_failed(self):
+        """Count the failed objects on the device and read back one int: on CUDA, copying the status and
+        active arrays (8 MB at 1e6 objects) cost about a millisecond per collision chunk. One launch, not
+        sliced over CPU threads (its atomic counter is shared)."""
+        from .kernels import population as pop_kernels
+
+        wp = self.wp
+        pop = self.population
+        if getattr(self, "_failed", None) is None:
+            self._failed = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self._failed.zero_()
+        if pop.obj_count:
+            wp.launch(pop_kernels.count_failed, dim=pop.obj_count, inputs=[pop.obj_active, pop.obj_status, self._failed],
+                      device=self.device)
+        return int(self._failed.numpy()[0]) > 0
 
     # -- outputs ---------------------------------------------------------------------------------
     def _sample(self):

@@ -58,3 +58,19 @@ def detect_reentry(
             event_obj[slot] = i
         else:
             overflow[0] = 1
+
+
+@wp.kernel
+def count_failed(
+    # model
+    active: wp.array(dtype=wp.int32),
+    # state in
+    status: wp.array(dtype=wp.int32),
+    # out
+    failed: wp.array(dtype=wp.int32),
+):
+    """Number of active objects whose integration status is not 0 (one int to read back instead of
+    the whole status and active arrays)."""
+    i = wp.tid()
+    if active[i] != 0 and status[i] != 0:
+        wp.atomic_add(failed, 0, 1)
