@@ -24,7 +24,10 @@ case "$1" in
         --interval $iv --brute-max 10000 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide.txt"
     done
     timeout 60 python -m avid_warp.cli bench collide --device cuda:0 --n 1000000 --span 720 --interval 20 \
-      --sort-queries off --brute-max 0 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide.txt" ;;
+      --sort-queries off --brute-max 0 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide.txt"
+    # longer chunks: fewer DOP853 steps cut short at chunk ends
+    timeout 60 python -m avid_warp.cli bench collide --device cuda:0 --n 1000000 --span 720 --interval 20 \
+      --chunk 240 --brute-max 0 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide.txt" ;;
   big)
     timeout 200 python -m avid_warp.cli bench collide --device cuda:0 --n 10000000 --span 720 --interval "${2:-10}" \
       --brute-max 0 2>&1 | grep -v "CUDA warning" | tee -a "$out/bench_collide_1e7.txt" ;;
