@@ -328,8 +328,12 @@ class Screener:
         groups = self._buffer("groups", total, wp.int32)
         keys = self._buffer("order_keys", 2 * total, wp.int64)  # radix sort needs 2x room
         order = self._buffer("order", 2 * total, wp.int32)
+        wide = self._buffer("wide_count", total // n, wp.int32)
+        wide.zero_()
         wp.launch(self.k.grid_inputs, dim=total, inputs=[centre, hull, radial, n, bins, wp.vec3d(*origin), cell,
-                                                         *key_dims, points, groups, keys, order], device=self.device)
+                                                         *key_dims, points, groups, keys, order, wide],
+                  device=self.device)
+        self._wide = wide
         if self._grid is None or self._grid_dims != dims:
             self._grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
             self._grid_dims = dims
@@ -353,7 +357,8 @@ class Screener:
             visits = self._counter("cand_visits", wp.int64)
             if method == "grid":
                 wp.launch(self.k.query_pairs, dim=total,
-                          inputs=[self._grid.id, radius, centre, hull, radial, points, self._order, n, bins,
+                          inputs=[self._grid.id, radius, centre, hull, radial, points, self._order, self._wide, n,
+                                  bins,
                                   float(pop["hull_max"]), float(pop["radius_max"]), cfg.margin, cfg.threshold,
                                   cfg.mode_id, cap, count, visits] + cand, device=self.device)
             else:

@@ -518,13 +518,15 @@ def grid_inputs(
     groups: wp.array(dtype=wp.int32),
     order_keys: wp.array(dtype=wp.int64),
     order: wp.array(dtype=wp.int32),
+    wide_count: wp.array(dtype=wp.int32),
 ):
     """Everything the hash grid and its queries need, in one pass over the points:
     * the sphere centre relative to the local origin [m] (the grid's int32 cell index stays in range
       however small the cells are: at 7e6 m a 1 mm cell would be cell 7e9);
     * the group (``RadialBins``), or -1 for inactive objects (never visited);
     * a sort key (group, cell) and the identity order: queries issued in key order visit the same
-      cells one after another (coherent warps on the GPU) instead of jumping across the grid."""
+      cells one after another (coherent warps on the GPU) instead of jumping across the grid;
+    * per interval, the number of points in the wide bin (queries skip an empty one)."""
     p = wp.tid()
     rel = sphere_centre[p] - origin
     points[p] = rel
@@ -534,6 +536,8 @@ def grid_inputs(
         k = bins.count
         if rr[1] - rr[0] <= bins.width:
             k = radial_bin(bins, rr[0])
+        else:
+            wp.atomic_add(wide_count, p / n, 1)
         g = (p / n) * (bins.count + 1) + k
     groups[p] = g
     c = rel / cell  # cell coordinates clamped as floats, then converted (no int64 overflow)
@@ -588,6 +592,7 @@ def query_pairs(
     radial: wp.array(dtype=wp.vec2d),
     points: wp.array(dtype=wp.vec3d),
     order: wp.array(dtype=wp.int32),
+    wide_count: wp.array(dtype=wp.int32),
     # params
     n: int,
     bins: RadialBins,
@@ -625,7 +630,10 @@ def query_pairs(
     k_hi = radial_bin(bins, rad_a[1] + reach_max)
     visits = wp.int64(0)
     base = j * (bins.count + 1)
-    for kk in range(k_lo, k_hi + 2):
+    k_end = k_hi + 1
+    if wide_count[j] > 0:
+        k_end = k_hi + 2
+    for kk in range(k_lo, k_end):
         k = kk
         if kk == k_hi + 1:
             k = bins.count  # the wide bin
