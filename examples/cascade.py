@@ -27,8 +27,13 @@ def generations(sim, n_initial):
     return gen
 
 
-def run(n=10000, hours=6.0, *, margin=500.0, device=None, seed=21, lc_min=0.5, record_every=1800.0):
-    """Propagate ``n`` satellites (500 kg boxes) in a 700-800 km shell with collisions and break-ups."""
+def run(n=10000, hours=6.0, *, margin=500.0, device=None, seed=21, lc_min=0.5, record_every=None):
+    """Propagate ``n`` satellites (500 kg boxes) in a 700-800 km shell with collisions and break-ups,
+    sampled every ``record_every`` [s] (default: the whole intervals nearest to 1800 s); returns
+    (sim, trajectory, initial mass [kg])."""
+    duration = hours * 3600.0
+    if record_every is None:
+        record_every = duration / max(1, round(duration / 1800.0))
     gravity = avid_warp.GravityModel.zonal(2)
     config = CollisionConfig(interval=10.0, margin=margin)
     sim = avid_warp.Simulation("ECI", gravity, device=device, attitude=False, capacity=4 * n, collisions=config,
@@ -37,19 +42,19 @@ def run(n=10000, hours=6.0, *, margin=500.0, device=None, seed=21, lc_min=0.5, r
     r, v = leo_shell(n, seed=seed, alt_min=700e3, alt_max=800e3)
     sim.add_many(avid_warp.Body("sat", 500.0, shape=avid_warp.Box(1.5, 1.5, 1.5)), r=r, v=v)
     mass0 = float(sim.population.numpy("obj_mass").sum())
-    traj = sim.run(hours * 3600.0, rtol=1e-9, record_every=record_every, store=False)
+    traj = sim.run(duration, rtol=1e-9, record_every=record_every, store=False)
     return sim, traj, mass0
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10000)
     parser.add_argument("--hours", type=float, default=6.0)
     parser.add_argument("--margin", type=float, default=500.0, help="collision margin added to radii [m]")
     parser.add_argument("--device", default=None)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     start = time.perf_counter()
-    sim, _, mass0 = run(args.n, args.hours, margin=args.margin, device=args.device)
+    sim, _, mass0 = data = run(args.n, args.hours, margin=args.margin, device=args.device)
     wall = time.perf_counter() - start
     pop = sim.population
     active = pop.numpy("obj_active").astype(bool)
@@ -59,6 +64,7 @@ def main():
     for g in range(gen.max() + 1):
         print(f"generation {g}: {np.sum(gen == g)} objects, {np.sum((gen == g) & active)} live")
     print(f"live mass {pop.numpy('obj_mass')[active].sum():.6f} kg of {mass0:.6f} kg")
+    return data
 
 
 if __name__ == "__main__":

@@ -37,13 +37,13 @@ def run(n=10_000, duration=None, *, record_every=None, device=None, out=None):
     return {"scenario": scenario, "sim": sim, "traj": traj, "altitude": altitude, "wall": wall}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10_000, help="number of debris objects")
     parser.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: one orbit)")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     data = run(args.n, args.duration, device=args.device, out=args.out)
     traj, wall = data["traj"], data["wall"]
     n_obj = traj.position.shape[1]

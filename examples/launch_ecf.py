@@ -47,14 +47,14 @@ def run(n=1, duration=None, *, record_every=None, rotating=True, device=None, ou
     return {"scenario": scenario, "sim": sim, "traj": traj, "enu": enu, "site_lla": site}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1, help="number of vehicles")
     parser.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     parser.add_argument("--no-rotation", action="store_true", help="non-rotating Earth (no Coriolis)")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     data = run(args.n, args.duration, rotating=not args.no_rotation, device=args.device, out=args.out)
     enu = data["enu"][:, 0]
     k = int(np.argmax(enu[:, 2]))

@@ -43,16 +43,17 @@ def run(duration=300.0, *, t_sep=60.0, device=None, seed=11, record_every=10.0):
     return sim, traj
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--device", default=None)
-    args = parser.parse_args()
-    sim, traj = run(args.duration, device=args.device)
+    args = parser.parse_args(argv)
+    sim, traj = data = run(args.duration, device=args.device)
     for i in range(1, sim.population.obj_count):
         w = traj.omega_body[-1, i]
         print(f"{sim.population.name(i):>14}: |omega| = {np.linalg.norm(w):.4f} rad/s, "
               f"distance from the other part {np.linalg.norm(traj.position[-1, 1] - traj.position[-1, 2]):.1f} m")
+    return data
 
 
 if __name__ == "__main__":

@@ -51,14 +51,14 @@ def run(n=1, duration=None, *, record_every=None, gradient_torque=True, device=N
             "rot_energy": rot_energy}
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=1, help="number of rocket bodies")
     parser.add_argument("--duration", type=float, default=None, help="simulated time [s]")
     parser.add_argument("--no-torque", action="store_true", help="switch the gravity-gradient torque off")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     data = run(args.n, args.duration, gradient_torque=not args.no_torque, device=args.device, out=args.out)
     h, e = data["h_eci"][:, 0], data["rot_energy"][:, 0]
     rates = np.degrees(np.linalg.norm(data["traj"].omega_body[:, 0], axis=-1))

@@ -37,8 +37,12 @@ def exponential_drag(x: TermInput) -> Wrench:
 DRAG = avid_warp.ForceTerm(exponential_drag, name="exponential drag", n_user=1)
 
 
-def run(n=100, days=2.0, *, device=None, altitude=400e3, seed=3):
-    """Circular orbits at ``altitude`` with ballistic coefficients in [0.005, 0.05] m^2/kg."""
+def run(n=100, days=2.0, *, device=None, altitude=400e3, seed=3, record_every=None):
+    """Circular orbits at ``altitude`` [m] with ballistic coefficients in [0.005, 0.05] m^2/kg, sampled every
+    ``record_every`` [s] (default: the whole intervals nearest to an hour); returns (trajectory, Cd A / m (n,))."""
+    duration = days * 86400.0
+    if record_every is None:
+        record_every = duration / max(1, round(duration / 3600.0))
     sim = avid_warp.Simulation("ECI", avid_warp.GravityModel.point_mass(), device=device, attitude=False,
                                terms=[DRAG])
     rng = np.random.default_rng(seed)
@@ -50,21 +54,22 @@ def run(n=100, days=2.0, *, device=None, altitude=400e3, seed=3):
     v = speed * np.stack([-np.sin(phase), np.cos(phase) * np.cos(inc), np.cos(phase) * np.sin(inc)], 1)
     ballistic = rng.uniform(0.005, 0.05, n)
     sim.add_many(avid_warp.Body("debris", 1.0, shape=avid_warp.Sphere(0.1)), r=r, v=v, user=ballistic[:, None])
-    traj = sim.run(days * 86400.0, rtol=1e-11, record_every=3600.0)
+    traj = sim.run(duration, rtol=1e-11, record_every=record_every)
     return traj, ballistic
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=100)
     parser.add_argument("--days", type=float, default=2.0)
     parser.add_argument("--device", default=None)
-    args = parser.parse_args()
-    traj, ballistic = run(args.n, args.days, device=args.device)
+    args = parser.parse_args(argv)
+    traj, ballistic = data = run(args.n, args.days, device=args.device)
     drop = np.linalg.norm(traj.position[0], axis=1) - np.linalg.norm(traj.position[-1], axis=1)
     order = np.argsort(ballistic)
     for i in order[:: max(len(order) // 5, 1)]:
         print(f"Cd A/m = {ballistic[i]:.4f} m^2/kg: radius dropped {drop[i]:8.1f} m in {args.days:g} days")
+    return data
 
 
 if __name__ == "__main__":

@@ -150,3 +150,28 @@ def test_debris_field_small():
     # debris tumble (omega_sigma 3 deg/s) and random attitudes
     assert np.degrees(traj.omega_body[0, 1:]).std() == pytest.approx(3.0, rel=0.15)
     assert abs(traj.quaternion[0, 1:, 3].mean()) < 0.2
+
+
+# ---------------------------------------------------------------------------------------------
+# the README's first example
+
+
+def test_leo_debris_keeps_the_zonal_invariants():
+    n = 24
+    sim, traj = example("leo_debris").run(n, 0.25, device="cpu", record_every=300.0)
+    assert traj.position.shape == (4, n + 1, 3) and np.all(traj.active)
+    assert traj.names[0] == "sat" and sim.population.obj_count == n + 1
+    np.testing.assert_allclose(traj.t, [0.0, 300.0, 600.0, 900.0], rtol=0, atol=1e-9)
+    # orbits from the shell generator: perigee and apogee inside 300 km * (1 - 0.01) .. 1200 km * (1 + 0.01)
+    r = np.linalg.norm(traj.position, axis=-1)
+    assert 6378137.0 + 220e3 < r.min() and r.max() < 6378137.0 + 1280e3
+    # energy (J2..J6, independent Legendre sum) and the z angular momentum of an axisymmetric field
+    e = zonal_energy(traj.position, traj.velocity)
+    np.testing.assert_allclose(e, np.broadcast_to(e[0], e.shape), rtol=1e-10)
+    h_z = np.cross(traj.position, traj.velocity)[..., 2]
+    np.testing.assert_allclose(h_z, np.broadcast_to(h_z[0], h_z.shape), rtol=1e-10)
+    # no torque: spheres and the box spinning about a principal axis keep their body rates
+    np.testing.assert_allclose(traj.omega_body, np.broadcast_to(traj.omega_body[0], traj.omega_body.shape),
+                               rtol=0, atol=1e-13)
+    np.testing.assert_allclose(traj.omega_body[0, 0], [0.0, 0.0, 0.001], rtol=0, atol=0)
+    assert np.std(traj.omega_body[0, 1:]) == pytest.approx(0.05, rel=0.3)
