@@ -7,6 +7,12 @@ The attitude quaternion is advanced as a 4-vector by the same high-order step an
 onto the unit sphere (a normalisation after each accepted step). The projection only removes the
 step's own truncation error in the norm, O(h^9) for DOP853: there is no first-order update and no
 damping term in the equations.
+
+With the rotation inside the stages ("coupled"), a step far longer than the tumbling allows makes the
+stages of Euler's (quadratic) equations overflow. Such a step must be rejected like any other step
+with a large error: ``step_error`` turns a non-finite estimate into a rejection (it used to read as
+zero and accept the overflowed state), and ``first_step_guess`` sizes the first step for the rotation
+as well as the orbit. Only a state whose own rates are non-finite ends the run (STATUS_NON_FINITE).
 """
 
 import warp as wp
@@ -82,6 +88,47 @@ def weighted_sq(e: State, y0: State, y1: State, rtol: wp.float64, atol: wp.float
         sw = group_scale(atol, rtol, wp.length(y0.w), wp.length(y1.w))
         acc = acc + wp.dot(e.q, e.q) / (sq * sq) + wp.dot(e.w, e.w) / (sw * sw)
     return acc
+
+
+ERR_REJECT = wp.constant(wp.float64(1e10))
+"""Scaled error given to a step whose estimate or result is not finite: rejected, shrunk by FAC_MIN."""
+
+
+@wp.func
+def step_error(hs: wp.float64, s5: wp.float64, s3: wp.float64, n_dims: int) -> wp.float64:
+    """Hairer's combined 5th/3rd-order DOP853 error of a step of length hs [s] (<= 1: accept).
+
+    s5, s3: sums of squared scaled 5th- and 3rd-order estimates (``weighted_sq``). A non-finite sum
+    means the stages overflowed: the step was far too long (e.g. a 9 s first step of a body tumbling
+    at 3 rad/s, 30 rad inside one step of the quadratic Euler equations), so it is rejected. Testing
+    only ``denom > 0`` is false for NaN and left err = 0, which accepted the overflowed step and
+    ended the run with "state became non-finite" (issue 11, item 4).
+    """
+    if not (wp.isfinite(s5) and wp.isfinite(s3)):
+        return ERR_REJECT
+    denom = s5 + wp.float64(0.01) * s3
+    if denom <= wp.float64(0.0):
+        return wp.float64(0.0)
+    err = hs * s5 / wp.sqrt(denom * wp.float64(n_dims))
+    if not wp.isfinite(err):
+        return ERR_REJECT
+    return err
+
+
+@wp.func
+def first_step_guess(y: State, n_dims: int) -> wp.float64:
+    """First step [s]: 1/100 of the fastest time scale the step's error control will see.
+
+    The orbit's is |r| / |v| (~930 s in LEO). With the rotation inside the stages (n_dims 13) the
+    body's is 1 / |w| (one radian of turn; Euler's equations are no faster since |dw/dt| <= |w|^2
+    for any principal inertias, I_i >= |I_j - I_k|). Without it a tumbler's first step covered tens
+    of radians and was rejected several times in a row at best.
+    """
+    h = wp.float64(0.01) * wp.length(y.r) / wp.max(wp.length(y.v), wp.float64(1e-3))
+    spin = wp.length(y.w)
+    if n_dims == 13 and spin > wp.float64(0.0):
+        h = wp.min(h, wp.float64(0.01) / spin)
+    return h
 
 
 @wp.func
@@ -232,12 +279,6 @@ def make_integrators(derivative, angular_kick):
         if t_end < t_start:
             direction = wp.float64(-1.0)
         span = wp.abs(t_end - t_start)
-        h = wp.abs(h_obj[i])
-        if h == wp.float64(0.0):
-            # first step guess: about 1/100 of the local dynamical time |r| / |v|
-            h = wp.float64(0.01) * wp.length(y.r) / wp.max(wp.length(y.v), wp.float64(1e-3))
-        if h_max > wp.float64(0.0):
-            h = wp.min(h, h_max)
         n_dims = 6
         split = int(0)
         if p.attitude != 0:
@@ -245,6 +286,11 @@ def make_integrators(derivative, angular_kick):
                 split = 1
             else:
                 n_dims = 13
+        h = wp.abs(h_obj[i])
+        if h == wp.float64(0.0):
+            h = first_step_guess(y, n_dims)
+        if h_max > wp.float64(0.0):
+            h = wp.min(h, h_max)
         kick = wp.vec3d()
         if split == 1:
             kick = angular_kick(p, t_start, y, i, m, inert, user)
@@ -262,7 +308,11 @@ def make_integrators(derivative, angular_kick):
         rejected = int(0)
         code = STATUS_OK
         last_rejected = int(0)
+        if state_is_finite(y) == 0 or state_is_finite(k1) == 0:
+            code = STATUS_NON_FINITE  # no step size helps: report the state as it is
         while done < span:
+            if code != STATUS_OK:
+                break
             if accepted + rejected >= max_steps:
                 code = STATUS_MAX_STEPS
                 break
@@ -315,19 +365,14 @@ def make_integrators(derivative, angular_kick):
             e3 = state_axpy(state_axpy(e3, T.E3_11, k11), T.E3_12, k12)
             s5 = weighted_sq(e5, y, y_new, rtol, atol, p.attitude * (1 - split))
             s3 = weighted_sq(e3, y, y_new, rtol, atol, p.attitude * (1 - split))
-            # Hairer's combined 5th/3rd-order estimate (DOP853)
-            denom = s5 + wp.float64(0.01) * s3
-            err = wp.float64(0.0)
-            if denom > wp.float64(0.0):
-                err = hs * s5 / wp.sqrt(denom * wp.float64(n_dims))
-            if not wp.isfinite(err):
-                err = wp.float64(1e10)
+            err = step_error(hs, s5, s3, n_dims)
+            if state_is_finite(y_new) == 0:
+                # the stages overflowed (the step is far too long for the dynamics), not the state:
+                # shrink and retry; a state whose own rates are non-finite is caught below (k_new)
+                err = ERR_REJECT
 
             if err <= wp.float64(1.0):
                 y_new = normalise_attitude(y_new)
-                if state_is_finite(y_new) == 0:
-                    code = STATUS_NON_FINITE
-                    break
                 accepted += 1
                 if last == 1:
                     done = span
@@ -342,6 +387,11 @@ def make_integrators(derivative, angular_kick):
                     if p.has_torque != 0:
                         # terms may depend on attitude: re-evaluate at the rotated state (FSAL stays exact)
                         k_new = derivative(p, t, y_new, i, m, inert, user)
+                if state_is_finite(y_new) == 0 or state_is_finite(k_new) == 0:
+                    # an accepted state (or its rates) that is not finite: no step size can help; the
+                    # last finite state is kept
+                    code = STATUS_NON_FINITE
+                    break
                 step_end = done
                 while next_dense <= n_dense and wp.float64(next_dense) * dense_dt <= step_end * (wp.float64(1.0) + wp.float64(1e-14)):
                     if next_dense == n_dense and last == 1:
