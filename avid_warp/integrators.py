@@ -15,7 +15,12 @@ STATUS_TEXT = {
     1: "maximum number of steps reached in one output interval (raise max_steps or record more often)",
     2: "state became non-finite (NaN/inf)",
     3: "step size underflow (the dynamics are too stiff or singular, e.g. a trajectory through the Earth's centre)",
+    4: "the exact two-body arc went below min_altitude (it meets the Earth; set a re-entry altitude on the event "
+       "layer to remove such objects instead)",
 }
+
+STATUS_MEETS_SURFACE = 4
+"""Status of an object whose exact arc met the surface (kernels.kepler.STATUS_MEETS_SURFACE)."""
 
 
 @dataclass(frozen=True)
@@ -60,8 +65,16 @@ class RK4:
 
 
 def make_integrator(integrator, *, dt=None, rtol=None, atol=None):
-    """Resolve ``integrator`` ("dop853", "rk4", or an instance) with keyword overrides."""
+    """Resolve ``integrator`` ("dop853", "rk4", or an instance) with keyword overrides.
+
+    An instance carries its own settings: passing ``dt``, ``rtol`` or ``atol`` beside it is refused
+    (they would otherwise be ignored silently); use ``dataclasses.replace(instance, ...)`` instead.
+    """
     if isinstance(integrator, (DOP853, RK4)):
+        given = [name for name, value in (("dt", dt), ("rtol", rtol), ("atol", atol)) if value is not None]
+        if given:
+            raise ValueError(f"{', '.join(given)} cannot be combined with an integrator instance "
+                             f"({integrator!r} has its own settings): set them on the instance")
         return integrator
     name = str(integrator).lower()
     if name == "dop853":
@@ -74,6 +87,8 @@ def make_integrator(integrator, *, dt=None, rtol=None, atol=None):
             kwargs["h_max"] = dt
         return DOP853(**kwargs)
     if name == "rk4":
+        if rtol is not None or atol is not None:
+            raise ValueError("rtol and atol apply to 'dop853' only; 'rk4' takes the fixed step dt")
         if dt is None:
             raise ValueError("integrator 'rk4' needs dt (the fixed step, s > 0)")
         return RK4(dt=dt)

@@ -34,6 +34,75 @@ _FIELDS = {
 STATE_FIELDS = ("obj_r", "obj_v", "obj_q", "obj_w")
 """The dynamic state; everything else is the per-object model."""
 
+_BYTES = {"vec3d": 24, "quatd": 32, "float64": 8, "int32": 4}
+_HOST_STAGING = 3  # host copies made while appending or growing (values, staging array, old buffer)
+
+
+def bytes_per_object(n_user=0):
+    """Device bytes one object slot takes (every ``_FIELDS`` array plus its user parameters)."""
+    return sum(_BYTES[spec[0]] for spec in _FIELDS.values()) + 8 * max(int(n_user), 1)
+
+
+def _count(value, field, *, lo):
+    """An int >= lo (bools and non-integral numbers refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{field} must be an integer >= {lo}, got {value!r}")
+    if value < lo:
+        raise ValueError(f"{field} must be an integer >= {lo}, got {value!r}")
+    return int(value)
+
+
+def _available_memory(device):
+    """(device bytes free, host bytes available) on this machine; None where it cannot be read."""
+    host = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    host = int(line.split()[1]) * 1024
+    except OSError:  # not Linux: no host figure, only the device one is checked
+        host = None
+    dev = None
+    if getattr(device, "is_cuda", False):
+        dev = int(getattr(device, "free_memory", 0)) or None
+    return dev, host
+
+
+def memory_estimate(n_objects, *, n_user=0, device=None):
+    """Bytes needed for ``n_objects`` slots: dict with ``device`` (the population's arrays, doubled
+    capacity included) and ``host`` (staging copies while appending; on the CPU device the arrays
+    themselves live in host memory too)."""
+    n = _count(n_objects, "n_objects", lo=0)
+    per = bytes_per_object(n_user)
+    capacity = 1
+    while capacity < n:
+        capacity *= 2
+    dev = per * capacity
+    host = _HOST_STAGING * per * n
+    if not getattr(device, "is_cuda", False):
+        host += dev
+    return {"device": dev, "host": host, "per_object": per, "capacity": capacity}
+
+
+def _gib(b):
+    return f"{b / 2**30:.3g} GiB"
+
+
+def check_memory(n_objects, *, n_user=0, device=None, what="population"):
+    """ValueError, with the numbers, when ``n_objects`` slots will not fit the free device memory or
+    the available host memory (checked before anything is allocated). ``what`` names the field."""
+    need = memory_estimate(n_objects, n_user=n_user, device=device)
+    free_dev, free_host = _available_memory(device)
+    if free_dev is not None and need["device"] > free_dev:
+        raise ValueError(f"{what}: {n_objects} objects need {_gib(need['device'])} of device memory on {device} "
+                         f"({need['per_object']} B per object, capacity {need['capacity']}); {_gib(free_dev)} "
+                         f"is free")
+    if free_host is not None and need["host"] > free_host:
+        raise ValueError(f"{what}: {n_objects} objects need about {_gib(need['host'])} of host memory "
+                         f"({need['per_object']} B per object and its staging copies); {_gib(free_host)} is "
+                         f"available")
+    return need
+
 
 class Population:
     """Device arrays of all objects (see ``_FIELDS`` for each array's frame, unit and dtype).
@@ -45,11 +114,15 @@ class Population:
     def __init__(self, device, *, capacity=1024, n_user=0):
         self.wp = init_warp()
         self.device = device
-        self.n_user = int(n_user)
+        self.n_user = _count(n_user, "n_user", lo=0)
         self.obj_count = 0
         self.obj_capacity = 0
         self._names = []  # (start, count, name, numbered) blocks: no per-object Python strings
-        self._allocate(max(int(capacity), 1))
+        self._single_names = {}  # name -> index of each object added under its own name
+        self._prefixes = {}  # prefix -> (start, count) of each block named prefix_0 .. prefix_{count-1}
+        capacity = _count(capacity, "capacity", lo=1)
+        check_memory(capacity, n_user=self.n_user, device=device, what="capacity")
+        self._allocate(capacity)
 
     # -- storage ---------------------------------------------------------------------------------
     def _empty(self, field, capacity):
@@ -77,11 +150,13 @@ class Population:
         self.obj_capacity = capacity
 
     def reserve(self, capacity):
-        """Make room for at least ``capacity`` objects (doubling, so appends stay amortised O(1))."""
+        """Make room for at least ``capacity`` objects (doubling, so appends stay amortised O(1));
+        ValueError with the numbers, before anything is allocated, when that will not fit in memory."""
         if capacity > self.obj_capacity:
             new = self.obj_capacity
             while new < capacity:
                 new *= 2
+            check_memory(new, n_user=self.n_user, device=self.device, what="population")
             self._allocate(new)
 
     # -- appending -------------------------------------------------------------------------------
@@ -114,6 +189,8 @@ class Population:
         if np.any(columns["obj_mass"] <= 0.0):
             bad = columns["obj_mass"][columns["obj_mass"] <= 0.0][0]
             raise ValueError(f"mass must be > 0 kg, got {bad!r}")
+        name = str(name)
+        self._check_new_name(name, n)
         start = self.obj_count
         self.reserve(start + n)
         wp = self.wp
@@ -126,9 +203,48 @@ class Population:
             full = self.obj_user.numpy()
             full[start : start + n] = user
             self.obj_user = wp.array(full, dtype=wp.float64, device=self.device)
-        self._names.append((start, n, str(name), n > 1))
+        self._names.append((start, n, name, n > 1))
+        if n > 1:
+            self._prefixes[name] = (start, n)
+        else:
+            self._single_names[name] = start
         self.obj_count = start + n
         return slice(start, start + n)
+
+    def _check_new_name(self, name, n):
+        """ValueError if ``name`` (one object) or the block ``name_0 .. name_{n-1}`` repeats a name in use:
+        names identify objects in files, logs and events."""
+        if not name:
+            raise ValueError("name must be a non-empty string")
+        if n > 1:
+            if name in self._prefixes:
+                start, count = self._prefixes[name]
+                raise ValueError(f"name {name!r} is already the prefix of objects {start}..{start + count - 1} "
+                                 f"({name}_0 ...): give this block another name")
+            for single, index in self._single_names.items():
+                head, _, tail = single.rpartition("_")
+                if head == name and tail.isdigit() and str(int(tail)) == tail and int(tail) < n:
+                    raise ValueError(f"name {name!r} would repeat the name {single!r} of object {index}")
+            return
+        if name in self._single_names:
+            raise ValueError(f"name {name!r} is already used by object {self._single_names[name]}: names must be "
+                             f"unique")
+        head, _, tail = name.rpartition("_")
+        if head in self._prefixes and tail.isdigit() and str(int(tail)) == tail:
+            start, count = self._prefixes[head]
+            if int(tail) < count:
+                raise ValueError(f"name {name!r} is already used by object {start + int(tail)}: names must be unique")
+
+    def index_of(self, name):
+        """Index of the object called ``name`` (KeyError naming it when there is none)."""
+        if name in self._single_names:
+            return self._single_names[name]
+        head, _, tail = str(name).rpartition("_")
+        if head in self._prefixes and tail.isdigit() and str(int(tail)) == tail:
+            start, count = self._prefixes[head]
+            if int(tail) < count:
+                return start + int(tail)
+        raise KeyError(f"no object is called {name!r}")
 
     # -- reading ---------------------------------------------------------------------------------
     def name(self, index):

@@ -13,7 +13,7 @@ from ._signals import deferred_interrupt
 from .device import init_warp, pick_device
 from .forces import ForceTerm, kernels_for
 from .frames import Earth, check_frame
-from .integrators import DOP853, RK4, STATUS_TEXT, make_integrator
+from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
 from .population import STATE_FIELDS, Population
 from .validation import as_float_array, positive
 
@@ -125,11 +125,17 @@ class Simulation:
               re-entry removal); default: an empty one with seed 0 (``sim.events``).
     exact:    "auto" uses closed forms where they are exact (point-mass gravity, no other term, no
               torque, ECI frame: Kepler + torque-free rotation, any step length); "off" never does.
+              An exact arc that passes below ``min_altitude`` is flagged (a closed form would carry on
+              through the Earth): a re-entry when the event layer has a re-entry altitude, else an error.
+    min_altitude: geodetic altitude [m] over WGS84 below which ``add``/``add_many`` refuse a position,
+              and an orbit that reaches it refuses unless added with ``suborbital=True``; None turns
+              both checks off (see ``avid_warp.surface``). Default 0 m (the ellipsoid). A uniform
+              gravity field (a local flat-Earth model for short flights) is not checked.
     """
 
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
-                 energy_loss=None, cascade=None):
+                 energy_loss=None, cascade=None, min_altitude=0.0):
         from .gravity import GravityModel
 
         self.wp = init_warp()
@@ -153,6 +159,8 @@ class Simulation:
         self.rotation = ("coupled" if self.terms else "split") if rotation == "auto" else rotation
         self.exact = exact
         self.rotation_substep = positive(rotation_substep, "rotation_substep")
+        self.min_altitude = None if min_altitude is None else float(as_float_array(min_altitude, "min_altitude",
+                                                                                     shape=()))
         from .events import EventLayer
 
         self._sinks = ()
@@ -173,39 +181,62 @@ class Simulation:
         self._pool = None
 
     # -- building the population -----------------------------------------------------------------
-    def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None):
+    def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False):
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
-        ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index."""
+        ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
+        ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``)."""
+        from .bodies import Body
+
+        if not isinstance(body, Body):
+            raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
         sl = self.add_many(body, r=r[None], v=as_float_array(v, "v", shape=(3,))[None],
                            q=as_float_array(q, "q", shape=(4,))[None],
                            omega=as_float_array(omega, "omega", shape=(3,))[None],
-                           user=None if user is None else np.atleast_2d(user), name=body.name)
+                           user=None if user is None else np.atleast_2d(user), name=body.name, suborbital=suborbital)
         return sl.start
 
-    def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None):
+    def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None,
+                 suborbital=False):
         """Add N objects from arrays (no per-object Python loop): ``bodies`` is one Body shared by all
         or a sequence of N Bodies; r, v (N, 3); q (N, 4) or (4,); omega (N, 3) or (3,); user
-        (N, n_user). Returns the slice of their indices."""
+        (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
+        ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
+        (unless ``suborbital``) orbits that reach below it, are refused naming the row."""
         from .bodies import Body, bodies_to_arrays
+        from .surface import check_states
 
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
+        v_checked = as_float_array(v, "v", shape=(n, 3))
+        if not isinstance(suborbital, (bool, np.bool_)):
+            raise TypeError(f"suborbital must be True or False, got {suborbital!r}")
+        if not isinstance(bodies, Body) and (isinstance(bodies, (str, bytes)) or not hasattr(bodies, "__iter__")):
+            raise TypeError(f"bodies must be an avid_warp.Body or a sequence of Bodies, got {type(bodies).__name__}")
+        if not isinstance(bodies, Body):
+            bodies = list(bodies)
+            wrong = [type(b).__name__ for b in bodies if not isinstance(b, Body)]
+            if wrong:
+                raise TypeError(f"bodies must hold avid_warp.Body objects, got a {wrong[0]}")
+        if not isinstance(bodies, Body) and len(bodies) != n:
+            raise ValueError(f"bodies must be one Body or {n} Bodies (one per row of r), got {len(bodies)}")
+        label = name or (bodies.name if isinstance(bodies, Body) else "obj")
+        if self.gravity.kind != "uniform":  # a uniform field is a local flat-Earth model: no surface to test
+            check_states(r, v_checked, frame=self.frame, earth_omega=float(self.earth.omega),
+                         mu=float(self.gravity.mu), min_altitude=self.min_altitude, suborbital=bool(suborbital),
+                         names=lambda i: label if n == 1 else f"{label}_{i}")
         if isinstance(bodies, Body):
             model = {"mass": bodies.mass, "inertia": bodies.inertia, "shape_id": bodies.shape_id,
                      "shape_params": bodies.shape_params, "radius": bodies.bounding_radius}
             label = name or bodies.name
         else:
-            bodies = list(bodies)
-            if len(bodies) != n:
-                raise ValueError(f"bodies must be one Body or {n} Bodies (one per row of r), got {len(bodies)}")
             arrays = bodies_to_arrays(bodies)
             model = {"mass": arrays["mass"], "inertia": arrays["inertia"], "shape_id": arrays["shape_id"],
                      "shape_params": arrays["shape_params"], "radius": arrays["bounding_radius"]}
             label = name or "obj"
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
-        return self.population.append(r=r, v=v, q=q, w=omega, user=user, name=label, **model)
+        return self.population.append(r=r, v=v_checked, q=q, w=omega, user=user, name=label, **model)
 
     # -- device parameters and launches ----------------------------------------------------------
     def _dyn_params(self, split=False):
@@ -284,6 +315,7 @@ class Simulation:
             self._launch(exact, [self._dyn_params(), float(t_a), float(t_b)],
                          [pop.obj_inertia, pop.obj_active] + state + [pop.obj_status])
             pop.obj_steps_accepted.fill_(1)
+            self._flag_surface_arcs(t_b - t_a, state)
         elif isinstance(integ, DOP853):
             h_max = integ.h_max if integ.h_max is not None else 0.0
             if dense is None:
@@ -298,13 +330,33 @@ class Simulation:
             dt = (t_b - t_a) / n_steps
             self._launch(rk4, [self._dyn_params(), float(t_a), float(dt), n_steps], model + state + [pop.obj_status])
 
-    def _check_status(self, t, traj):
+    def _flag_surface_arcs(self, dt, state):
+        """Mark (status 4) the objects whose exact two-body arc of the last ``dt`` [s] went below
+        ``min_altitude`` (state: the arrays just propagated)."""
+        if self.min_altitude is None:
+            return
+        from .constants import WGS84_A, WGS84_F
+        from .kernels.kepler import flag_surface_arcs
+
+        pop = self.population
+        self._launch(flag_surface_arcs, [float(self.gravity.mu), float(dt), float(self.min_altitude), WGS84_A, WGS84_F],
+                     [pop.obj_active, state[0], state[1], pop.obj_status])
+
+    def _check_status(self, t, traj, t_end=None):
+        """Raise SimulationError for objects whose last interval [t, t_end] failed. Objects whose exact
+        arc met the surface are re-entries at t_end instead, when the event layer detects re-entries."""
         pop = self.population
         if not self._any_failed():
             return
         status = pop.numpy("obj_status")
         active = pop.numpy("obj_active")
         bad = np.nonzero((status != 0) & (active != 0))[0]
+        surface = bad[status[bad] == STATUS_MEETS_SURFACE]
+        if surface.size and self.events.reentry_altitude is not None and t_end is not None:
+            for i in surface:
+                self.events.detected(self, t_end, "reentry", [int(i)])
+            pop.update_rows("obj_status", surface, np.zeros(surface.size, dtype=np.int32))
+            bad = np.setdiff1d(bad, surface)
         if bad.size:
             code = int(status[bad[0]])
             names = ", ".join(pop.name(int(i)) for i in bad[:5])
@@ -345,10 +397,16 @@ class Simulation:
         w_rel = w
         if self.frame == "ECF":
             w_rel = w - att.rotate_inv(q, self.earth.omega_vector)
-        return {"position": pop.numpy("obj_r"), "velocity": pop.numpy("obj_v"),
-                "acceleration": acc.numpy()[:n].copy(), "euler_321": euler,
-                "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": w_dot.numpy()[:n].copy(),
-                "quaternion": q, "omega_body": w, "active": pop.numpy("obj_active").astype(bool)}
+        sample = {"position": pop.numpy("obj_r"), "velocity": pop.numpy("obj_v"),
+                  "acceleration": acc.numpy()[:n].copy(), "euler_321": euler,
+                  "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": w_dot.numpy()[:n].copy(),
+                  "quaternion": q, "omega_body": w, "active": pop.numpy("obj_active").astype(bool)}
+        gone = ~sample["active"]
+        if gone.any():  # removed objects keep their last state on the device: never report it as current
+            for name, values in sample.items():
+                if name != "active":
+                    values[gone] = np.nan
+        return sample
 
     def _record(self, traj, sinks):
         if traj is None and not sinks:
@@ -359,6 +417,7 @@ class Simulation:
         with deferred_interrupt():  # a Ctrl-C lands between samples, never inside a file write
             for sink in sinks:
                 sink.write(self.t, sample)
+        self._last_recorded = self.t
 
     @property
     def collision_count(self):
@@ -387,7 +446,7 @@ class Simulation:
 
     # -- the run loop ----------------------------------------------------------------------------
     def run(self, duration, *, dt=None, integrator="dop853", rtol=None, atol=None, record_every=None,
-            backprop_check=None, progress=False, sinks=(), store=True):
+            backprop_check=None, progress=False, sinks=(), store=True, progress_every=None):
         """Propagate all objects for ``duration`` [s] (negative: backwards) and return a ``Trajectory``.
 
         integrator:     "dop853" (adaptive; ``dt`` then caps the step) or "rk4" (fixed step ``dt``), or an
@@ -403,6 +462,17 @@ class Simulation:
                         host arrays (the Trajectory variables plus ``active``). On an error or Ctrl-C the
                         sinks are closed with ``complete=False`` after the last finished sample.
         store:          keep the samples in the returned Trajectory (False: only the sinks see them).
+        progress_every: None, or a simulated time [s]: long output intervals are then advanced in pieces
+                        of at most this length (the integrator lands on each piece's end: about one extra
+                        step per piece), so that progress moves (``progress`` and every sink with a
+                        ``progress(t, sim)`` method are told after each piece) and a Ctrl-C keeps the
+                        finished pieces: the state at the last one is written to the sinks as a final row
+                        (off the ``record_every`` grid) before they close with ``complete=False``. RK4 pieces
+                        are whole multiples of ``dt``; the exact closed-form path and the collision
+                        stepper are not split. None (default): one launch per output interval.
+
+        Everything that can be checked (durations, integrator settings, events, collisions, initial
+        overlaps) is checked before any sink is opened, so bad input leaves no output file behind.
         """
         duration = float(as_float_array(duration, "duration", shape=()))
         if duration == 0.0:
@@ -422,22 +492,65 @@ class Simulation:
                 raise ValueError("backprop_check needs the adaptive integrator ('dop853')")
             if self.events.pending() or self.events.reentry_altitude is not None:
                 raise ValueError("backprop_check cannot be combined with events (they are not reversible)")
+        if self.collider is not None and (not isinstance(integ, DOP853) or duration < 0.0):
+            raise ValueError(f"collisions need the adaptive integrator ('dop853') and a positive duration, got "
+                             f"integrator {integ.name!r} and duration {duration:g} s")
+        piece = None if progress_every is None else positive(progress_every, "progress_every")
+        self._check_before_run()
         sign = math.copysign(1.0, duration)
         pop = self.population
         traj = Trajectory(self.frame, [pop.name(i) for i in range(min(pop.obj_count, 100_000))])
         meta = {"frame": self.frame, "duration": duration, "record_every": interval, "integrator": integ,
                 "t_start": self.t}
         self._sinks = tuple(sinks)
-        for sink in sinks:
-            sink.open(self, meta)
+        self._piece = piece
+        self._progress = progress
+        self._last_recorded = None
+        opened = []
         complete = False
         try:
-            self._run_intervals(integ, traj, store, sinks, sign, interval, n_intervals, backprop_check, progress)
+            for sink in sinks:
+                sink.open(self, meta)
+                opened.append(sink)
+            try:
+                self._run_intervals(integ, traj, store, sinks, sign, interval, n_intervals, backprop_check, progress)
+            except KeyboardInterrupt:
+                self._record_partial(traj if store else None, sinks)
+                raise
             complete = True
         finally:
-            for sink in sinks:
-                sink.close(complete)
+            self._close_sinks(opened, complete)
         return traj
+
+    def _check_before_run(self):
+        """Checks of the events and the initial overlaps that need the whole population (before any
+        sink opens, so that a refusal leaves no file)."""
+        validate = getattr(self.events, "validate", None)
+        if validate is not None:
+            validate(self)
+        if self.collider is not None and hasattr(self.collider, "check_overlaps"):
+            self.collider.check_overlaps()
+
+    def _record_partial(self, traj, sinks):
+        """After a Ctrl-C inside an output interval: the state at the last finished piece as a final row."""
+        if self._last_recorded is None or self.t == self._last_recorded:
+            return
+        try:
+            self._record(traj, sinks)
+        except KeyboardInterrupt:  # a second Ctrl-C: give up the partial row, keep what is written
+            pass
+
+    @staticmethod
+    def _close_sinks(sinks, complete):
+        """Close every opened sink, even when one of them fails to close (the first error is re-raised)."""
+        error = None
+        for sink in sinks:
+            try:
+                sink.close(complete)
+            except Exception as exc:  # noqa: BLE001 - the others must still be closed
+                error = error or exc
+        if error is not None:
+            raise error
 
     def _run_intervals(self, integ, report, store, sinks, sign, interval, n_intervals, backprop_check, progress):
         pop = self.population
@@ -480,14 +593,16 @@ class Simulation:
 
                 steps = _add(steps, self.collider.advance(integ, t, t_next))
             else:
-                self._advance(integ, t, t_next, self._state_arrays(), pop.obj_h)
-                self._check_status(t, report)
-            if self.collider is not None:
-                pass
-            elif isinstance(integ, DOP853):
-                steps = steps + pop.numpy("obj_steps_accepted")[: steps.size]
-            else:
-                steps = steps + int(round(abs(t_next - t) / integ.dt))
+                for c_a, c_b in self._pieces(integ, t, t_next):
+                    with deferred_interrupt():  # threads of one piece finish together: the state stays whole
+                        self._advance(integ, c_a, c_b, self._state_arrays(), pop.obj_h)
+                        self._check_status(c_a, report, t_end=c_b)
+                        self.t = c_b
+                        if isinstance(integ, DOP853):
+                            steps = steps + pop.numpy("obj_steps_accepted")[: steps.size]
+                        else:
+                            steps = steps + int(round(abs(c_b - c_a) / integ.dt))
+                    self._tell_progress(c_b != t_next)
             self.t = t_next
             self.events.apply_due(self, t_next)
             if pop.obj_count > steps.size:
@@ -495,6 +610,34 @@ class Simulation:
             if t_next == t_b:
                 return steps
             t = t_next
+
+    def _pieces(self, integ, t_a, t_b):
+        """[(start, end)] pieces of [t_a, t_b] no longer than ``progress_every`` (see ``run``)."""
+        span = abs(t_b - t_a)
+        if self._piece is None or span <= self._piece or self._uses_exact(integ):
+            return [(t_a, t_b)]
+        if isinstance(integ, RK4):
+            n_steps = int(round(span / integ.dt))
+            per = max(1, int(self._piece // integ.dt))
+            cuts = list(range(0, n_steps, per)) + [n_steps]
+            edges = [t_a + (t_b - t_a) * k / n_steps for k in cuts]
+        else:
+            k = math.ceil(span / self._piece - 1e-9)
+            edges = [t_a + (t_b - t_a) * j / k for j in range(k + 1)]
+        edges[-1] = t_b
+        return list(zip(edges[:-1], edges[1:]))
+
+    def _tell_progress(self, inside):
+        """Tell the sinks that follow progress (and the ``progress`` line) that a piece ended."""
+        if not inside:
+            return  # the interval's end: the sample itself tells them
+        for sink in self._sinks:
+            tell = getattr(sink, "progress", None)
+            if tell is not None:
+                tell(self.t, self)
+        if self._progress:
+            sys.stderr.write(f"\r t = {self.t:12.1f} s  objects {self.population.obj_count}")
+            sys.stderr.flush()
 
     def _detect_reentries(self):
         """Remove objects below the event layer's re-entry altitude (checked at output times)."""

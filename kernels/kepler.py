@@ -190,3 +190,83 @@ def kepler_propagate_kernel(
     r_out[i] = s.r
     v_out[i] = s.v
     ok_out[i] = wp.int32(s.ok)
+
+
+STATUS_MEETS_SURFACE = wp.constant(4)  # extends kernels.integrate STATUS_*: the exact path went below the surface
+
+
+@wp.func
+def surface_radius(x: wp.vec3d, radius_equator: wp.float64, flattening: wp.float64) -> wp.float64:
+    """Spheroid radius [m] under the direction of x, a (1 - f sin^2 phi) (geocentric latitude phi;
+    within 30 m of the ellipsoid, as kernels.population.detect_reentry uses)."""
+    s = x[2] / wp.length(x)
+    return radius_equator * (wp.float64(1.0) - flattening * s * s)
+
+
+@wp.func
+def arc_passes_periapsis(mu: wp.float64, r: wp.vec3d, v: wp.vec3d, r1: wp.vec3d, v1: wp.vec3d,
+                         dt: wp.float64) -> int:
+    """1 if the two-body arc from (r, v) over dt [s] (either sign) to (r1, v1) passes its periapsis."""
+    zero = wp.float64(0.0)
+    alpha = wp.float64(2.0) / wp.length(r) - wp.dot(v, v) / mu
+    if alpha <= zero:  # parabola / hyperbola: one periapsis, reached when the radial speed changes sign
+        if wp.dot(r, v) * dt < zero and wp.dot(r1, v1) * dt >= zero:
+            return 1
+        return 0
+    a = wp.float64(1.0) / alpha
+    n = wp.sqrt(mu * alpha * alpha * alpha)
+    if n * wp.abs(dt) >= TWO_PI:
+        return 1
+    e_cos = wp.float64(1.0) - wp.length(r) * alpha
+    e_sin = wp.dot(r, v) / wp.sqrt(mu * a)
+    ecc_anomaly = wp.atan2(e_sin, e_cos)
+    m0 = ecc_anomaly - e_sin  # mean anomaly, in (-pi - e, pi + e)
+    m0 = m0 - TWO_PI * wp.floor(m0 / TWO_PI)  # [0, 2 pi)
+    m1 = m0 + n * dt
+    if m1 >= TWO_PI or (m1 <= zero and m0 > zero):
+        return 1
+    return 0
+
+
+@wp.kernel
+def flag_surface_arcs(
+    # params
+    mu: wp.float64,
+    dt: wp.float64,
+    altitude_min: wp.float64,
+    radius_equator: wp.float64,
+    flattening: wp.float64,
+    # model
+    active: wp.array(dtype=wp.int32),
+    # state in (the end of the exact interval; the arc is followed back over -dt)
+    r_in: wp.array(dtype=wp.vec3d),
+    v_in: wp.array(dtype=wp.vec3d),
+    # out
+    status_out: wp.array(dtype=wp.int32),
+):
+    """Set STATUS_MEETS_SURFACE where the two-body arc of the last exact interval (of length dt [s],
+    ending at (r_in, v_in)) went below altitude_min [m]: its periapsis when the arc contains it, else
+    its lower end. A closed form keeps going through the Earth (a radial fall "bounces" through the
+    centre), so the host must be told."""
+    i = wp.tid()
+    if active[i] == 0 or status_out[i] != 0:
+        return
+    r1 = r_in[i]
+    v1 = v_in[i]
+    start = kepler_propagate(mu, r1, v1, -dt)
+    low = r1
+    if start.ok == 1 and wp.length(start.r) < wp.length(r1):
+        low = start.r
+    height = wp.length(low) - surface_radius(low, radius_equator, flattening)
+    if start.ok == 1 and arc_passes_periapsis(mu, start.r, start.v, r1, v1, dt) == 1:
+        hv = wp.cross(r1, v1)
+        p = wp.dot(hv, hv) / mu
+        e_vec = ((wp.dot(v1, v1) - mu / wp.length(r1)) * r1 - wp.dot(r1, v1) * v1) / mu
+        ecc = wp.length(e_vec)
+        r_p = p / (wp.float64(1.0) + ecc)
+        surface = radius_equator  # a circle's direction of periapsis is undefined: the equator is lowest
+        if ecc > wp.float64(1e-10):
+            surface = surface_radius(e_vec, radius_equator, flattening)
+        height = wp.min(height, r_p - surface)
+    if height < altitude_min:
+        status_out[i] = STATUS_MEETS_SURFACE

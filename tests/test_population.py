@@ -35,7 +35,7 @@ def test_add_many_from_arrays_matches_single_adds(device):
     n = 100_000
     rng = np.random.default_rng(1)
     r, v = rng.normal(size=(n, 3)) * 7e6, rng.normal(size=(n, 3)) * 7e3
-    sim = Simulation(device=device, capacity=16)
+    sim = Simulation(device=device, capacity=16, min_altitude=None)  # random states, many inside the Earth
     sl = sim.add_many(body, r=r, v=v)
     assert (sl.start, sl.stop) == (0, n)
     state = sim.state()
@@ -48,7 +48,7 @@ def test_add_many_from_arrays_matches_single_adds(device):
 def test_mixed_bodies_bulk_add(device):
     bodies = [Body("a", 1.0, shape=Sphere(0.2)), Body("b", 5.0, shape=Box(1.0, 2.0, 3.0))]
     sim = Simulation(device=device)
-    sim.add_many(bodies, r=[[7e6, 0, 0], [0, 7e6, 0]], v=[[0, 7e3, 0], [-7e3, 0, 0]])
+    sim.add_many(bodies, r=[[7e6, 0, 0], [0, 7e6, 0]], v=[[0, 7.6e3, 0], [-7.6e3, 0, 0]])
     assert np.array_equal(sim.population.numpy("obj_mass"), [1.0, 5.0])
     assert np.array_equal(sim.population.numpy("obj_shape_id"), [bodies[0].shape_id, bodies[1].shape_id])
     with pytest.raises(ValueError, match="bodies"):
@@ -59,7 +59,7 @@ def test_fall_through_the_centre_is_reported_with_the_partial_trajectory(device)
     # exact="off": a radial fall is a degenerate Kepler orbit; the integrator must detect the singularity
     sim = Simulation("ECI", GravityModel.point_mass(), device=device, attitude=False, exact="off")
     sim.add(Body("ok", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 7.546e3, 0])
-    sim.add(Body("faller", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 0, 0])
+    sim.add(Body("faller", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 0, 0], suborbital=True)
     with pytest.raises(SimulationError, match="faller") as info:
         sim.run(3600.0, record_every=300.0)
     partial = info.value.partial
@@ -72,7 +72,7 @@ def test_update_rows_and_deactivate_touch_only_the_named_objects(device):
     sim = Simulation(device=device, attitude=False, exact="off")
     body = Body("b", 2.0, shape=Sphere(0.3))
     r = np.array([[7e6, 0, 0], [0, 7e6, 0], [0, 0, 7e6]], dtype=float)
-    v = np.array([[0, 7.5e3, 0], [-7.5e3, 0, 0], [7.5e3, 0, 0]], dtype=float)
+    v = np.array([[0, 7.6e3, 0], [-7.6e3, 0, 0], [7.6e3, 0, 0]], dtype=float)
     sim.add_many(body, r=r, v=v)
     pop = sim.population
     pop.update_rows("obj_mass", [2], [5.0])
@@ -81,7 +81,8 @@ def test_update_rows_and_deactivate_touch_only_the_named_objects(device):
     assert np.array_equal(pop.numpy("obj_v")[0], [0.0, 7.6e3, 0.0])
     pop.deactivate([1])
     traj = sim.run(600.0)
-    assert np.array_equal(traj.position[-1, 1], r[1])  # removed: kept where it was, not propagated
+    assert np.all(np.isnan(traj.position[-1, 1]))  # removed: reported as NaN, not as a current state
+    assert np.array_equal(pop.numpy("obj_r")[1], r[1])  # and kept where it was on the device, not propagated
     assert not traj.active[-1, 1] and traj.active[-1, 0]
     assert not np.array_equal(traj.position[-1, 0], r[0])
     with pytest.raises(IndexError, match="rows"):

@@ -15,7 +15,10 @@ J2_EGM2008 = 1.082626173852223e-03  # unnormalised J2 of EGM2008 (tide-free), as
 
 
 def two_body_sim(device, *, attitude=False, e=0.1, a=7000e3, exact="off"):
-    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=attitude, exact=exact)
+    # a textbook orbit whose periapsis (6300 km) lies inside the Earth: a test of the mathematics, so the
+    # surface check is off (min_altitude=None)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=attitude, exact=exact,
+                     min_altitude=None)
     r, v = elements_to_state(a, e, 0.5, 0.3, 0.2, 0.0)
     sim.add(SAT, r=r, v=v)
     return sim, 2 * np.pi * np.sqrt(a**3 / MU)
@@ -190,7 +193,7 @@ def test_exact_propagators_are_used_where_they_apply(device):
     torque_free = pytest.importorskip("avid_warp.torque_free")
     inertia = np.array([2.0, 3.0, 5.0])
     body = Body("tumbler", 10.0, shape=Sphere(0.5), inertia=inertia)
-    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, min_altitude=None)  # periapsis 4900 km
     r, v = elements_to_state(7000e3, 0.3, 0.5, 0.1, 0.2, 0.3)
     w0 = np.array([3.0, -1.0, 2.0])  # a fast tumbler: ~0.6 s spin period
     sim.add(body, r=r, v=v, omega=w0)
@@ -205,7 +208,7 @@ def test_exact_propagators_are_used_where_they_apply(device):
     # with J2 the orbit needs the integrator, but the tumbling no longer sets its steps
     steps = {}
     for w in (np.zeros(3), w0):
-        other = Simulation("ECI", GravityModel.zonal(2), device=device)
+        other = Simulation("ECI", GravityModel.zonal(2), device=device, min_altitude=None)
         other.add(body, r=r, v=v, omega=w)
         out = other.run(86400.0, rtol=1e-11)
         steps[np.any(w != 0)] = int(out.steps[0])
