@@ -21,6 +21,7 @@ _EXPORTS = {
     "Earth": "frames",
     "GravityModel": "gravity",
     "Simulation": "sim",
+    "SimulationError": "sim",
     "Population": "population",
     "ForceTerm": "forces",
     "lambert": "lambert",

@@ -17,6 +17,9 @@ from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_in
 from .population import STATE_FIELDS, Population
 from .validation import as_float_array, positive
 
+RK4_MAX_TURN = 0.5
+"""Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts (attitude error per step
+about its 5th power / 120: 3e-4 rad at the limit)."""
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
 
@@ -486,6 +489,7 @@ class Simulation:
             n_sub = interval / integ.dt
             if abs(n_sub - round(n_sub)) > 1e-9 * n_sub:
                 raise ValueError(f"record_every ({interval} s) must be a whole multiple of the RK4 dt ({integ.dt} s)")
+            self._check_rk4_turn(integ.dt)
         if backprop_check is not None:
             backprop_check = positive(backprop_check, "backprop_check")
             if not isinstance(integ, DOP853):
@@ -521,6 +525,20 @@ class Simulation:
         finally:
             self._close_sinks(opened, complete)
         return traj
+
+    def _check_rk4_turn(self, dt):
+        """ValueError when a fixed RK4 step turns a body by more than RK4_MAX_TURN: Euler's equations are
+        quadratic in omega, and past that the result is finite but wrong (a 3 rad/s tumble at dt = 1 s
+        collapses to a pure spin), with nothing to tell the user."""
+        pop = self.population
+        if not self.attitude or pop.obj_count == 0:
+            return
+        rate = np.linalg.norm(pop.numpy("obj_w"), axis=1) * (pop.numpy("obj_active") != 0)
+        worst = int(np.argmax(rate))
+        if rate[worst] * dt > RK4_MAX_TURN:
+            raise ValueError(f"RK4 dt = {dt:g} s turns {pop.name(worst)!r} ({rate[worst]:.3g} rad/s) by "
+                             f"{rate[worst] * dt:.3g} rad per step; accuracy needs <= {RK4_MAX_TURN} rad: use dt <= "
+                             f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
 
     def _check_before_run(self):
         """Checks of the events and the initial overlaps that need the whole population (before any

@@ -202,3 +202,12 @@ def test_rk4_pieces_are_whole_steps(device):
     traj = leo_sim(device).run(600.0, integrator="rk4", dt=7.5, progress_every=100.0, sinks=[sink])
     assert sink.progress_t == pytest.approx([97.5 * k for k in range(1, 7)])  # 13 steps of 7.5 s a piece
     assert traj.steps[0] == 80
+
+
+def test_rk4_step_too_long_for_a_tumbler_is_refused(device):
+    sim = Simulation("ECI", GravityModel.zonal(2), device=device)
+    sim.add(Body("box", 100.0, shape=Sphere(0.5), inertia=[108.3, 83.3, 41.7]), r=[R_CIRC, 0, 0], v=[0, V_CIRC, 0],
+            omega=[3.0, 1.0, 0.5])
+    with pytest.raises(ValueError, match=r"RK4 dt = 1 s turns 'box' \(3.2 rad/s\) by 3.2 rad per step"):
+        sim.run(60.0, integrator="rk4", dt=1.0)
+    sim.run(1.0, integrator="rk4", dt=0.1)  # 0.32 rad a step: accepted
