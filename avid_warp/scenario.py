@@ -15,6 +15,9 @@ Layout (every table optional except ``duration`` and at least one body or popula
     duration = 5400.0                   # [s], non-zero (negative: backwards)
     attitude = true                     # 6DOF (false: 3DOF, attitudes held)
     seed = 0                            # every random draw derives from it (int >= 0)
+    min_altitude = 0.0                  # [m] geodetic (WGS84), >= -6356752 m; false: no check. A body or
+                                        # population row below it, or on an orbit reaching below it
+                                        # (unless suborbital = true), is refused
 
     [earth]      rotating = true, omega = 7.292115e-5 [rad/s]
     [gravity]    kind = "point" | "zonal" | "harmonics" | "uniform"; degree, order, model ("EGM2008",
@@ -26,16 +29,19 @@ Layout (every table optional except ``duration`` and at least one body or popula
     [collisions] enabled, interval [s], margin [m], mode ("collide", "conjunction"), cascade (bool),
                  cascade_lc_min [m],
                  conjunction_threshold [m], energy_loss [0, 1]
+    [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
+                 (default: no re-entry check); event draws are seeded from ``seed``
     [output]     path (.h5, relative to the working directory), record_every [s], frame (ECI, ECF, LLA,
                  SPH, CYL, SPH_ECI, CYL_ECI), usd (.usd/.usda/.usdc), chunk_times, compression
 
     [[bodies]]   name, mass [kg], shape = {kind = "sphere", radius = 1.0} (kinds and keys in
                  ``SHAPE_KEYS``; kind = "mesh" takes file = path relative to the scenario file),
                  inertia (3 principal moments or a 3x3 tensor [kg m^2]), surface_points [[x, y, z], ...],
-                 state = {...}, quaternion = [x, y, z, w] (body -> simulation frame), omega_body [rad/s]
+                 state = {...}, quaternion = [x, y, z, w] (body -> simulation frame), omega_body [rad/s],
+                 suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry)
 
     [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
-                 omega_sigma [rad/s] (normal body rates per axis), random_attitude,
+                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital,
                  generator = {kind = "cloud", parent = {state}, sigma_position [m], sigma_velocity [m/s]}
                            | {kind = "shell", alt_min [m], alt_max [m], ecc_max}
                            | {kind = "file", file = "x.npz" | "x.csv", system = "ECI"}
@@ -49,8 +55,14 @@ ones), or "KEPLER" with a [m], e [0, 1), i, raan, argp, nu [rad] (or ``_deg``) a
 Population files: .npz with arrays ``position`` and ``velocity`` (N, 3) and optional ``quaternion``
 (N, 4), ``omega_body`` (N, 3); or .csv with a header naming the columns x, y, z, vx, vy, vz and
 optionally qx, qy, qz, qw, wx, wy, wz. Values in SI in the generator's ``system``.
+
+Checked before any array of a population is generated: that every object fits in memory
+(``avid_warp.population.check_memory``, on the device given to ``load_scenario``, else the default
+one). Checked once the states exist: ``min_altitude`` and ``suborbital`` (``avid_warp.surface``, the
+test ``Simulation.add`` applies), so an underground body fails at validation naming its key.
 """
 
+import contextlib
 from dataclasses import dataclass
 import datetime as _dt
 import os
@@ -65,7 +77,7 @@ from .scenario_schema import (ScenarioError, ScenarioTypeError, _Context, _Table
                               parse_override)
 
 __all__ = ["Scenario", "ScenarioError", "BodySpec", "PopulationSpec", "IntegratorSpec", "CollisionSpec",
-           "OutputSpec", "load_scenario", "loads_scenario", "apply_overrides", "parse_override", "SHAPE_KEYS",
+           "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario", "apply_overrides", "parse_override", "SHAPE_KEYS",
            "OUTPUT_SYSTEMS"]
 
 SHAPE_KEYS = {"sphere": ("radius",), "ellipsoid": ("a", "b", "c"), "cylinder": ("radius", "length"),
@@ -85,7 +97,8 @@ class BodySpec:
     """A named body and its initial state in the simulation frame.
 
     body: ``avid_warp.Body``; r [m], v [m/s] (3,); quaternion (4,) body -> frame (x, y, z, w);
-    omega_body (3,) [rad/s] body axes; system: the coordinate system the state was given in.
+    omega_body (3,) [rad/s] body axes; system: the coordinate system the state was given in;
+    suborbital: its orbit may meet the Earth (``Simulation.add(suborbital=True)``).
     """
 
     body: object
@@ -94,12 +107,14 @@ class BodySpec:
     quaternion: np.ndarray
     omega_body: np.ndarray
     system: str
+    suborbital: bool = False
 
 
 @dataclass(frozen=True, eq=False)
 class PopulationSpec:
     """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, quaternion (N, 4)
-    body -> frame, omega_body (N, 3) [rad/s]; generator: "cloud", "shell" or "file"."""
+    body -> frame, omega_body (N, 3) [rad/s]; generator: "cloud", "shell" or "file"; suborbital: orbits
+    may meet the Earth (``Simulation.add_many(suborbital=True)``)."""
 
     name: str
     body: object
@@ -108,6 +123,7 @@ class PopulationSpec:
     v: np.ndarray
     quaternion: np.ndarray
     omega_body: np.ndarray
+    suborbital: bool = False
 
     @property
     def count(self):
@@ -160,6 +176,19 @@ class CollisionSpec:
 
 
 @dataclass(frozen=True)
+class EventsSpec:
+    """Event-layer settings: ``reentry_altitude`` [m] over WGS84 (None: no re-entry removal)."""
+
+    reentry_altitude: float = None
+
+    def event_layer(self, seed):
+        """An ``avid_warp.events.EventLayer`` with these settings, its draws seeded from ``seed``."""
+        from .events import EventLayer
+
+        return EventLayer(seed=seed, reentry_altitude=self.reentry_altitude)
+
+
+@dataclass(frozen=True)
 class OutputSpec:
     """Outputs: HDF5 ``path``, ``record_every`` [s], recorder ``frame`` (system), optional ``usd`` path,
     ``chunk_times`` and ``compression`` of the recorder."""
@@ -179,7 +208,8 @@ class Scenario:
     source: file path (or "<string>"); text: the TOML text; overrides: the ``key=value`` strings applied;
     epoch: UTC datetime or None; earth: ``Earth``; gravity: ``GravityModel``; frame: "ECI"/"ECF";
     duration [s]; attitude: 6DOF; seed; integrator, collisions, output: the specs above; bodies,
-    populations: tuples of ``BodySpec`` / ``PopulationSpec``.
+    populations: tuples of ``BodySpec`` / ``PopulationSpec``; min_altitude [m] over WGS84 (None: no
+    check); events: ``EventsSpec``.
     """
 
     source: str
@@ -198,6 +228,8 @@ class Scenario:
     output: OutputSpec
     bodies: tuple
     populations: tuple
+    min_altitude: float = 0.0
+    events: EventsSpec = EventsSpec()
 
     @property
     def obj_count(self):
@@ -213,7 +245,8 @@ class Scenario:
         return f"{self.text.rstrip()}\n\n# command-line overrides, applied before validation:\n{lines}"
 
     def build(self, device=None):
-        """A ``Simulation`` holding every body and population of the scenario, on ``device``."""
+        """A ``Simulation`` holding every body and population of the scenario, on ``device``; an error of
+        ``Simulation.add`` / ``add_many`` becomes a ``ScenarioError`` naming the body or population."""
         from .sim import Simulation
 
         kwargs = {}
@@ -222,12 +255,27 @@ class Scenario:
         integ = self.integrator
         sim = Simulation(self.frame, self.gravity, earth=self.earth, device=device, attitude=self.attitude,
                          capacity=max(self.obj_count, 1), rotation=integ.rotation, exact=integ.exact,
-                         rotation_substep=integ.rotation_substep, **kwargs)
-        for spec in self.bodies:
-            sim.add(spec.body, r=spec.r, v=spec.v, q=spec.quaternion, omega=spec.omega_body)
-        for pop in self.populations:
-            sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.quaternion, omega=pop.omega_body, name=pop.name)
+                         rotation_substep=integ.rotation_substep, min_altitude=self.min_altitude,
+                         events=self.events.event_layer(self.seed), **kwargs)
+        for i, spec in enumerate(self.bodies):
+            with self._naming(f"bodies[{i}]", spec.body.name):
+                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.quaternion, omega=spec.omega_body,
+                        suborbital=spec.suborbital)
+        for i, pop in enumerate(self.populations):
+            with self._naming(f"populations[{i}]", pop.name):
+                sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.quaternion, omega=pop.omega_body, name=pop.name,
+                             suborbital=pop.suborbital)
         return sim
+
+    @contextlib.contextmanager
+    def _naming(self, key, name):
+        """Re-raise a ValueError/TypeError of adding ``name`` as a ScenarioError at ``key``."""
+        try:
+            yield
+        except ScenarioError:
+            raise
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(self.source, key, f"{name!r} could not be added: {exc}") from exc
 
     def run_kwargs(self):
         """Keyword arguments of ``Simulation.run`` (duration included)."""
@@ -244,8 +292,9 @@ class Scenario:
 # loading
 
 
-def load_scenario(path, overrides=None):
-    """Read, override and validate the scenario file ``path``; returns a ``Scenario``."""
+def load_scenario(path, overrides=None, *, device=None):
+    """Read, override and validate the scenario file ``path``; returns a ``Scenario``. ``device`` (Warp
+    device name, default: the one ``build`` picks) is the one the populations' memory is checked for."""
     if not isinstance(path, (str, os.PathLike)):
         raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
     path = os.fspath(path)
@@ -253,7 +302,8 @@ def load_scenario(path, overrides=None):
         raise ScenarioError(path, "", "scenario file not found")
     with open(path, encoding="utf-8") as fh:
         text = fh.read()
-    return loads_scenario(text, source=path, base_dir=os.path.dirname(os.path.abspath(path)), overrides=overrides)
+    return loads_scenario(text, source=path, base_dir=os.path.dirname(os.path.abspath(path)), overrides=overrides,
+                          device=device)
 
 
 def timing_overrides(duration=None, record_every=None):
@@ -277,8 +327,9 @@ def recorder_sinks(scenario, out):
     return [Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text)]
 
 
-def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None):
-    """Validate scenario ``text`` (TOML); file paths in it are relative to ``base_dir``."""
+def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, device=None):
+    """Validate scenario ``text`` (TOML); file paths in it are relative to ``base_dir``; ``device`` as in
+    ``load_scenario``."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -293,13 +344,14 @@ def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None):
             if isinstance(exc, ScenarioError):
                 raise
             raise ScenarioError(source, "", str(exc)) from exc
-    ctx = _Context(source, base_dir)
+    ctx = _Context(source, base_dir, device=device)
     return _scenario(_Table(data, "", ctx), text, items)
 
 
 def _scenario(root, text, overrides):
     # imported here: the section parsers build the specs above, so they import this module
-    from .scenario_sections import _body, _collisions, _earth, _gravity, _integrator, _output, _population
+    from .scenario_sections import (_body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude,
+                                    _output, _population)
 
     ctx = root.ctx
     default_name = os.path.splitext(os.path.basename(ctx.source))[0] if not ctx.source.startswith("<") else "scenario"
@@ -312,24 +364,31 @@ def _scenario(root, text, overrides):
     if duration == 0.0:
         root.fail("duration", "must be non-zero [s] (negative integrates backwards)")
     attitude = root.boolean("attitude", True)
+    ctx.min_altitude = _min_altitude(root)
     ctx.earth = _earth(root.table("earth", {}), epoch)
     gravity = _gravity(root.table("gravity", {}))
     ctx.mu = gravity.mu if gravity.mu > 0.0 else EGM2008_GM
+    ctx.orbit_mu = None if gravity.kind == "uniform" else gravity.mu  # a uniform field has no orbit
     forces = root.table("forces", {})
     for key in sorted(forces.data):  # reserved: no term beyond gravity (and its gradient torque) exists yet
         forces.fail(key, "unknown force term: the built-in terms are gravity ([gravity]) and its gradient "
                          "torque (gravity.gradient_torque); other terms cannot be named in a scenario yet")
     integ = _integrator(root.table("integrator", {}))
     collisions = _collisions(root.table("collisions", {}))
+    events = _events(root.table("events", {}))
     output = _output(root.table("output", {}), duration, integ, ctx, name)
     bodies = tuple(_body(t) for t in root.tables("bodies"))
-    populations = tuple(_population(t, seed, i) for i, t in enumerate(root.tables("populations")))
+    populations = []
+    for i, table in enumerate(root.tables("populations")):
+        before = len(bodies) + sum(p.count for p in populations)
+        populations.append(_population(table, seed, i, before))
+    populations = tuple(populations)
     root.finish()
     if not bodies and not populations:
         root.fail("", "needs at least one [[bodies]] or [[populations]] entry")
     _unique_names(root, bodies, populations)
     return Scenario(ctx.source, text, overrides, name, epoch, ctx.frame, ctx.earth, gravity, duration, attitude,
-                    seed, integ, collisions, output, bodies, populations)
+                    seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events)
 
 
 def _unique_names(root, bodies, populations):

@@ -208,11 +208,17 @@ def _is_numeric_nest(value):
 
 @dataclass
 class _Context:
+    """What the section parsers share: the file, the simulation frame, Earth, gravity's GM (``orbit_mu``:
+    None for a uniform field, which has no orbit), the minimum altitude and the device of the memory check."""
+
     source: str
     base_dir: str
     frame: str = "ECI"
     earth: Earth = None
     mu: float = EGM2008_GM
+    orbit_mu: float = EGM2008_GM
+    min_altitude: float = 0.0
+    device: object = None
 
 
 # ---------------------------------------------------------------------------------------------

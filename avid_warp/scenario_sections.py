@@ -10,14 +10,54 @@ import os
 
 import numpy as np
 
-from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_A
+from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
 from .frames import Earth, earth_rotation_angle
-from .scenario import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, IntegratorSpec, OutputSpec,
+from .scenario import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec, OutputSpec,
                        PopulationSpec)
-from .scenario_schema import _REQUIRED
+from .scenario_schema import _REQUIRED, _range_text
 
 # angular components of each coordinate system's position (for the `_deg` keys)
 _ANGLES = {"SPH": (1, 2), "CYL": (1,), "RAE": (1, 2), "LLA": (0, 1)}
+
+
+def _min_altitude(root):
+    """``min_altitude`` [m]: a number >= -WGS84_B (the Earth's centre is the lowest geodetic altitude) or
+    false (no check); default 0 m, the ellipsoid."""
+    what = f"a number [m]{_range_text(-WGS84_B, None, False, 'm')} or false (no check)"
+    value = root.raw("min_altitude", 0.0)
+    if value is False:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        root.fail("min_altitude", f"must be {what}, got {value!r}", True)
+    if not math.isfinite(value):
+        root.fail("min_altitude", f"must be finite: {what}, got {value!r}")
+    if value < -WGS84_B:
+        root.fail("min_altitude", f"must be {what}, got {value!r}")
+    return float(value)
+
+
+def _surface(table, key, r, v, suborbital, names):
+    """ScenarioError at ``key`` when a state is below the minimum altitude or (unless ``suborbital``) on an
+    orbit that reaches below it: the test ``Simulation.add`` applies, run here so the run never starts."""
+    from .surface import check_states
+
+    ctx = table.ctx
+    options = {"frame": ctx.frame, "earth_omega": float(ctx.earth.omega), "mu": ctx.orbit_mu,
+               "min_altitude": ctx.min_altitude, "names": names}
+    try:  # positions first (no opt-in helps there), then the orbits, each with its own scenario hint
+        check_states(r, v, suborbital=True, **options)
+    except ValueError as exc:
+        table.fail(key, f"{exc} (in the scenario: the top-level min_altitude [m], false for no check)")
+    try:
+        check_states(r, v, suborbital=suborbital, **options)
+    except ValueError as exc:
+        table.fail(key, f"{exc} (in the scenario: suborbital = true in {table.path})")
+
+
+def _events(table):
+    spec = EventsSpec(reentry_altitude=table.number("reentry_altitude", None, lo=0.0, unit="m"))
+    table.finish()
+    return spec
 
 
 def _earth(table, epoch):
@@ -198,8 +238,10 @@ def _body(table):
     r, v, system = _state(table.table("state"))
     q = _quaternion(table, "quaternion", (4,))
     w = _rates(table, "omega_body", (3,))
+    suborbital = table.boolean("suborbital", False)
     table.finish()
-    return BodySpec(body, r, v, q, w, system)
+    _surface(table, "state", r[None], v[None], suborbital, lambda i: name)
+    return BodySpec(body, r, v, q, w, system, suborbital)
 
 
 def _quaternion(table, name, shape):
@@ -291,8 +333,6 @@ def _kepler(table):
     e = table.number("e", lo=0.0)
     if e >= 1.0:
         table.fail("e", f"must be in [0, 1) (elliptic orbits), got {e!r}")
-    if a * (1.0 - e) < 0.9 * WGS84_A:
-        table.fail("a", f"gives a perigee radius a (1 - e) = {a * (1 - e):.6g} m inside the Earth")
     inc = table.angle("i", lo=0.0, hi=math.pi)
     raan, argp, nu = (table.angle(k) for k in ("raan", "argp", "nu"))
     mu = table.number("mu", table.ctx.mu, lo=0.0, lo_open=True, unit="m^3/s^2")
@@ -304,16 +344,20 @@ def _kepler(table):
 # populations
 
 
-def _population(table, seed, index):
+def _population(table, seed, index, before):
+    """The population of ``table`` (``before``: objects listed ahead of it, for the memory check)."""
     ctx = table.ctx
     name = table.string("name")
     body = _make_body(table, name)
     pop_seed = table.integer("seed", None, lo=0)
     entropy = [seed, index] if pop_seed is None else [pop_seed]
+    suborbital = table.boolean("suborbital", False)
     gen = table.table("generator")
     kind = gen.string("kind", choices=("cloud", "shell", "file"))
     count_needed = kind != "file"
     count = table.integer("count", _REQUIRED if count_needed else None, lo=1)
+    if count is not None:
+        _check_memory(table, "count", before + count, before)  # before any array of it is generated
     extra = {}
     if kind == "cloud":
         r, v = _cloud(gen, count, np.random.default_rng(entropy + [0]))
@@ -327,6 +371,8 @@ def _population(table, seed, index):
                 table.fail("count", f"must be <= the {r.shape[0]} rows of {gen.data['file']!r}, got {count}")
             r, v = r[:count], v[:count]
             extra = {k: a[:count] for k, a in extra.items()}
+        else:
+            _check_memory(gen, "file", before + r.shape[0], before)
         try:
             r, v = _to_frame(r, v, system, ctx)
         except (ValueError, TypeError) as exc:
@@ -335,7 +381,22 @@ def _population(table, seed, index):
     n = r.shape[0]
     q, w = _population_attitudes(table, n, extra, np.random.default_rng(entropy + [1]))
     table.finish()
-    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(w))
+    _surface(table, "generator", r, v, suborbital, lambda i: f"{name}_{i}" if n > 1 else name)
+    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(w), suborbital)
+
+
+def _check_memory(table, key, n_total, before):
+    """ScenarioError at ``key``, with the numbers, when ``n_total`` objects will not fit in memory on the
+    scenario's device (``avid_warp.population.check_memory``)."""
+    from .device import pick_device
+    from .population import check_memory
+
+    device = pick_device(table.ctx.device)  # a bad device name is its own error, not a memory one
+    try:
+        check_memory(n_total, device=device, what="the scenario's objects")
+    except ValueError as exc:
+        listed = f" ({before} listed before this population)" if before else ""
+        table.fail(key, f"too many objects{listed}: {exc}")
 
 
 def _frozen(arr):

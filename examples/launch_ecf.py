@@ -23,6 +23,7 @@ SITE_DEG = (28.5729, -80.6490, 3.0)
 
 def _spread(n):
     return [{"name": "vehicles", "count": n, "mass": 25000.0, "shape": {"kind": "cone", "radius": 1.8, "height": 14.0},
+             "suborbital": True,
              "generator": {"kind": "cloud", "sigma_position": 0.0, "sigma_velocity": 20.0,
                            "parent": {"system": "ENU", "site_deg": list(SITE_DEG), "position": [0.0, 0.0, 0.0],
                                       "velocity": [150.0, 60.0, 900.0]}}}]

@@ -37,7 +37,7 @@ def run(duration=300.0, *, t_sep=60.0, device=None, seed=11, record_every=10.0):
     r0 = np.array([6678e3, 0.0, 0.0])
     v0 = np.array([1500.0, 6500.0, 1500.0])
     q0 = np.array([0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)])  # nose (body z) along ECI x
-    index = sim.add(parent, r=r0, v=v0, q=q0, omega=[0.0, 0.01, 0.0])
+    index = sim.add(parent, r=r0, v=v0, q=q0, omega=[0.0, 0.01, 0.0], suborbital=True)  # a ballistic arc
     events.schedule(t_sep, "separation", [index], children=children, impulses=push, random_impulses=jitter)
     traj = sim.run(duration, record_every=record_every)
     return sim, traj

@@ -36,7 +36,7 @@ EXAMPLE_TESTS = {
 EXAMPLE_MAIN_ARGS = {
     "cascade": ["--n", "20", "--hours", "0.05", "--margin", "1000", "--device", "cpu"],
     "debris_field": ["--n", "10", "--duration", "240", "--device", "cpu"],
-    "launch_ecf": ["--duration", "10", "--device", "cpu"],
+    "launch_ecf": ["--n", "3", "--duration", "10", "--device", "cpu"],
     "leo_debris": ["--n", "10", "--hours", "0.05", "--device", "cpu"],
     "missile_separation": ["--duration", "80", "--device", "cpu"],
     "tumbling_rocket_body": ["--duration", "120", "--device", "cpu"],

@@ -250,6 +250,7 @@ def test_ctrl_c_keeps_the_rows_so_far(tmp_path, monkeypatch, capsys):
 
 
 def one_body(state, frame="ECF", extra=""):
+    """One body with ``state``; sub-orbital, as most of these states are points fixed to the ground."""
     return f"""
 frame = "{frame}"
 epoch = 2024-03-20T12:00:00Z
@@ -260,6 +261,7 @@ name = "b"
 mass = 1.0
 shape = {{kind = "sphere", radius = 1.0}}
 state = {state}
+suborbital = true
 """
 
 
@@ -341,6 +343,7 @@ name = "p"
 mass = 1.0
 shape = {kind = "sphere", radius = 0.1}
 generator = {kind = "file", file = "pop.csv", system = "LLA"}
+suborbital = true
 """
     pop = load_scenario(write(tmp_path, text)).populations[0]
     np.testing.assert_allclose(pop.r[1], pymap3d.geodetic2ecef(-0.3, 1.0, 6e5, deg=False), atol=1e-6)
