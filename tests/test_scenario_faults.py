@@ -216,3 +216,19 @@ def test_cli_refuses_a_huge_population_with_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "populations[0].count:" in err and "GiB" in err and "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+@pytest.mark.xfail(strict=True, reason="avid_warp/run_cli.py run_main does not catch a ScenarioError raised by "
+                                       "Scenario.build yet (traceback instead of exit 2); remove this mark with the fix")
+def test_cli_reports_an_error_of_build_with_exit_2(tmp_path, monkeypatch, capsys):
+    from avid_warp.sim import Simulation
+
+    def failing(self, bodies, **kwargs):
+        raise ValueError("refused for a test")
+
+    monkeypatch.setattr(Simulation, "add_many", failing)
+    path = tmp_path / "s.toml"
+    path.write_text(scenario_text())
+    assert run_cli_main([str(path), "--device", "cpu", "--out", str(tmp_path / "x.h5"), "--no-progress"]) == 2
+    assert "bodies[0]: 'sat' could not be added: refused for a test" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
