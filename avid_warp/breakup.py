@@ -47,6 +47,7 @@ Bookkeeping (the SBM conserves neither mass nor momentum; this module closes bot
 
 from dataclasses import dataclass
 import math
+import sys
 
 import numpy as np
 
@@ -74,6 +75,21 @@ DEFAULT_DENSITY = 2700.0
 KINDS = ("spacecraft", "rocket_body")
 
 _PLACE_REL, _PLACE_ABS = 1e-6, 1e-6  # clearance added to every sum of bounding radii [-], [m]
+
+PLACE_ALL_PAIRS_MAX = 2048
+"""Break-ups of up to this many objects per parent are placed by all-pairs NumPy work (no kernel)."""
+
+PLACE_CHUNK = 16384
+"""Objects placed per kernel launch of the grid placement (progress is reported between launches)."""
+
+PROGRESS_MIN_FRAGMENTS = 100_000
+"""Break-ups of at least this many fragments report their placement on stderr by default."""
+
+PLACE_STATS = {}
+"""Work of the last grid placement: spheres, jumps (moves along a ray), visits (placed spheres tested)."""
+
+MAX_FRAGMENTS = 1_000_000
+"""Default bound on the expected fragment count of one break-up (``max_fragments``)."""
 
 
 # ----------------------------------------------------------------------- the model's formulas
@@ -229,12 +245,26 @@ def _random_unit(rng, n):
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _place(centre, dirs, rho0, radii):
+def _place(centre, dirs, rho0, radii, progress=None, offset=0, total=None):
     """Positions (n, 3) along rays centre + rho dirs, rho >= rho0, with no two bounding spheres overlapping.
 
     Inserted in the given order: each takes the first rho >= rho0 outside every sphere placed before
-    (the forbidden rho of a sphere is an interval from a ray-sphere intersection). O(n^2) vector work.
+    (the forbidden rho of a sphere is an interval from a ray-sphere intersection). Up to
+    ``PLACE_ALL_PAIRS_MAX`` spheres by all-pairs NumPy work; above, by the hash-grid kernel (same rule,
+    work near-linear in n). progress: None or callable(done, total), called as the grid placement goes
+    (``offset`` spheres of the break-up were placed before these, ``total`` in all).
     """
+    if len(radii) <= PLACE_ALL_PAIRS_MAX:
+        out = _place_all_pairs(centre, dirs, rho0, radii)
+    else:
+        out = centre + _place_grid(dirs, rho0, radii, progress, offset, total)
+    if progress is not None:
+        progress(offset + len(radii), total if total is not None else offset + len(radii))
+    return out
+
+
+def _place_all_pairs(centre, dirs, rho0, radii):
+    """``_place`` by all-pairs vector work, O(n^2) (the reference for the grid placement)."""
     n = len(radii)
     pos_all = np.empty((n, 3))
     rad_all = np.empty(n)
@@ -258,6 +288,61 @@ def _place(centre, dirs, rho0, radii):
         pos_all[k] = centre + rho * e
         rad_all[k] = b
     return pos_all
+
+
+def _place_grid(dirs, rho0, radii, progress, offset, total):
+    """``_place`` about the origin by ``kernels.broadphase.place_on_rays`` on the CPU: placed spheres are
+    hashed by size level (radii within a factor 2 share a grid), so each query visits a few cells."""
+    from .device import init_warp
+    from .kernels import broadphase as kb
+
+    wp = init_warp()
+    dev = wp.get_device("cpu")
+    n = len(radii)
+    rest = radii[1:]  # sphere 0 (the remnant, whatever its size) is tested directly by the kernel
+    level = np.zeros(n, dtype=np.int32)
+    level[1:] = np.floor(np.log2(rest / rest.min())).astype(np.int32)
+    n_levels = int(level.max()) + 1
+    rmax = np.zeros(n_levels)
+    np.maximum.at(rmax, level[1:], rest)
+    cell = np.where(rmax > 0.0, 2.0 * (2.0 * rmax * (1.0 + _PLACE_REL) + _PLACE_ABS), 1.0)
+    table = 1 << max(10, (2 * n - 1).bit_length())
+    f64 = lambda x: wp.array(np.ascontiguousarray(x, dtype=np.float64), dtype=wp.float64, device=dev)  # noqa: E731
+    args = [wp.array(np.ascontiguousarray(dirs, dtype=np.float64), dtype=wp.vec3d, device=dev), f64(rho0),
+            f64(radii), wp.array(level, dtype=wp.int32, device=dev), f64(cell), f64(rmax), n_levels, _PLACE_REL,
+            _PLACE_ABS, table - 1]
+    state = [wp.zeros(n_levels, dtype=wp.int32, device=dev), wp.full(table, -1, dtype=wp.int32, device=dev),
+             wp.full(n, -1, dtype=wp.int32, device=dev), wp.zeros(n, dtype=wp.vec3d, device=dev),
+             wp.zeros(2, dtype=wp.int64, device=dev)]
+    for k0 in range(0, n, PLACE_CHUNK):
+        k1 = min(n, k0 + PLACE_CHUNK)
+        wp.launch(kb.place_on_rays, dim=1, inputs=args + [k0, k1] + state, device=dev)
+        if progress is not None and k1 < n:
+            progress(offset + k1, total if total is not None else n)
+    jumps, visits = (int(x) for x in state[4].numpy())
+    PLACE_STATS.update(spheres=n, jumps=jumps, visits=visits)
+    return state[3].numpy().copy()
+
+
+def _progress_reporter(progress, total):
+    """None or callable(done, total) from the ``progress`` argument (None: stderr from
+    ``PROGRESS_MIN_FRAGMENTS`` fragments on; True: stderr; False: silent; or a callable)."""
+    if progress is None:
+        progress = total >= PROGRESS_MIN_FRAGMENTS
+    if callable(progress) and not isinstance(progress, bool):
+        return progress
+    if not isinstance(progress, (bool, np.bool_)):
+        raise TypeError(f"progress must be None, True, False or a callable(done, total), got {progress!r}")
+    if not progress:
+        return None
+
+    def to_stderr(done, total):
+        sys.stderr.write(f"\rbreak-up: {done:,} of {total:,} fragments placed")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return to_stderr
 
 
 # ----------------------------------------------------------------------- result
@@ -469,15 +554,19 @@ def _group_velocities(g, o, d, rot):
     return u, omega, heavy
 
 
-def _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic):
+def _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic, progress=None):
     """Place, move and spin every group's objects; returns the ``Fragments``."""
     objs = [_group_objects(g, cols, rem, density) for g, (cols, rem, _) in zip(groups, drawn)]
+    total = sum(len(o["radius"]) for o in objs)
+    report = _progress_reporter(progress, total)
     pos = []
+    done = 0
     for g, o in zip(groups, objs):
         order = np.lexsort((np.arange(len(o["radius"])), -o["radius"]))
         order = np.concatenate([np.flatnonzero(o["remnant"]), order[~o["remnant"][order]]])
         placed = np.empty((len(order), 3))
-        placed[order] = _place(np.zeros(3), o["e"][order], o["rho0"][order], o["radius"][order])
+        placed[order] = _place(np.zeros(3), o["e"][order], o["rho0"][order], o["radius"][order], report, done, total)
+        done += len(order)
         placed -= (o["mass"] @ placed) / math.fsum(o["mass"])  # group centre of mass = parent's
         pos.append(placed)
     shifts = [np.zeros(3) for _ in groups]
@@ -561,16 +650,43 @@ def _close_system(groups, mass, r, v, omega, rot, inertia, absorbs):
 
 
 # ----------------------------------------------------------------------- public entry points
+def explosion_fragments_expected(parent, *, lc_min=0.05, scale=1.0, lc_max=None):
+    """Expected number of fragments [-] of ``breakup_explosion(parent, ...)`` with these options:
+    6 S (lc_min^-1.6 - lc_max^-1.6), lc_max defaulting to the parent's characteristic length."""
+    if not isinstance(parent, Body):
+        raise TypeError(f"parent must be a Body, got {type(parent).__name__}")
+    lc_min, scale = positive(lc_min, "lc_min"), positive(scale, "scale")
+    lc_max = characteristic_length(parent) if lc_max is None else positive(lc_max, "lc_max")
+    if lc_max <= lc_min:
+        return 0.0
+    return float(explosion_count(lc_min, scale=scale) - explosion_count(lc_max, scale=scale))
+
+
+def check_fragment_count(expected, max_fragments, lc_min, what, lc_for_bound):
+    """Refuse a break-up expected to make more than ``max_fragments`` fragments (ValueError naming
+    lc_min, the count and the smallest lc_min [m] that fits, ``lc_for_bound``)."""
+    if isinstance(max_fragments, bool) or not isinstance(max_fragments, (int, np.integer)) or max_fragments < 1:
+        raise ValueError(f"max_fragments must be an integer >= 1, got {max_fragments!r}")
+    if expected > max_fragments:
+        raise ValueError(
+            f"{what} with lc_min = {lc_min:g} m would make about {expected:.4g} fragments, more than "
+            f"max_fragments = {int(max_fragments):,}: use lc_min >= {lc_for_bound:.3g} m or raise max_fragments")
+
+
 def breakup_explosion(parent, state, *, seed, event_id, lc_min=0.05, kind="spacecraft", scale=1.0,
-                      density=DEFAULT_DENSITY, tumble_rate=(0.01, 1.0), lc_max=None, no_collide_s=10.0):
+                      density=DEFAULT_DENSITY, tumble_rate=(0.01, 1.0), lc_max=None, no_collide_s=10.0,
+                      max_fragments=MAX_FRAGMENTS, progress=None):
     """Fragments of an explosion of ``parent`` (a ``Body``) in ``state`` (``RigidState``, dict or tuple).
 
     lc_min [m]: smallest fragment drawn; kind: "spacecraft" or "rocket_body" A/m tables; scale: the
     SBM's S; density [kg/m^3]: sets the fragments' box thickness; tumble_rate (low, high) [rad/s]:
     log-uniform magnitude of each fragment's random tumble (isotropic axis) on top of the parent's
     rate; lc_max [m]: largest fragment (default: the parent's characteristic length); no_collide_s [s]:
-    how long the collision pipeline should ignore pairs of this event. Same (seed, event_id) -> same
-    fragments, bit for bit. See the module docstring for the bookkeeping.
+    how long the collision pipeline should ignore pairs of this event. max_fragments: a ValueError
+    (naming lc_min) when the model's expected count is larger (default ``MAX_FRAGMENTS``, 1e6).
+    progress: None (fragments placed reported on stderr from ``PROGRESS_MIN_FRAGMENTS`` on), True,
+    False, or a callable(done, total). Same (seed, event_id) -> same fragments, bit for bit. See the
+    module docstring for the bookkeeping.
     """
     if not isinstance(parent, Body):
         raise TypeError(f"parent must be a Body, got {type(parent).__name__}")
@@ -578,16 +694,19 @@ def breakup_explosion(parent, state, *, seed, event_id, lc_min=0.05, kind="space
     lc_min, density, tumble_rate, no_collide_s = _check_common(lc_min, density, tumble_rate, no_collide_s)
     scale = positive(scale, "scale")
     lc_max = characteristic_length(parent) if lc_max is None else positive(lc_max, "lc_max")
-    mean = float(explosion_count(lc_min, scale=scale) - explosion_count(lc_max, scale=scale)) if lc_max > lc_min else 0.0
+    mean = explosion_fragments_expected(parent, lc_min=lc_min, scale=scale, lc_max=lc_max)
+    check_fragment_count(mean, max_fragments, lc_min, f"the explosion of {parent.name!r}",
+                         (max_fragments / (6.0 * scale) + lc_max**-1.6) ** (-1.0 / 1.6))
+    _progress_reporter(progress, 0)  # type check before any work
     group = _Group(parent, st, 0, parent.mass, mean, lc_max, _check_kind(kind, "kind"))
     rng = seeded_rng(seed, event_id)
     drawn = [_draw_group(rng, group, lc_min, 1.6, False, tumble_rate)]
-    return _assemble([group], drawn, density, event_id, no_collide_s, None)
+    return _assemble([group], drawn, density, event_id, no_collide_s, None, progress)
 
 
 def breakup_collision(target, target_state, projectile, projectile_state, *, seed, event_id, lc_min=0.05,
                       target_kind="spacecraft", projectile_kind="spacecraft", density=DEFAULT_DENSITY,
-                      tumble_rate=(0.01, 1.0), no_collide_s=10.0):
+                      tumble_rate=(0.01, 1.0), no_collide_s=10.0, max_fragments=MAX_FRAGMENTS, progress=None):
     """Fragments of a collision between ``target`` and ``projectile`` (Bodies with their states).
 
     Parent index 0 = target, 1 = projectile (``Fragments.parent``); the SBM's roles (target = heavier)
@@ -595,7 +714,8 @@ def breakup_collision(target, target_state, projectile, projectile_state, *, see
     projectile fragments (budget min(m_p, M)) and the target loses M - m_p of ejecta, M = m_p v^2 [kg
     (km/s)^2]. The count 0.1 M^0.75 Lc^-1.71 is shared between the parents in proportion to their
     budgets and truncated at each parent's characteristic length. Other arguments as in
-    ``breakup_explosion``; kinds select each parent's A/m table.
+    ``breakup_explosion`` (max_fragments bounds both parents' fragments together); kinds select each
+    parent's A/m table.
     """
     for name, body in (("target", target), ("projectile", projectile)):
         if not isinstance(body, Body):
@@ -620,9 +740,13 @@ def breakup_collision(target, target_state, projectile, projectile_state, *, see
             lc_max > lc_min and m_param > 0.0) else 0.0
         kind = _check_kind(kind, ("target_kind", "projectile_kind")[index])
         groups.append(_Group(body, st, index, budgets[index], mean, lc_max, kind))
+    check_fragment_count(sum(g.count_mean for g in groups), max_fragments, lc_min,
+                         f"the collision of {target.name!r} and {projectile.name!r}",
+                         (max_fragments / (0.1 * max(m_param, 1e-300) ** 0.75)) ** (-1.0 / 1.71))
+    _progress_reporter(progress, 0)
     rng = seeded_rng(seed, event_id)
     drawn = [_draw_group(rng, g, lc_min, 1.71, True, tumble_rate) for g in groups]
-    return _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic)
+    return _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic, progress)
 
 
 __all__ = [
@@ -630,4 +754,5 @@ __all__ = [
     "explosion_count", "collision_count", "area_from_lc", "large_am_parameters", "small_am_parameters",
     "bridge_weight", "sample_log_area_to_mass", "delta_v_mean", "sample_lc", "characteristic_length",
     "box_edges", "CATASTROPHIC_SPECIFIC_ENERGY", "DV_SIGMA", "DEFAULT_DENSITY", "KINDS",
+    "explosion_fragments_expected", "check_fragment_count", "MAX_FRAGMENTS", "PROGRESS_MIN_FRAGMENTS",
 ]

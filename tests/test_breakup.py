@@ -6,16 +6,21 @@ imported from avid_warp. Distribution tests use scipy.stats.kstest at significan
 probability-integral transforms (each sample through its own size-dependent CDF), for fragments
 below the size where the mass bookkeeping rescales masses (``Fragments.lc_cut``); each comes with
 a negative control (the wrong law must be rejected) so the test can fail. Rotations come from
-scipy.spatial.transform.Rotation. No Warp launches.
+scipy.spatial.transform.Rotation. Break-ups above ``breakup.PLACE_ALL_PAIRS_MAX`` objects per parent
+place their fragments with a Warp kernel on the CPU; the large-break-up tests compare it with the
+all-pairs rule and check non-overlap with scipy's cKDTree.
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
 from scipy import stats
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+import avid_warp.breakup as breakup_module
 from avid_warp.bodies import Body
 from avid_warp.breakup import (
     breakup_collision, breakup_explosion, collision_mass_parameter, is_catastrophic,
@@ -376,3 +381,90 @@ def test_input_errors():
         breakup_explosion(SAT, st, seed=1, event_id=-1)
     with pytest.raises(TypeError, match="target"):
         breakup_collision("sat", st, SAT, st, seed=0, event_id=0)
+
+
+# ---------------------------------------------------------------- large break-ups
+
+
+def assert_no_overlap_large(frag, n_big=500):
+    """No two bounding spheres overlap: the n_big largest against everyone (chunked), the rest through
+    a k-d tree (two of them can only overlap within twice the largest remaining radius)."""
+    r, b = frag.r - frag.r.mean(0), frag.bounding_radius
+    order = np.argsort(-b)
+    big, small = order[:n_big], order[n_big:]
+    for i in big:
+        d = np.linalg.norm(r - r[i], axis=1) - (b + b[i])
+        d[i] = np.inf
+        assert d.min() > 0.0, (i, d.min())
+    pairs = cKDTree(r[small]).query_pairs(2.0 * b[small].max(), output_type="ndarray")
+    ia, ib = small[pairs[:, 0]], small[pairs[:, 1]]
+    gap = np.linalg.norm(r[ia] - r[ib], axis=1) - (b[ia] + b[ib])
+    assert gap.size == 0 or gap.min() > 0.0, gap.min()
+
+
+def test_grid_placement_follows_the_all_pairs_rule(monkeypatch):
+    # the same rule (first free point along each ray, in size order) by the hash-grid kernel
+    st = spinning(ORBIT_R, [0.0, 7.5e3, 0.0])
+    monkeypatch.setattr(breakup_module, "PLACE_ALL_PAIRS_MAX", 10**9)
+    ref = breakup_explosion(ROCKET, st, seed=4, event_id=3, kind="rocket_body", lc_min=0.025)
+    monkeypatch.setattr(breakup_module, "PLACE_ALL_PAIRS_MAX", 0)
+    grid = breakup_explosion(ROCKET, st, seed=4, event_id=3, kind="rocket_body", lc_min=0.025)
+    assert len(grid) == len(ref) > 2000
+    assert breakup_module.PLACE_STATS["spheres"] == len(grid)
+    np.testing.assert_allclose(grid.r, ref.r, rtol=0, atol=1e-9)  # m, at 7,100 km
+    assert_no_overlap(grid)
+    check_conservation(grid, [(ROCKET, st)])
+    t, p = collision_states(spin=True)
+    coll = breakup_collision(COSMOS, t, IRIDIUM, p, seed=2, event_id=6, lc_min=0.04)  # both groups > 2048
+    assert min(np.sum(coll.parent == k) for k in (0, 1)) > 2048
+    assert_no_overlap_large(coll)
+    check_conservation(coll, [(COSMOS, t), (IRIDIUM, p)])
+
+
+def test_placement_work_per_fragment_does_not_grow_with_the_count():
+    # all-pairs placement tests every earlier sphere (work per fragment ~ n); the grid a few cells
+    st = spinning(ORBIT_R, [0.0, 7.5e3, 0.0])
+    per_fragment = []
+    for lc_min in (0.01, 0.0042):  # ~9.5e3 and ~3.8e4 fragments
+        frag = breakup_explosion(ROCKET, st, seed=1, event_id=1, kind="rocket_body", lc_min=lc_min, progress=False)
+        work = dict(breakup_module.PLACE_STATS)
+        assert work["spheres"] == len(frag)
+        per_fragment.append(work["visits"] / len(frag))
+    assert len(frag) > 35_000
+    assert per_fragment[1] < 1.5 * per_fragment[0], per_fragment
+    assert_no_overlap_large(frag)
+    check_conservation(frag, [(ROCKET, st)])
+
+
+def test_large_breakups_report_progress_small_ones_stay_quiet(capsys, monkeypatch):
+    st = still(ORBIT_R, [0.0, 7.5e3, 0.0])
+    breakup_explosion(SAT, st, seed=0, event_id=0, lc_min=0.05)
+    assert capsys.readouterr().err == ""
+    calls = []
+    monkeypatch.setattr(breakup_module, "PLACE_CHUNK", 2048)
+    frag = breakup_explosion(ROCKET, st, seed=1, event_id=1, lc_min=0.01, progress=lambda d, n: calls.append((d, n)))
+    done = [d for d, _ in calls]
+    assert len(calls) > 3 and done == sorted(done) and calls[-1] == (len(frag), len(frag))
+    assert capsys.readouterr().err == ""
+    monkeypatch.setattr(breakup_module, "PROGRESS_MIN_FRAGMENTS", 5000)  # the default switches stderr on
+    frag = breakup_explosion(ROCKET, st, seed=1, event_id=1, lc_min=0.01)
+    assert f"{len(frag):,} of {len(frag):,} fragments placed" in capsys.readouterr().err
+    with pytest.raises(TypeError, match="progress"):
+        breakup_explosion(SAT, st, seed=0, event_id=0, progress="yes")
+
+
+def test_fragment_bound_refuses_a_tiny_lc_min_before_drawing():
+    st = still(ORBIT_R, [0.0, 7.5e3, 0.0])
+    with pytest.raises(ValueError, match=r"lc_min = 1e-05 m .*about 6e\+08 fragments.*max_fragments = 1,000,000"):
+        breakup_explosion(ROCKET, st, seed=0, event_id=0, lc_min=1e-5)
+    with pytest.raises(ValueError, match=r"lc_min >= (\S+) m") as info:
+        breakup_explosion(ROCKET, st, seed=0, event_id=0, lc_min=0.01, max_fragments=1000)
+    suggested = float(re.search(r"lc_min >= (\S+) m", str(info.value)).group(1))
+    frag = breakup_explosion(ROCKET, st, seed=0, event_id=0, lc_min=suggested * 1.01, max_fragments=1000)
+    assert 900 < np.sum(~frag.is_remnant) < 1100
+    t, p = collision_states()
+    with pytest.raises(ValueError, match="lc_min = 1e-05 m"):
+        breakup_collision(COSMOS, t, IRIDIUM, p, seed=0, event_id=0, lc_min=1e-5)
+    for bad in (0, True, 2.5):
+        with pytest.raises(ValueError, match="max_fragments"):
+            breakup_explosion(SAT, st, seed=0, event_id=0, max_fragments=bad)
