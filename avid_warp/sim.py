@@ -17,9 +17,10 @@ from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_in
 from .population import STATE_FIELDS, Population
 from .validation import as_float_array, positive
 
-RK4_MAX_TURN = 0.5
-"""Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts (attitude error per step
-about its 5th power / 120: 3e-4 rad at the limit)."""
+RK4_MAX_TURN = 1.0
+"""Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts. Past ~2.8 rad a step
+RK4 is unstable for the rotation (a 3.2 rad/step tumble collapsed to a pure spin, finite and wrong);
+below the limit the accuracy is the user's choice of dt, as for any fixed step."""
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
 
@@ -527,9 +528,8 @@ class Simulation:
         return traj
 
     def _check_rk4_turn(self, dt):
-        """ValueError when a fixed RK4 step turns a body by more than RK4_MAX_TURN: Euler's equations are
-        quadratic in omega, and past that the result is finite but wrong (a 3 rad/s tumble at dt = 1 s
-        collapses to a pure spin), with nothing to tell the user."""
+        """ValueError when a fixed RK4 step turns a body by more than RK4_MAX_TURN (see there): the result
+        would be finite but wrong, with nothing to tell the user."""
         pop = self.population
         if not self.attitude or pop.obj_count == 0:
             return
@@ -537,7 +537,7 @@ class Simulation:
         worst = int(np.argmax(rate))
         if rate[worst] * dt > RK4_MAX_TURN:
             raise ValueError(f"RK4 dt = {dt:g} s turns {pop.name(worst)!r} ({rate[worst]:.3g} rad/s) by "
-                             f"{rate[worst] * dt:.3g} rad per step; accuracy needs <= {RK4_MAX_TURN} rad: use dt <= "
+                             f"{rate[worst] * dt:.3g} rad per step; a stable step needs <= {RK4_MAX_TURN} rad: use dt <= "
                              f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
 
     def _check_before_run(self):

@@ -210,4 +210,4 @@ def test_rk4_step_too_long_for_a_tumbler_is_refused(device):
             omega=[3.0, 1.0, 0.5])
     with pytest.raises(ValueError, match=r"RK4 dt = 1 s turns 'box' \(3.2 rad/s\) by 3.2 rad per step"):
         sim.run(60.0, integrator="rk4", dt=1.0)
-    sim.run(1.0, integrator="rk4", dt=0.1)  # 0.32 rad a step: accepted
+    sim.run(1.0, integrator="rk4", dt=0.25)  # 0.8 rad a step: accepted

@@ -17,7 +17,7 @@ def run(device, method):
     rng = np.random.default_rng(4)
     sim.add_many(avid_warp.Body("b", 10.0, shape=avid_warp.Box(1.0, 0.5, 0.2)), r=r, v=v - np.cross([0, 0, 7.292115e-5], r),
                  omega=rng.normal(0, 0.05, (500, 3)))
-    kwargs = {"rtol": 1e-10} if method == "dop853" else {"integrator": "rk4", "dt": 5.0}
+    kwargs = {"rtol": 1e-10} if method == "dop853" else {"integrator": "rk4", "dt": 2.0}
     return sim.run(3600.0, record_every=1800.0, **kwargs)
 
 
