@@ -402,6 +402,8 @@ class _Group:
 def _check_common(lc_min, density, tumble_rate, no_collide_s):
     lc_min = positive(lc_min, "lc_min")
     density = positive(density, "density")
+    if np.shape(tumble_rate) != (2,):
+        raise ValueError(f"tumble_rate must be (low, high) [rad/s], got {tumble_rate!r}")
     lo, hi = (positive(x, "tumble_rate", allow_zero=True) for x in tumble_rate)
     if not 0.0 < lo <= hi:
         raise ValueError(f"tumble_rate must be (low, high) [rad/s] with 0 < low <= high, got {tuple(tumble_rate)}")
@@ -673,6 +675,31 @@ def check_fragment_count(expected, max_fragments, lc_min, what, lc_for_bound):
             f"max_fragments = {int(max_fragments):,}: use lc_min >= {lc_for_bound:.3g} m or raise max_fragments")
 
 
+def check_explosion_options(*, lc_min=0.05, kind="spacecraft", scale=1.0, density=DEFAULT_DENSITY,
+                            tumble_rate=(0.01, 1.0), lc_max=None, no_collide_s=10.0, max_fragments=MAX_FRAGMENTS,
+                            progress=None):
+    """Check the options of ``breakup_explosion`` without a parent (the event layer's schedule-time check):
+    ValueError / TypeError naming the field; unknown options are a TypeError."""
+    _check_common(lc_min, density, tumble_rate, no_collide_s)
+    positive(scale, "scale")
+    if lc_max is not None:
+        positive(lc_max, "lc_max")
+    _check_kind(kind, "kind")
+    check_fragment_count(0.0, max_fragments, lc_min, "", 0.0)
+    _progress_reporter(progress, 0)
+
+
+def check_collision_options(*, lc_min=0.05, target_kind="spacecraft", projectile_kind="spacecraft",
+                            density=DEFAULT_DENSITY, tumble_rate=(0.01, 1.0), no_collide_s=10.0,
+                            max_fragments=MAX_FRAGMENTS, progress=None):
+    """Check the options of ``breakup_collision`` without the parents (as ``check_explosion_options``)."""
+    _check_common(lc_min, density, tumble_rate, no_collide_s)
+    _check_kind(target_kind, "target_kind")
+    _check_kind(projectile_kind, "projectile_kind")
+    check_fragment_count(0.0, max_fragments, lc_min, "", 0.0)
+    _progress_reporter(progress, 0)
+
+
 def breakup_explosion(parent, state, *, seed, event_id, lc_min=0.05, kind="spacecraft", scale=1.0,
                       density=DEFAULT_DENSITY, tumble_rate=(0.01, 1.0), lc_max=None, no_collide_s=10.0,
                       max_fragments=MAX_FRAGMENTS, progress=None):
@@ -754,5 +781,6 @@ __all__ = [
     "explosion_count", "collision_count", "area_from_lc", "large_am_parameters", "small_am_parameters",
     "bridge_weight", "sample_log_area_to_mass", "delta_v_mean", "sample_lc", "characteristic_length",
     "box_edges", "CATASTROPHIC_SPECIFIC_ENERGY", "DV_SIGMA", "DEFAULT_DENSITY", "KINDS",
-    "explosion_fragments_expected", "check_fragment_count", "MAX_FRAGMENTS", "PROGRESS_MIN_FRAGMENTS",
+    "explosion_fragments_expected", "check_fragment_count", "check_explosion_options", "check_collision_options",
+    "MAX_FRAGMENTS", "PROGRESS_MIN_FRAGMENTS",
 ]

@@ -6,10 +6,17 @@ start and propagated to that time only; the pair's real shapes are then advanced
 (conservative advancement) and the collision is applied there, either as a single-point impulse
 or, in cascade mode above the catastrophic threshold, as a NASA-model break-up. Propagation then
 resumes from the collision time, so every later collision sees the changed trajectories.
+
+A pair already inside its contact distance (radii plus margin) and approaching when a stretch starts
+is not an impact of the bounding spheres: if the shapes touch there it is a contact (an impulse if
+they approach at the contact point, else the pair is left to separate), otherwise the shapes are
+advanced to their first contact as for an impact. ``check_overlaps`` finds shapes that overlap at
+one instant (the start of a run, after a spawn) and applies ``CollisionConfig.overlap``.
 """
 
 from dataclasses import dataclass, replace
 import math
+import warnings
 
 import numpy as np
 
@@ -60,6 +67,9 @@ class CollisionStepper:
         self._screeners = {}
         self._dense = None  # dense-output buffers, reused while their shape fits
         self._ignored = {}  # (a, b) -> time until which a bounding-sphere-only "impact" is ignored
+        self._contacts_at = {}  # (a, b) -> (time, contact impulses given to the pair at that time)
+        self._held = []  # collision-log rows of a start-of-run check, sent to the sinks by advance()
+        self.overlaps = []  # OverlapReport of every check that found overlapping pairs
 
     @property
     def count(self):
@@ -80,6 +90,7 @@ class CollisionStepper:
 
         if not isinstance(integ, DOP853) or t_b < t_a:
             raise ValueError("collisions need the adaptive integrator ('dop853') and forward time")
+        self._send_held()
         sim = self.sim
         steps = np.zeros(sim.population.obj_count, dtype=np.int64)
         t = t_a
@@ -96,15 +107,18 @@ class CollisionStepper:
                 self.conjunctions.append(records)
                 t = c_b
                 continue
-            # a pair already overlapping when the stretch starts (fragments born inside another object's
-            # sphere, or bodies given overlapping) is in contact, not colliding: only a downward crossing
-            # of the contact distance inside the stretch is an impact
-            impacts = self._relevant(records[records["impact"] & ~records["start_overlap"]])
+            impacts = self._relevant(records[records["impact"]])
             if impacts.size == 0:
                 t = c_b
                 continue
-            first = impacts[0]
             self._restore(saved)
+            # a pair inside its contact distance and approaching at the stretch start (bodies given or
+            # spawned close, a contact just resolved): a contact where the shapes touch, else their
+            # first contact is looked for as for any impact (it used to be skipped: a pass-through)
+            start = impacts[impacts["start_overlap"]]
+            if start.size and self._start_contacts(start, t):
+                continue
+            first = impacts[0]
             t_c = float(first["time"])
             steps = _add(steps, self._propagate(integ, t, t_c, None))
             t = self._collide(integ, int(first["id_a"]), int(first["id_b"]), t_c, float(first["rel_speed"]))
@@ -207,18 +221,141 @@ class CollisionStepper:
         return 0.5 * mass.min() * dv * dv / mass.max() >= self.cascade.specific_energy
 
     def _impulse(self, a, b, t, point, normal):
+        if not self._contact_impulses(np.array([a]), np.array([b]), t, point[None], normal[None])[0]:
+            self._ignore(a, b, t)  # touching but separating at the contact point: no collision
+
+    def _contact_impulses(self, a, b, t, point, normal, to_sinks=True):
+        """Impulses of the contacts (a[k], b[k]) at time t [s] (points [m], unit normals a -> b), applied in
+        (a, b) order; pairs separating at their contact point get none. Returns (K,) bool: applied."""
         from .contact import resolve_collisions
 
         pop = self.sim.population
-        ids = [a, b]
+        ids, local = np.unique(np.concatenate([a, b]), return_inverse=True)
+        la, lb = local[: a.size], local[a.size:]
         cols = {f: pop.numpy(f)[ids] for f in ("obj_mass", "obj_inertia", "obj_r", "obj_v", "obj_q", "obj_w")}
         v_new, w_new, res = resolve_collisions(cols["obj_mass"], cols["obj_inertia"], cols["obj_r"], cols["obj_v"],
-                                               cols["obj_q"], cols["obj_w"], id_a=[0], id_b=[1], point=point[None],
-                                               normal=normal[None], time=[t], energy_loss=self.energy_loss)
-        pop.update_rows("obj_v", ids, v_new)
-        pop.update_rows("obj_w", ids, w_new)
-        self._log(t, a, b, point, normal, float(np.dot(res.impulse[0], normal)), float(-res.vn_before[0]),
-                  float(res.energy_lost[0]))
+                                               cols["obj_q"], cols["obj_w"], id_a=la, id_b=lb, point=point,
+                                               normal=normal, time=np.full(a.size, t), energy_loss=self.energy_loss)
+        applied = np.zeros(a.size, dtype=bool)
+        for row, k in enumerate(res.order):
+            if not res.vn_before[row] < 0.0:
+                continue
+            applied[k] = True
+            self._log(t, int(a[k]), int(b[k]), point[k], normal[k], float(np.dot(res.impulse[row], normal[k])),
+                      float(-res.vn_before[row]), float(res.energy_lost[row]), to_sinks=to_sinks)
+        if applied.any():
+            pop.update_rows("obj_v", ids, v_new)
+            pop.update_rows("obj_w", ids, w_new)
+        return applied
+
+    def _ignore(self, a, b, t):
+        """Leave the pair (a, b) alone for the time its bounding spheres take to pass through each other."""
+        pop = self.sim.population
+        reach = float(pop.obj_radius.numpy()[a] + pop.obj_radius.numpy()[b]) + self.config.margin
+        rel = float(np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b]))
+        self._ignored[(a, b)] = t + 2.0 * reach / max(rel, 1e-9)
+
+    # -- contacts at one instant -----------------------------------------------------------------------
+    def _pair_contacts(self, a, b):
+        """Signed distance [m] (K,), unit normal a -> b (K, 3) and contact point [m] (K, 3) of the pairs now:
+        the shapes' narrow phase (a mesh as its bounding box, as in ``_collide``), or in
+        ``Cascade.sphere_contact`` mode the bounding spheres plus the margin."""
+        pop = self.sim.population
+        wp = self.sim.wp
+        if a.size == 0:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        if self.cascade is not None and self.cascade.sphere_contact:
+            r, radius = pop.numpy("obj_r"), pop.numpy("obj_radius")
+            gap = r[b] - r[a]
+            centre = np.linalg.norm(gap, axis=1)
+            normal = gap / np.where(centre > 0.0, centre, 1.0)[:, None]
+            normal[centre == 0.0] = (1.0, 0.0, 0.0)  # concentric: any direction
+            dist = centre - (radius[a] + radius[b] + self.config.margin)
+            return dist, normal, r[a] + normal * (radius[a] + 0.5 * self.config.margin)[:, None]
+        from .kernels import contact as kc
+
+        dev = self.sim.device
+        no_points = wp.zeros(pop.obj_capacity, dtype=wp.int32, device=dev)
+        n = a.size
+        out = [wp.full(n, np.nan, dtype=wp.float64, device=dev)] + [
+            wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev) for _ in range(2)]
+        wp.launch(kc.narrow_phase_kernel, dim=n, device=dev, inputs=[
+            pop.obj_shape_id, pop.obj_shape_params, no_points, no_points, wp.zeros(1, dtype=wp.vec3d, device=dev),
+            pop.obj_r, pop.obj_q, wp.array(a.astype(np.int32), dtype=wp.int32, device=dev),
+            wp.array(b.astype(np.int32), dtype=wp.int32, device=dev), *out])
+        return tuple(x.numpy() for x in out)
+
+    def _start_contacts(self, start, t):
+        """Contacts at the stretch start t [s] of the records ``start`` (inside their contact distance and
+        approaching): pairs whose shapes touch get their contact (a break-up in cascade mode above the
+        threshold, else impulses; separating ones are left alone); True if any pair touched."""
+        from .contact import TOI_REL_TOL
+
+        pop = self.sim.population
+        a, b = start["id_a"].astype(np.int64), start["id_b"].astype(np.int64)
+        dist, normal, point = self._pair_contacts(a, b)
+        radius = pop.numpy("obj_radius")
+        touch = np.flatnonzero(dist <= TOI_REL_TOL * (radius[a] + radius[b]))
+        if touch.size == 0:
+            return False
+        if self.cascade is not None:
+            for k in touch:
+                if self._catastrophic(int(a[k]), int(b[k])):
+                    self._breakup(int(a[k]), int(b[k]), t, point[k], normal[k])
+                    return True
+        # a pair given a few impulses at this very time and still approaching: leave it (no endless loop)
+        for k in touch:
+            key = (int(a[k]), int(b[k]))
+            when, times = self._contacts_at.get(key, (None, 0))
+            self._contacts_at[key] = (t, times + 1 if when == t else 1)
+        fresh = np.array([self._contacts_at[(int(a[k]), int(b[k]))][1] <= 8 for k in touch], dtype=bool)
+        applied = np.zeros(touch.size, dtype=bool)
+        if fresh.any():
+            sel = touch[fresh]
+            applied[fresh] = self._contact_impulses(a[sel], b[sel], t, point[sel], normal[sel])
+        for k in touch[~applied]:
+            self._ignore(int(a[k]), int(b[k]), t)
+        return True
+
+    def check_overlaps(self, ids=None, *, where=None, apply=True):
+        """Pairs of objects whose shapes overlap now (``sim.t``), involving ``ids`` (None: all objects);
+        birth-group siblings inside their no-collide window are exempt. Returns an ``OverlapReport``.
+
+        With ``apply`` (and in "collide" mode) ``config.overlap`` is applied: "reject" raises an
+        ``OverlapError`` (a ValueError) naming the first pairs and the count; "contact" warns
+        (``OverlapWarning``) and gives every pair approaching at its contact point an impulse, logged as
+        a collision at this time. where: when they were found, for the message (default "at the start
+        of the run" without ids, else "after a spawn"). Broad phase: ``collisions.sphere_overlaps``
+        (near-linear); narrow phase: the shapes' signed distance (< -1e-9 x the sum of radii counts).
+        """
+        from .collisions import OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning, sphere_overlaps
+
+        sim = self.sim
+        pop = sim.population
+        t = float(sim.t)
+        sphere = self.cascade is not None and self.cascade.sphere_contact
+        if ids is not None:
+            ids = np.unique(np.asarray(ids, dtype=np.int64).ravel())
+            if ids.size and (ids.min() < 0 or ids.max() >= pop.obj_count):
+                raise ValueError(f"ids must be object indices in [0, {pop.obj_count}), got {ids.min()}..{ids.max()}")
+        a, b = sphere_overlaps(pop, t, margin=self.config.margin if sphere else 0.0, ids=ids)
+        dist, normal, point = self._pair_contacts(a, b)
+        radius = pop.numpy("obj_radius")
+        keep = dist < -1e-9 * (radius[a] + radius[b]) if a.size else np.zeros(0, dtype=bool)
+        a, b, dist, normal, point = a[keep], b[keep], dist[keep], normal[keep], point[keep]
+        names = tuple((pop.name(int(i)), pop.name(int(j))) for i, j in zip(a[:OVERLAP_NAMED_PAIRS],
+                                                                            b[:OVERLAP_NAMED_PAIRS]))
+        where = where or ("at the start of the run" if ids is None else "after a spawn")
+        impulse = np.zeros(a.size, dtype=bool)
+        report = OverlapReport(t, a, b, dist, normal, point, names, where, self.config.overlap, impulse)
+        if a.size == 0 or not apply or self.config.mode == "conjunction":
+            return report
+        self.overlaps.append(report)
+        if self.config.overlap == "reject":
+            raise OverlapError(report.message(), report)
+        impulse[:] = self._contact_impulses(a, b, t, point, normal, to_sinks=ids is not None)
+        warnings.warn(report.message(), OverlapWarning, stacklevel=2)
+        return report
 
     def _breakup(self, a, b, t, point, normal):
         """Replace the pair by NASA-model fragments; the log's energy_lost is the kinetic energy (orbital +
@@ -237,12 +374,26 @@ class CollisionStepper:
         v, w = pop.numpy("obj_v")[ids], pop.numpy("obj_w")[ids]
         return float(0.5 * (m @ np.sum(v * v, 1)) + 0.5 * np.sum(inertia * w * w))
 
-    def _log(self, t, a, b, point, normal, impulse, rel_speed, energy_lost):
+    def _log(self, t, a, b, point, normal, impulse, rel_speed, energy_lost, to_sinks=True):
+        """Append a collision to the log and to the sinks (``to_sinks=False``: held until the next
+        ``advance``, for a check made before the run's sinks are open)."""
         self.log.append(t, a, b, point, normal, impulse, rel_speed, energy_lost)
+        row = {"time": [t], "id_a": [a], "id_b": [b], "point": [point], "normal": [normal], "impulse": [impulse],
+               "rel_speed": [rel_speed], "energy_lost": [energy_lost]}
+        if not to_sinks:
+            self._held.append(row)
+            return
+        self._send(row)
+
+    def _send(self, row):
         for sink in self.sim._sinks:
             if hasattr(sink, "log_collisions"):
-                sink.log_collisions({"time": [t], "id_a": [a], "id_b": [b], "point": [point], "normal": [normal],
-                                     "impulse": [impulse], "rel_speed": [rel_speed], "energy_lost": [energy_lost]})
+                sink.log_collisions(row)
+
+    def _send_held(self):
+        held, self._held = self._held, []
+        for row in held:
+            self._send(row)
 
 
 def _add(steps, new):

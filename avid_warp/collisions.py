@@ -15,6 +15,9 @@ Hermite polynomial through (r, v, a) at both ends.
   broad phase feeding the same closest-approach kernel).
 * ``CollisionLog``: collision responses (the fields of ``recorder.COLLISION_FIELDS``) for the event
   layer and the recorder.
+* ``sphere_overlaps``: pairs whose bounding spheres overlap at one instant (a ``wp.HashGrid`` query
+  per object, near-linear); with ``OverlapReport`` / ``OverlapError`` it serves
+  ``CollisionStepper.check_overlaps`` (bodies that start, or are spawned, overlapping).
 
 Records (``RECORD_DTYPE``, one per pair and interval, sorted by (time, id_a, id_b)):
 
@@ -48,6 +51,9 @@ from .device import init_warp, pick_device
 from .validation import positive
 
 MODES = ("collide", "conjunction")
+
+OVERLAP_POLICIES = ("reject", "contact")
+"""Treatments of objects found overlapping at the start of a run or after a spawn (``overlap``)."""
 
 RECORD_DTYPE = np.dtype([
     ("time", np.float64), ("id_a", np.int64), ("id_b", np.int64), ("interval", np.int64),
@@ -85,6 +91,11 @@ class CollisionConfig:
                            closest-approach search (resolution 1 / (samples refine) of the interval).
     edges:                 also report minima at the first / last node of the screened span
                            (False suits chunked screening: each minimum is then reported once).
+    overlap:               objects whose shapes overlap where a run starts or where an event spawned
+                           objects (birth-group siblings inside their no-collide window excepted):
+                           "reject" (default: an ``OverlapError`` naming the pairs) or "contact"
+                           (an ``OverlapWarning``, and each approaching pair gets a contact impulse
+                           at that time, the collision response of two touching bodies).
     """
 
     interval: float
@@ -96,6 +107,7 @@ class CollisionConfig:
     samples: int = 16
     refine: int = 16
     edges: bool = False
+    overlap: str = "reject"
 
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
@@ -115,6 +127,8 @@ class CollisionConfig:
         set_("refine", _int_field(self.refine, "refine", 1))
         if not isinstance(self.edges, (bool, np.bool_)):
             raise TypeError(f"edges must be True or False, got {self.edges!r}")
+        if self.overlap not in OVERLAP_POLICIES:
+            raise ValueError(f"overlap must be one of {OVERLAP_POLICIES}, got {self.overlap!r}")
 
     @property
     def threshold(self):
@@ -641,6 +655,126 @@ def _ref_pair(node, h, contact, scan, j, m, config):
     rate_at = (((dc[4] * s_at + dc[3]) * s_at + dc[2]) * s_at + dc[1]) * s_at + dc[0]
     v_rel = w0 if s_at == 0.0 else w1 if s_at == 1.0 else rate_at
     return (s_at, s_min, d_min, s_hit, flags, r_rel, v_rel, contact)
+
+
+# -- overlaps at one instant -------------------------------------------------------------------------
+OVERLAP_NAMED_PAIRS = 5
+"""Pairs named in an overlap message (the rest are counted)."""
+
+
+class OverlapError(ValueError):
+    """Objects overlap where a run starts or where an event spawned objects (``overlap="reject"``);
+    ``report`` is the ``OverlapReport``."""
+
+    def __init__(self, message, report):
+        super().__init__(message)
+        self.report = report
+
+
+class OverlapWarning(UserWarning):
+    """Objects overlap and are resolved as contacts (``overlap="contact"``)."""
+
+
+@dataclass(frozen=True, eq=False)
+class OverlapReport:
+    """Pairs of objects whose shapes overlap at ``time`` [s].
+
+    id_a < id_b (K,) int64 object indices, sorted; distance (K,) [m]: signed surface distance (< 0, its
+    magnitude the penetration depth); normal (K, 3) unit a -> b and point (K, 3) [m] of the contact
+    (simulation frame); names: (name_a, name_b) of the first ``OVERLAP_NAMED_PAIRS`` pairs; where: when
+    they were found ("at the start of the run", "after event 3 (explosion at t = 10 s)"); policy;
+    impulse (K,) bool: a contact impulse was applied (approaching pairs, policy "contact").
+    """
+
+    time: float
+    id_a: np.ndarray
+    id_b: np.ndarray
+    distance: np.ndarray
+    normal: np.ndarray
+    point: np.ndarray
+    names: tuple
+    where: str
+    policy: str
+    impulse: np.ndarray
+
+    @property
+    def count(self):
+        return int(self.id_a.size)
+
+    def __len__(self):
+        return self.count
+
+    def message(self):
+        """One paragraph: the count, the first pairs by name and index with their depth, the remedy."""
+        k = self.count
+        listed = "; ".join(f"{na!r} (index {a}) and {nb!r} (index {b}) by {-d:.3g} m"
+                           for (na, nb), a, b, d in zip(self.names, self.id_a, self.id_b, self.distance))
+        more = f"; and {k - len(self.names)} more" if k > len(self.names) else ""
+        head = f"{k} overlapping pair{'s' if k != 1 else ''} of objects at t = {self.time:g} s ({self.where}): "
+        if self.policy == "reject":
+            tail = (". Move them apart, or set CollisionConfig(overlap='contact') to resolve overlapping pairs as "
+                    "contacts (an impulse where they approach)")
+        else:
+            tail = f". Resolved as contacts: {int(np.sum(self.impulse))} approaching pair(s) got an impulse"
+        return head + listed + more + tail
+
+
+def empty_overlaps():
+    return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+
+
+def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
+    """Pairs (a < b) of active objects whose bounding spheres plus ``margin`` [m] overlap now, at least one
+    of them in ``ids`` (None: all), birth-group siblings before ``nocollide_until`` > ``t`` [s] excepted.
+
+    One ``wp.HashGrid`` query per object on the population's device, positions relative to the live
+    objects' bounding-box corner; a pair is found by its larger object's query (reach 2 r + margin), so
+    the work is near-linear for a population of similar sizes. Returns (id_a, id_b) int64 arrays sorted.
+    """
+    from .kernels import broadphase as kb
+
+    wp = init_warp()
+    n = population.obj_count
+    if n < 2:
+        return empty_overlaps()
+    dev = population.device
+    r = population.numpy("obj_r")
+    live = population.numpy("obj_active") != 0
+    radius = population.numpy("obj_radius")
+    if live.sum() < 2:
+        return empty_overlaps()
+    lo, hi = r[live].min(0), r[live].max(0)
+    extent = hi - lo
+    typical = 2.0 * float(np.median(radius[live])) + margin
+    worst = 2.0 * float(radius[live].max()) + margin
+    # cells ~ a typical query; the largest object's query spans at most ~17 cells per axis
+    cell = max(typical, worst / 8.0, float(extent.max()) / 1.0e9, 1e-9)
+    dims = np.maximum(np.ceil(extent / cell).astype(np.int64) + 1, 1)
+    target = int(min(max(2 * int(live.sum()), 4096), 1 << 24))
+    if int(np.prod(dims)) > target:
+        dims = np.maximum(np.floor(dims * (target / float(np.prod(dims))) ** (1.0 / 3.0)).astype(np.int64), 1)
+    grid = wp.HashGrid(*(int(d) for d in dims), device=dev, dtype=wp.float64)
+    points = wp.array(np.ascontiguousarray(r - lo), dtype=wp.vec3d, device=dev)
+    grid.build(points, cell)
+    mark = np.ones(n, dtype=np.int32)
+    if ids is not None:
+        mark[:] = 0
+        mark[np.asarray(ids, dtype=np.int64)] = 1
+    model = [grid.id, population.obj_radius, population.obj_active, population.obj_group,
+             population.obj_nocollide_until, wp.array(mark, dtype=wp.int32, device=dev), points, float(t),
+             float(margin)]
+    while True:
+        count = wp.zeros(1, dtype=wp.int32, device=dev)
+        out = [wp.empty(capacity, dtype=wp.int32, device=dev) for _ in range(2)]
+        wp.launch(kb.overlap_pairs, dim=n, inputs=model + [capacity, count] + out, device=dev)
+        found = int(count.numpy()[0])
+        if found <= capacity:
+            break
+        capacity = 1 << (found - 1).bit_length()  # grow and retry: never drop a pair
+    a, b = (np.asarray(x.numpy()[:found], dtype=np.int64) for x in out)
+    # a query wider than the grid visits a wrapped cell twice: keep each pair once, in (a, b) order
+    key = np.unique(a * n + b)
+    return key // n, key % n
 
 
 # -- collision log -----------------------------------------------------------------------------------

@@ -24,7 +24,9 @@ def test_removal_freezes_the_object_at_the_event_time(device):
     sim = kepler_sim(device, events)
     traj = sim.run(600.0, record_every=200.0)
     ref = kepler_sim(device).run(250.0)
-    assert np.allclose(traj.position[-1, 1], ref.position[-1, 1], rtol=1e-12)
+    # the removed object keeps its state at the event time; samples after it read NaN
+    assert np.allclose(sim.population.numpy("obj_r")[1], ref.position[-1, 1], rtol=1e-12)
+    assert np.all(np.isnan(traj.position[2:, 1])) and np.all(np.isfinite(traj.position[:2, 1]))
     assert traj.active[1, 1] and not traj.active[2, 1] and traj.active[-1, 0]
     log = sim.events.log()
     assert list(log["kind"]) == ["removal"] and log["time"][0] == 250.0
@@ -65,13 +67,16 @@ def test_reentry_removes_objects_below_the_threshold(device):
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, events=events,
                      exact="off")
     # a suborbital lob from 300 km altitude falling back, and a safe orbit
-    sim.add(BALL, r=[6678e3, 0, 0], v=[0, 3.0e3, 0])
+    sim.add(BALL, r=[6678e3, 0, 0], v=[0, 3.0e3, 0], suborbital=True)
     r, v = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
-    sim.add(BALL, r=r, v=v)
+    sim.add(Body("safe", BALL.mass, shape=BALL.shape), r=r, v=v)
     traj = sim.run(1800.0, record_every=60.0)
     height = np.linalg.norm(traj.position[:, 0], axis=1) - 6378137.0
     k = np.argmax(~traj.active[:, 0])
-    assert k > 0 and height[k] < 100e3 + 25.0 and height[k - 1] >= 100e3 - 25.0
+    # removed at the first output time below the threshold: its frozen state is there, its samples NaN
+    frozen = np.linalg.norm(sim.population.numpy("obj_r")[0]) - 6378137.0
+    assert k > 0 and frozen < 100e3 + 25.0 and height[k - 1] >= 100e3 - 25.0
+    assert np.all(np.isnan(height[k:])) and np.all(np.isfinite(height[:k]))
     assert traj.active[-1, 1]
     assert list(sim.events.log()["kind"]) == ["reentry"]
 
