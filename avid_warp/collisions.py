@@ -15,8 +15,8 @@ Hermite polynomial through (r, v, a) at both ends.
   broad phase feeding the same closest-approach kernel).
 * ``CollisionLog``: collision responses (the fields of ``recorder.COLLISION_FIELDS``) for the event
   layer and the recorder.
-* ``sphere_overlaps``: pairs whose bounding spheres overlap at one instant (a ``wp.HashGrid`` query
-  per object, near-linear); with ``OverlapReport`` / ``OverlapError`` it serves
+* ``sphere_overlaps``: pairs whose bounding spheres overlap at one instant (``wp.HashGrid`` queries
+  per size level, near-linear); with ``OverlapReport`` / ``OverlapError`` it serves
   ``CollisionStepper.check_overlaps`` (bodies that start, or are spawned, overlapping).
 
 Records (``RECORD_DTYPE``, one per pair and interval, sorted by (time, id_a, id_b)):
@@ -723,13 +723,19 @@ def empty_overlaps():
     return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
 
 
+OVERLAP_LEVEL_FACTOR = 4.0
+"""Radii within this factor share a size level (one hash grid) in ``sphere_overlaps``."""
+
+
 def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     """Pairs (a < b) of active objects whose bounding spheres plus ``margin`` [m] overlap now, at least one
     of them in ``ids`` (None: all), birth-group siblings before ``nocollide_until`` > ``t`` [s] excepted.
 
-    One ``wp.HashGrid`` query per object on the population's device, positions relative to the live
-    objects' bounding-box corner; a pair is found by its larger object's query (reach 2 r + margin), so
-    the work is near-linear for a population of similar sizes. Returns (id_a, id_b) int64 arrays sorted.
+    Objects are grouped in size levels (radii within ``OVERLAP_LEVEL_FACTOR``); each level's objects
+    are hashed in a ``wp.HashGrid`` (positions relative to the live objects' bounding-box corner, cells
+    ~ the level's largest reach) and queried by every object of that level or a smaller one, so a
+    cloud of millimetre fragments around a metre-size remnant costs a few cells per query and level:
+    near-linear work. Returns (id_a, id_b) int64 arrays, sorted.
     """
     from .kernels import broadphase as kb
 
@@ -743,38 +749,50 @@ def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     radius = population.numpy("obj_radius")
     if live.sum() < 2:
         return empty_overlaps()
-    lo, hi = r[live].min(0), r[live].max(0)
-    extent = hi - lo
-    typical = 2.0 * float(np.median(radius[live])) + margin
-    worst = 2.0 * float(radius[live].max()) + margin
-    # cells ~ a typical query; the largest object's query spans at most ~17 cells per axis
-    cell = max(typical, worst / 8.0, float(extent.max()) / 1.0e9, 1e-9)
-    dims = np.maximum(np.ceil(extent / cell).astype(np.int64) + 1, 1)
-    target = int(min(max(2 * int(live.sum()), 4096), 1 << 24))
-    if int(np.prod(dims)) > target:
-        dims = np.maximum(np.floor(dims * (target / float(np.prod(dims))) ** (1.0 / 3.0)).astype(np.int64), 1)
-    grid = wp.HashGrid(*(int(d) for d in dims), device=dev, dtype=wp.float64)
+    lo = r[live].min(0)
+    r_min = max(float(radius[live & (radius > 0.0)].min()) if np.any(live & (radius > 0.0)) else 1.0, 1e-300)
+    level = np.floor(np.log(np.maximum(radius, r_min) / r_min) / math.log(OVERLAP_LEVEL_FACTOR)).astype(np.int32)
+    level[~live] = -1
     points = wp.array(np.ascontiguousarray(r - lo), dtype=wp.vec3d, device=dev)
-    grid.build(points, cell)
     mark = np.ones(n, dtype=np.int32)
     if ids is not None:
         mark[:] = 0
         mark[np.asarray(ids, dtype=np.int64)] = 1
-    model = [grid.id, population.obj_radius, population.obj_active, population.obj_group,
-             population.obj_nocollide_until, wp.array(mark, dtype=wp.int32, device=dev), points, float(t),
-             float(margin)]
+    common = [wp.array(level, dtype=wp.int32, device=dev), population.obj_radius, population.obj_active,
+              population.obj_group, population.obj_nocollide_until, wp.array(mark, dtype=wp.int32, device=dev),
+              points]
+    grids = [_level_grid(wp, dev, r - lo, radius, np.flatnonzero(level == k), margin) + (k,)
+             for k in np.unique(level[live])]
     while True:
         count = wp.zeros(1, dtype=wp.int32, device=dev)
         out = [wp.empty(capacity, dtype=wp.int32, device=dev) for _ in range(2)]
-        wp.launch(kb.overlap_pairs, dim=n, inputs=model + [capacity, count] + out, device=dev)
+        for grid, members, rmax, k in grids:
+            wp.launch(kb.overlap_pairs, dim=n, inputs=[grid.id, members] + common + [int(k), rmax, float(t),
+                                                                                     float(margin), capacity, count]
+                      + out, device=dev)
         found = int(count.numpy()[0])
         if found <= capacity:
             break
         capacity = 1 << (found - 1).bit_length()  # grow and retry: never drop a pair
     a, b = (np.asarray(x.numpy()[:found], dtype=np.int64) for x in out)
-    # a query wider than the grid visits a wrapped cell twice: keep each pair once, in (a, b) order
+    # a query wider than a grid visits a wrapped cell twice: keep each pair once, in (a, b) order
     key = np.unique(a * n + b)
     return key // n, key % n
+
+
+def _level_grid(wp, dev, rel, radius, members, margin):
+    """(HashGrid, member indices (device int32), largest radius [m]) of one size level's objects."""
+    rmax = float(radius[members].max())
+    pts = rel[members]
+    extent = pts.max(0) - pts.min(0)
+    cell = max(2.0 * rmax + margin, float(np.abs(rel).max()) / 1.0e9, 1e-9)
+    dims = np.maximum(np.ceil(extent / cell).astype(np.int64) + 1, 1)
+    target = int(min(max(2 * members.size, 4096), 1 << 24))
+    if int(np.prod(dims)) > target:
+        dims = np.maximum(np.floor(dims * (target / float(np.prod(dims))) ** (1.0 / 3.0)).astype(np.int64), 1)
+    grid = wp.HashGrid(*(int(d) for d in dims), device=dev, dtype=wp.float64)
+    grid.build(wp.array(np.ascontiguousarray(pts), dtype=wp.vec3d, device=dev), cell)
+    return grid, wp.array(members.astype(np.int32), dtype=wp.int32, device=dev), rmax
 
 
 # -- collision log -----------------------------------------------------------------------------------

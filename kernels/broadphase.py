@@ -771,14 +771,18 @@ def screen_pairs(
 def overlap_pairs(
     # model
     grid: wp.uint64,
+    grid_obj: wp.array(dtype=wp.int32),
+    obj_level: wp.array(dtype=wp.int32),
     obj_radius: wp.array(dtype=wp.float64),
     obj_active: wp.array(dtype=wp.int32),
     obj_group: wp.array(dtype=wp.int32),
     obj_nocollide_until: wp.array(dtype=wp.float64),
     obj_mark: wp.array(dtype=wp.int32),
     # state in
-    points: wp.array(dtype=wp.vec3d),
+    obj_points: wp.array(dtype=wp.vec3d),
     # params
+    level: int,
+    level_rmax: wp.float64,
     t: wp.float64,
     margin: wp.float64,
     capacity: int,
@@ -788,31 +792,34 @@ def overlap_pairs(
     pair_b: wp.array(dtype=wp.int32),
 ):
     """Pairs (a < b) of active objects, at least one marked, whose bounding spheres plus ``margin`` [m]
-    overlap at time ``t`` [s] (points: positions relative to the grid's origin [m]); members of one birth
-    group inside their no-collide window are skipped. A pair is reported by the query of its larger
-    member (ties: the lower index), whose reach 2 r + margin covers every partner, so small objects
-    never search as far as the largest radius. Appended below ``capacity`` (the host grows and retries)."""
+    overlap at time ``t`` [s], with the larger one in size ``level``: the grid holds that level's
+    objects (``grid_obj``: object index of each grid point; cell ~ the level's largest reach), and
+    every object of this level or a smaller one queries it from ``obj_points`` (positions relative to
+    the grid's origin [m]) with reach r + level_rmax + margin, so no query searches farther than its
+    partners' size. A pair inside one level is reported by its lower index. Members of one birth group
+    inside their no-collide window are skipped. Appended below ``capacity`` (the host grows and retries)."""
     i = wp.tid()
-    if obj_active[i] == 0:
+    if obj_active[i] == 0 or obj_level[i] > level:
         return
     ri = obj_radius[i]
-    pi = points[i]
-    reach = (ri + ri + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    pi = obj_points[i]
+    same = obj_level[i] == level
+    reach = (ri + level_rmax + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
     query = wp.hash_grid_query(grid, pi, reach)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
+    q = int(0)
+    while wp.hash_grid_query_next(query, q):
+        j = grid_obj[q]
         if j == i or obj_active[j] == 0:
             continue
-        rj = obj_radius[j]
-        if rj > ri or (rj == ri and j < i):
-            continue  # the partner's own query reports it
+        if same and j < i:
+            continue  # found from both sides: once
         if obj_mark[i] == 0 and obj_mark[j] == 0:
             continue
         gi = obj_group[i]
         if gi >= 0 and gi == obj_group[j] and t < wp.max(obj_nocollide_until[i], obj_nocollide_until[j]):
             continue
-        contact = (ri + rj + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-        if wp.length(points[j] - pi) > contact:
+        contact = (ri + obj_radius[j] + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+        if wp.length(obj_points[j] - pi) > contact:
             continue
         slot = wp.atomic_add(pair_count, 0, 1)
         if slot < capacity:

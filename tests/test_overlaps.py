@@ -93,11 +93,12 @@ def test_pair_inside_the_margin_but_apart_collides_when_the_shapes_touch(device)
     assert (v[1] - v[0])[2] == pytest.approx(1.0, abs=1e-3)
 
 
-def cloud_sim(device, n=400, seed=3, overlap="reject", margin=0.0):
-    """Spheres of radii 0.5..3 m in a 60 m box around one LEO point, all with the same velocity."""
+def cloud_sim(device, n=600, seed=3, overlap="reject", margin=0.0):
+    """Spheres of log-uniform radii 0.05..4 m (four size levels of the broad phase) in a 40 m box around
+    one LEO point, all with the same velocity."""
     rng = np.random.default_rng(seed)
-    radii = rng.uniform(0.5, 3.0, n)
-    r = R0 + rng.uniform(-30.0, 30.0, (n, 3))
+    radii = np.exp(rng.uniform(np.log(0.05), np.log(4.0), n))
+    r = R0 + rng.uniform(-20.0, 20.0, (n, 3))
     config = CollisionConfig(interval=10.0, margin=margin, overlap=overlap)
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config,
                      capacity=n + 16)
@@ -115,7 +116,7 @@ def brute_force_pairs(r, radii, extra=0.0):
 def test_cloud_overlaps_match_brute_force(device):
     sim, r, radii = cloud_sim(device)
     expected, d = brute_force_pairs(r, radii)
-    assert 50 < len(expected) < 2000  # a dense cloud: many overlapping pairs
+    assert 100 < len(expected) < 2000  # a dense cloud: many overlapping pairs, most of unlike sizes
     with pytest.raises(OverlapError, match=f"{len(expected)} overlapping pairs") as info:
         sim.collider.check_overlaps()
     report = info.value.report
