@@ -48,6 +48,25 @@ def test_overlapping_start_is_rejected_naming_the_pair(device):
     assert apart.collider.check_overlaps().count == 0
 
 
+def test_a_run_that_starts_overlapping_is_refused_before_any_output(device):
+    class Sink:
+        opened = False
+
+        def open(self, sim, meta):
+            self.opened = True
+
+        def write(self, t, sample):
+            pass
+
+        def close(self, complete):
+            pass
+
+    sim, sink = pair_sim(device, 1.5), Sink()
+    with pytest.raises(OverlapError, match="at the start of the run"):
+        sim.run(10.0, sinks=[sink])
+    assert not sink.opened and sim.t == 0.0 and sim.collision_count == 0
+
+
 def test_overlapping_start_as_contact_gets_one_momentum_conserving_impulse(device):
     sim = pair_sim(device, 1.5, overlap="contact")
     p0 = momentum(sim)
