@@ -29,6 +29,9 @@ _EXPORTS = {
     "read_run": "recorder",
     "export_usd": "usd",
     "EventLayer": "events",
+    "CollisionConfig": "collisions",
+    "OverlapError": "collisions",
+    "OverlapWarning": "collisions",
 }
 _SUBMODULES = ("gravity", "coords", "kepler", "torque_free", "frames", "constants", "forces", "integrators", "generators")
 

@@ -143,7 +143,8 @@ class IntegratorSpec:
 
 @dataclass(frozen=True)
 class CollisionSpec:
-    """Collision settings: interval [s], margin [m], mode, conjunction_threshold [m], energy_loss [-]."""
+    """Collision settings: interval [s], margin [m], mode, conjunction_threshold [m], energy_loss [-],
+    overlap ("reject" or "contact": what bodies that start overlapping get, see CollisionConfig)."""
 
     enabled: bool = False
     interval: float = 10.0
@@ -153,12 +154,13 @@ class CollisionSpec:
     energy_loss: float = 0.0
     cascade: bool = False
     cascade_lc_min: float = 0.1
+    overlap: str = "reject"
 
     def as_dict(self):
         """The settings as plain values."""
         return {"interval": self.interval, "margin": self.margin, "mode": self.mode,
                 "conjunction_threshold": self.conjunction_threshold, "energy_loss": self.energy_loss,
-                "cascade": self.cascade, "cascade_lc_min": self.cascade_lc_min}
+                "cascade": self.cascade, "cascade_lc_min": self.cascade_lc_min, "overlap": self.overlap}
 
     def simulation_kwargs(self):
         """Keyword arguments of ``Simulation`` (collisions, energy_loss, cascade) for these settings."""
@@ -168,7 +170,7 @@ class CollisionSpec:
 
         config = CollisionConfig(interval=self.interval, margin=self.margin, mode=self.mode,
                                  conjunction_threshold=self.conjunction_threshold if self.mode == "conjunction"
-                                 else None)
+                                 else None, overlap=self.overlap)
         kwargs = {"collisions": config, "energy_loss": EnergyLoss(fraction=self.energy_loss)}
         if self.cascade:
             kwargs["cascade"] = Cascade(lc_min=self.cascade_lc_min)

@@ -161,6 +161,7 @@ def _collisions(table):
         energy_loss=table.number("energy_loss", 0.0, lo=0.0, hi=1.0),
         cascade=table.boolean("cascade", False),
         cascade_lc_min=table.number("cascade_lc_min", 0.1, lo=0.0, lo_open=True, unit="m"),
+        overlap=table.string("overlap", "reject", choices=("reject", "contact")),
     )
     table.finish()
     return spec

@@ -501,7 +501,7 @@ class Simulation:
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and a positive duration, got "
                              f"integrator {integ.name!r} and duration {duration:g} s")
         piece = None if progress_every is None else positive(progress_every, "progress_every")
-        self._check_before_run()
+        self._check_before_run(duration)
         sign = math.copysign(1.0, duration)
         pop = self.population
         traj = Trajectory(self.frame, [pop.name(i) for i in range(min(pop.obj_count, 100_000))])
@@ -540,13 +540,11 @@ class Simulation:
                              f"{rate[worst] * dt:.3g} rad per step; a stable step needs <= {RK4_MAX_TURN} rad: use dt <= "
                              f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
 
-    def _check_before_run(self):
+    def _check_before_run(self, duration):
         """Checks of the events and the initial overlaps that need the whole population (before any
         sink opens, so that a refusal leaves no file)."""
-        validate = getattr(self.events, "validate", None)
-        if validate is not None:
-            validate(self)
-        if self.collider is not None and hasattr(self.collider, "check_overlaps"):
+        self.events.validate(self, duration=duration)
+        if self.collider is not None:
             self.collider.check_overlaps()
 
     def _record_partial(self, traj, sinks):

@@ -232,3 +232,31 @@ def test_cli_reports_an_error_of_build_with_exit_2(tmp_path, monkeypatch, capsys
     assert run_cli_main([str(path), "--device", "cpu", "--out", str(tmp_path / "x.h5"), "--no-progress"]) == 2
     assert "bodies[0]: 'sat' could not be added: refused for a test" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+TWIN = """
+[collisions]
+enabled = true
+interval = 10.0
+{overlap}
+
+[[bodies]]
+name = "twin"
+mass = 100.0
+shape = {{kind = "sphere", radius = 0.5}}
+state = {{system = "KEPLER", a = 7.0e6, e = 0.001, i_deg = 51.6, raan = 0.0, argp = 0.0, nu = 1e-7}}
+"""
+
+
+def test_overlap_treatment_is_a_scenario_key():
+    # "twin" starts 0.7 m from "sat" (both spheres of 0.5 m): overlapping
+    for line, expect in (("", "reject"), ('overlap = "contact"', "contact")):
+        scenario = loads_scenario(scenario_text(rest=TWIN.format(overlap=line)))
+        assert scenario.collisions.overlap == expect
+        assert scenario.build("cpu").collider.config.overlap == expect
+    with pytest.raises(ScenarioError, match="collisions.overlap"):
+        loads_scenario(scenario_text(rest=TWIN.format(overlap='overlap = "merge"')))
+    from avid_warp.collisions import OverlapError
+
+    with pytest.raises(OverlapError, match="'sat' \\(index 0\\) and 'twin' \\(index 1\\)"):
+        loads_scenario(scenario_text(rest=TWIN.format(overlap=""))).run(device="cpu", store=False)
