@@ -51,6 +51,9 @@ from .device import init_warp, pick_device
 from .validation import positive
 
 MODES = ("collide", "conjunction")
+INTERVAL_RANGE = (1e-3, 86400.0)
+"""Accepted collision intervals [s]: below a millisecond (15 m at 15 km/s) a day would need 1e8
+stretches; above a day the swept bounds of an orbit cover most of it."""
 
 OVERLAP_POLICIES = ("reject", "contact")
 """Treatments of objects found overlapping at the start of a run or after a spawn (``overlap``)."""
@@ -112,6 +115,8 @@ class CollisionConfig:
     def __post_init__(self):
         set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
         set_("interval", positive(self.interval, "interval"))
+        if not INTERVAL_RANGE[0] <= self.interval <= INTERVAL_RANGE[1]:
+            raise ValueError(f"interval must be in [{INTERVAL_RANGE[0]:g}, {INTERVAL_RANGE[1]:g}] s, got {self.interval!r}")
         set_("margin", positive(self.margin, "margin", allow_zero=True))
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
