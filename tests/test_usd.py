@@ -92,8 +92,11 @@ def test_stage_from_recorder_file(recorded, tmp_path):
         ops = xform.GetOrderedXformOps()
         assert [op.GetOpType() for op in ops] == [UsdGeom.XformOp.TypeTranslate, UsdGeom.XformOp.TypeOrient]
         assert all(op.GetPrecision() == UsdGeom.XformOp.PrecisionDouble for op in ops)
-        assert ops[0].GetTimeSamples() == [2.0 * t for t in run["t"]]
+        live = run["active"][:, i]  # a removed object reads NaN: it gets no further transform samples
+        assert ops[0].GetTimeSamples() == [2.0 * t for t, alive in zip(run["t"], live) if alive]
         for k, t in enumerate(run["t"]):
+            if not live[k]:
+                continue
             world = np.array(xform.ComputeLocalToWorldTransform(Usd.TimeCode(2.0 * t)))
             assert np.max(np.abs(world[3, :3] + origin - run["position"][k, i])) < 1e-6
             ref = Rotation.from_quat(run["quaternion"][k, i]).as_matrix()
@@ -126,7 +129,7 @@ def test_stage_from_recorder_file(recorded, tmp_path):
         rot = rot / scales[shown][:, :, None]  # row-vector M = S R^T: unscale the rows
         assert np.max(np.abs(np.swapaxes(rot, 1, 2) - ref)) < 1e-6
     # float32 positions taken absolutely would not keep 1 mm: the test is sensitive to the origin
-    assert np.max(np.abs(run["position"][-1] - run["position"][-1].astype(np.float32))) > 1e-2
+    assert np.nanmax(np.abs(run["position"][-1] - run["position"][-1].astype(np.float32))) > 1e-2
 
 
 def test_export_from_dict_with_origin_and_names(recorded, tmp_path):
@@ -170,7 +173,7 @@ def test_usd_sink_in_run_with_a_growing_population_and_a_mesh(device, tmp_path):
 
     out = tmp_path / "live.usdc"
     sink = UsdSink(out, named=["hull"], shapes={"hull": mesh}, frame="ECF")
-    sim.run(300.0, integrator="rk4", dt=10.0, record_every=100.0, sinks=[sink, Spawn()], store=True)
+    sim.run(300.0, integrator="rk4", dt=2.0, record_every=100.0, sinks=[sink, Spawn()], store=True)  # 0.2 rad a step
     stage = Usd.Stage.Open(str(out))
     shape = stage.GetPrimAtPath("/World/Bodies/hull/shape")
     assert shape.GetTypeName() == "Mesh"
