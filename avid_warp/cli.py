@@ -1,4 +1,8 @@
-"""The ``avid-warp`` command: ``avid-warp bench propagate ...`` (more sub-commands follow the issues)."""
+"""The ``avid-warp`` command: ``run`` (a scenario file, see ``avid_warp.run_cli`` for its checks, the
+overwrite rule and the exit codes), ``usd`` (a recorded run to a USD stage), ``bench`` and ``info``.
+
+Exit codes are those of the sub-command: 0 done, 1 run failed, 2 bad input, 3 output write failed,
+130 interrupted (``avid-warp run --help`` lists what each means)."""
 
 import argparse
 import sys

@@ -11,15 +11,53 @@ File layout (one run per file; every dataset carries ``units`` and, for vectors,
                             ``Recorder.log_collisions``
     /scenario               scalar string: the scenario text ("" when none was given)
     root attributes         format, frame, attitude_frame, sim_frame, complete_until, complete_rows,
-                            complete, versions (avid_warp, warp, numpy, h5py), run parameters
+                            complete, compression, versions (avid_warp, warp, numpy, h5py), run parameters
 
-Datasets are chunked along time (``chunk_times`` rows a chunk) and grown row by row as samples
-arrive, so nothing beyond one sample is held in memory. After every row the file is flushed, then
-``complete_until`` (the last time fully written) and ``complete_rows`` are updated and flushed again,
-so a process killed between outputs (SIGKILL included) leaves a readable file whose first
-``complete_rows`` rows are whole (``read_run`` returns only those); ``complete`` is set True only by
-a clean end of the run. (A kill in the middle of HDF5's own flush is outside what the classic file
-format guarantees; the flush is a small part of each output interval.)
+Crash guarantee. Datasets are chunked along time and grown row by row as samples arrive, so nothing
+beyond one sample is held in memory. After every row the file is flushed, then ``complete_until``
+(the last time fully written) and ``complete_rows`` are updated and flushed again, so a process killed
+between outputs (SIGKILL included) leaves a readable file whose first ``complete_rows`` rows are whole
+and bit-identical to an uninterrupted run (``read_run`` returns only those); ``complete`` is set True
+only by a clean end of the run. Rows are always written uncompressed while the run goes, whatever
+the compression asked for (the path this guarantee is proven on; compressed chunks change size and
+move on every flush, and killed gzip runs were seen to leave no readable row, "filter returned
+failure"); the compression is applied when the run closes, see below.
+
+Full disk. Before each row the recorder reserves the file space the row needs (``posix_fallocate``
+of the chunks it will allocate plus a margin for metadata), so a full disk or a file-size limit
+(ulimit -f) is met by the reservation, before HDF5 writes anything: the write raises ``OutputError``
+(an ``OSError`` naming the file, the row and the system's reason), the file keeps every complete row
+and closes normally. Should HDF5 itself fail mid-flush all the same (the reservation is skipped on
+file systems without fallocate), the error says the file may be unreadable (HDF5 then has already
+stored an end-of-file beyond what reached the disk, and refuses to open it as truncated), and the
+file is never touched or closed again: HDF5 half-frees a dataset whose close fails and closes it
+again when the library shuts down, which was the segmentation fault at exit on a full disk.
+``estimate_file_bytes`` gives the size of a run's file before it starts.
+
+Compression (``compression=``): None, "lzf", "gzip" (level 4) or a gzip level 0-9, applied when the
+run closes (complete or not): the uncompressed file is copied into a compressed one beside it
+(``<name>.compressing<ext>``), which then replaces it (``os.replace``); a kill during the copy leaves
+the uncompressed file whole, and a failure of the copy (Ctrl-C, no space for the copy) keeps the
+uncompressed file, with a note in ``Recorder.warnings``. Measured here (2 shared CPU cores, ext4; the
+debris-field scenario with 2,000 objects x 201 rows, ``Simulation.run`` with the recorder)::
+
+    compression   run + record   of which the copy at close   file size
+    None          2.1 s          -                            106 MB   (81 MB of rows + whole last chunks)
+    "lzf"         2.4 s          0.5 s                         61 MB
+    1 (gzip)      (3.4 s)        1.3 s                         55 MB   (run time: the sum)
+    "gzip" (4)    3.7 s          1.5 s                         54 MB
+    9 (gzip)      13.6 s         11.9 s                        52 MB
+
+(compressing during the run instead, as before, took 31 s with lzf and 66 s with gzip for the same
+run, since every per-row flush recompressed the open chunks). Reading the whole file back takes
+0.03 s uncompressed and 0.25-0.3 s compressed. lzf needs h5py (or the lzf HDF5 plugin) to read;
+gzip is read by every HDF5 tool.
+
+Overwriting. An existing file is replaced only with ``overwrite=True``, and only once the new run is
+complete: the new rows go to ``<name>.partial<ext>`` beside it, which replaces the old file
+(``os.replace``) only when the run ends complete; after a failure or Ctrl-C the old file is unchanged
+and ``Recorder.final_path`` names the partial one. A reader holding the old file open keeps reading it.
+A file that does not exist yet is written in place (a killed run leaves its complete rows there).
 
 Output systems: "ECI" or "ECF" convert positions, velocities, accelerations (with the rotating-frame
 terms) and attitudes (q_body_to_eci = Rz(theta) q_body_to_ecf; Euler angles and their rates recomputed
@@ -32,10 +70,13 @@ on the frame and are stored as simulated.
 """
 
 import datetime as _dt
+import errno
 import json
 import math
 import numbers
 import os
+import re
+import shutil
 
 import numpy as np
 
@@ -195,40 +236,215 @@ def _versions():
 
 
 def _compression_args(compression):
-    """h5py keyword arguments of ``compression``: None, "gzip", "lzf" or a gzip level 0-9."""
+    """(h5py keyword arguments, label) of ``compression``: None, "gzip", "lzf" or a gzip level 0-9."""
     if compression is None:
-        return {}
+        return {}, "none"
     if isinstance(compression, bool):
         raise TypeError(f"compression must be None, 'gzip', 'lzf' or a gzip level 0-9, got {compression!r}")
     if isinstance(compression, numbers.Integral):
         if not 0 <= compression <= 9:
             raise ValueError(f"compression gzip level must be in 0..9, got {compression!r}")
-        return {"compression": "gzip", "compression_opts": int(compression), "shuffle": True}
+        return {"compression": "gzip", "compression_opts": int(compression), "shuffle": True}, f"gzip-{compression}"
     if compression in ("gzip", "lzf"):
-        return {"compression": compression, "shuffle": True}
+        return {"compression": compression, "shuffle": True}, compression
     raise ValueError(f"compression must be None, 'gzip', 'lzf' or a gzip level 0-9, got {compression!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# output files: checks before the run, size estimate, space reservation, write errors
+
+
+class OutputError(OSError):
+    """Writing an output file failed (disk full, file-size limit, I/O error...): an ``OSError`` with
+    the system's ``errno`` and ``strerror``, ``filename`` (the file), ``row`` (the output row being
+    written, None outside a row), ``rows_kept`` (complete rows in the file) and ``intact`` (False when
+    HDF5 itself failed mid-write: the file may then be unreadable)."""
+
+    def __init__(self, code, strerror, filename, *, what, row=None, t=None, rows_kept=0, intact=True):
+        super().__init__(code, strerror, filename)
+        self.what, self.row, self.t, self.rows_kept, self.intact = what, row, t, rows_kept, intact
+
+    def __str__(self):
+        where = self.what if self.row is None else f"{self.what} {self.row} (t = {self.t:.6g} s)"
+        text = f"writing {where} of {self.filename!r} failed: [Errno {self.errno}] {self.strerror}"
+        if self.row is not None:
+            text += f"; {self.rows_kept} complete row(s) before it"
+        if not self.intact:
+            text += "; HDF5 failed inside its own write, so the file may be unreadable"
+        return text
+
+
+def _os_error(exc):
+    """(errno, strerror) of an OSError, or of the HDF5 error text h5py raises (RuntimeError)."""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        return exc.errno, exc.strerror or os.strerror(exc.errno)
+    found = re.search(r"errno = (\d+)", str(exc))
+    if found:
+        code = int(found.group(1))
+        return code, os.strerror(code)
+    return errno.EIO, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'HDF5 error'}"
+
+
+def partial_path(path):
+    """Where a run writes while the earlier file at ``path`` is kept: run.h5 -> run.partial.h5."""
+    stem, ext = os.path.splitext(os.fspath(path))
+    return f"{stem}.partial{ext}"
+
+
+def check_output_path(path, *, what="path", overwrite=False, force="overwrite=True"):
+    """Check an output file before anything is written; returns its absolute path.
+
+    ValueError: the folder is missing or not writable (read-only file system, permissions), or ``path``
+    is a folder. FileExistsError: ``path`` exists and ``overwrite`` is False (``force`` names the switch
+    that allows it in the message). ``what`` names the argument in the messages.
+    """
+    full = os.path.abspath(os.fspath(path))
+    folder = os.path.dirname(full)
+    if not os.path.isdir(folder):
+        raise ValueError(f"{what}: folder does not exist: {folder!r}")
+    if os.path.isdir(full):
+        raise ValueError(f"{what} is a folder, not a file: {full!r}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{what}: folder is not writable (read-only file system or permissions): {folder!r}")
+    if os.path.lexists(full) and not overwrite:
+        raise FileExistsError(errno.EEXIST, f"{what} exists: {full!r}; pass {force} to replace it (the old "
+                                            f"file is kept until the new run completes)", full)
+    return full
+
+
+def _remove_stale(path):
+    """Unlink a leftover of an earlier run (a reader holding it keeps its copy); never truncate it."""
+    if os.path.lexists(path):
+        os.remove(path)
+
+
+_OBJECT_BYTES = {"name": 16, "id": 8, "shape_id": 4, "shape_params": 24, "mass": 8, "first_row": 8}
+_OBJECT_CHUNK = 1024  # rows of one chunk of the /objects and /collisions datasets
+_HEADER_BYTES = 96 << 10  # superblock, groups, dataset headers, attributes, B-tree roots (measured ~70 KiB)
+_SLACK_BYTES = 256 << 10  # reserved beyond the chunks a row needs: metadata growth, B-tree splits
+
+
+def _row_bytes(name):
+    """Bytes of one object's entry in dataset ``name`` (8 per float64, 1 per bool)."""
+    width = _WIDTH.get(name, 3)
+    return 1 if name == "active" else 8 * width
+
+
+OBJECT_ROW_BYTES = sum(_row_bytes(name) for name in VARIABLES)
+"""Bytes one object adds to the file per output row, uncompressed (25 float64 + 1 bool = 201)."""
+
+
+def _layout(n, chunk_times):
+    """(rows a chunk, objects a chunk) for ``n`` objects: one dataset's open block of rows within
+    _BLOCK_BYTES (every flush rewrites it), objects a power of two >= n within about _CHUNK_BYTES."""
+    rows = max(1, min(chunk_times, _BLOCK_BYTES // (max(n, 1) * 4 * 8)))
+    fit = max(1, _CHUNK_BYTES // (rows * 4 * 8))
+    want = 16
+    while want < n:
+        want *= 2
+    return rows, min(want, fit)
+
+
+def _chunk_bytes(rows, n, layout):
+    """Bytes of the allocated chunks of the per-object datasets holding ``rows`` rows of ``n`` objects."""
+    chunk_t, chunk_n = layout
+    if rows <= 0 or n <= 0:
+        return 0
+    return -(-rows // chunk_t) * chunk_t * -(-n // chunk_n) * chunk_n * OBJECT_ROW_BYTES
+
+
+def estimate_file_bytes(obj_count, rows, *, chunk_times=64, scenario_bytes=0):
+    """Size [bytes] of an uncompressed recorder file of ``rows`` output rows of ``obj_count`` objects:
+    the allocated chunks (whole chunks: rows and objects rounded up to the chunk shape), the time axis,
+    the per-object metadata and the scenario text, plus about 100 KiB of HDF5 structure. Objects added
+    during the run (fragments) come on top."""
+    n, rows = int(obj_count), int(rows)
+    layout = _layout(n, chunk_times)
+    t_chunk = max(chunk_times, 64)
+    objects = -(-n // _OBJECT_CHUNK) * _OBJECT_CHUNK * (sum(_OBJECT_BYTES.values()) + 24)  # + name heap
+    return (_chunk_bytes(rows, n, layout) + -(-rows // t_chunk) * t_chunk * 8 + objects + _HEADER_BYTES
+            + int(scenario_bytes))
+
+
+def format_bytes(n):
+    """``n`` bytes as text: 512 B, 3.4 MiB, 1.2 GiB."""
+    n = float(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if abs(n) < 1024.0 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+        n /= 1024.0
+    return f"{n:.3g} TiB"  # pragma: no cover
+
+
+def check_free_space(path, need, *, what="path"):
+    """OSError (ENOSPC) with the numbers when ``need`` bytes will not fit on ``path``'s file system."""
+    folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+    free = shutil.disk_usage(folder).free
+    if need > free:
+        raise OSError(errno.ENOSPC, f"{what}: the output needs about {format_bytes(need)} but only "
+                                    f"{format_bytes(free)} are free on the file system of {folder!r}", folder)
+    return free
+
+
+def _reserve_space(fd, start, end):
+    """Allocate the bytes [start, end) of file ``fd`` (posix_fallocate); False where the file system
+    cannot (the reservation is then skipped); OSError (ENOSPC, EFBIG, ...) when the space is not there."""
+    if end <= start:
+        return True
+    try:
+        os.posix_fallocate(fd, start, end - start)
+    except OSError as exc:
+        if exc.errno in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, errno.ENODEV):
+            return False
+        raise
+    return True
+
+
+# HDF5 objects of files whose write failed inside the library. HDF5 frees part of a dataset when its
+# close fails (the flush of its chunk cache) but keeps the dataset's id, and closes that id again when
+# the library shuts down at process exit: a use after free, the segmentation fault seen on a full disk.
+# So after such a failure nothing of the file is ever closed by Python: every dataset was kept open
+# since the file was made (transient ids of it close without a flush then), and the file and those
+# datasets are kept alive for good, leaving the only close to HDF5's own shutdown.
+_BROKEN_FILES = []
+
+
+def _never_release(objects):
+    """Keep h5py objects alive until the process ends (past interpreter shutdown: a reference is leaked)."""
+    import ctypes
+
+    for obj in objects:
+        if obj is not None:
+            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+            _BROKEN_FILES.append(obj)
 
 
 class Recorder:
     """``Simulation.run`` sink streaming every output sample into a chunked, resizable HDF5 file.
 
-    path:           output file (overwritten).
+    path:           output file (see the module docstring for the crash guarantee).
     frame:          output system: "ECI", "ECF", or any ``avid_warp.coords.SYSTEMS`` name (positions
                     only, see the module docstring).
     chunk_times:    output rows per chunk along time (>= 1); lowered for large populations so that one
                     dataset's open block of rows stays within 8 MiB (the value used is the root
                     attribute ``chunk_times``), since every flush rewrites that block.
     scenario_text:  text of the scenario (e.g. the TOML file) stored in ``/scenario``.
-    compression:    None (fastest), "gzip", "lzf" or a gzip level 0-9; each flush then recompresses
-                    the open chunks (about 0.5 s a row for 1e5 objects), so it suits small populations.
+    compression:    None (default), "lzf", "gzip" (level 4) or a gzip level 0-9, applied when the run
+                    closes; rows are written uncompressed during the run (costs and sizes: module
+                    docstring).
     system_options: keyword arguments for ``avid_warp.coords.convert`` (``site``, ``face``, ``ellipsoid``)
                     needed by the ENU, RAE, FACE and RUV systems.
+    overwrite:      replace an existing ``path`` (default False: FileExistsError); the old file is kept
+                    until the new run completes (module docstring).
 
-    One Recorder records one run. ``log_collisions`` may be called while the run is open.
+    One Recorder records one run. ``log_collisions`` may be called while the run is open. After the
+    run: ``rows`` (complete rows), ``final_path`` (where they are: ``path``, or the partial file that
+    an incomplete run leaves beside an earlier file), ``warnings`` (notes such as a compression given up),
+    ``estimated_bytes`` (the size estimated at open). A failed write raises ``OutputError``.
     """
 
     def __init__(self, path, *, frame="ECI", chunk_times=64, scenario_text=None, compression=None,
-                 system_options=None):
+                 system_options=None, overwrite=False):
         if not isinstance(path, (str, os.PathLike)):
             raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
         self.path = os.fspath(path)
@@ -239,14 +455,30 @@ class Recorder:
         if scenario_text is not None and not isinstance(scenario_text, str):
             raise TypeError(f"scenario_text must be a str or None, got {type(scenario_text).__name__}")
         self.scenario_text = scenario_text or ""
-        self._compression = _compression_args(compression)
+        self._compression, self.compression = _compression_args(compression)
         if system_options is not None and not isinstance(system_options, dict):
             raise TypeError(f"system_options must be a dict or None, got {type(system_options).__name__}")
         self.system_options = dict(system_options or {})
+        if not isinstance(overwrite, bool):
+            raise TypeError(f"overwrite must be a bool, got {type(overwrite).__name__}")
+        self.overwrite = overwrite
+        check_output_path(self.path, overwrite=overwrite)
         self._file = None
         self._used = False
+        self._failure = None  # the OutputError of a failed write
+        self._held, self._ds = [], {}  # datasets kept open while the file is (see _BROKEN_FILES)
+        self._reserved = 0  # bytes of the file allocated by _reserve
         self.rows = 0
         self.obj_count = 0
+        self.final_path = None
+        self.work_path = None
+        self.warnings = []
+        self.estimated_bytes = None
+
+    def expected_bytes(self, obj_count, rows):
+        """``estimate_file_bytes`` of this recorder's file for ``rows`` rows of ``obj_count`` objects."""
+        return estimate_file_bytes(obj_count, rows, chunk_times=self.chunk_times,
+                                   scenario_bytes=len(self.scenario_text.encode("utf-8")))
 
     # -- sink interface --------------------------------------------------------------------------
     def open(self, sim, meta):
@@ -257,59 +489,176 @@ class Recorder:
         h5py = _require_h5py()
         self._sim = sim
         self._h5py = h5py
-        self._file = h5py.File(self.path, "w")
         n = sim.population.obj_count
-        # Each flush rewrites the open time-block of every dataset, so a block is kept within
-        # _BLOCK_BYTES (fewer rows a chunk for large populations) and held in the chunk cache.
-        self.chunk_times_used = max(1, min(self.chunk_times, _BLOCK_BYTES // (max(n, 1) * 4 * 8)))
-        self._chunk_n = self._chunk_objects(n)
-        self._write_header(sim, meta)
-        self._create_datasets()
-        self._create_objects()
-        self._create_collisions()
-        self._grow(n)
-        self._file.flush()
+        full = check_output_path(self.path, overwrite=self.overwrite)
+        rows = _expected_rows(meta)
+        if rows is not None:
+            self.estimated_bytes = self.expected_bytes(n, rows)
+            check_free_space(full, self.estimated_bytes)
+        # an existing file is replaced only when the new run is complete (close)
+        self.work_path = partial_path(full) if os.path.lexists(full) else full
+        _remove_stale(self.work_path)
+        try:
+            self._file = h5py.File(self.work_path, "w-")  # never truncates a file someone else holds
+        except (OSError, RuntimeError) as exc:
+            raise OutputError(*_os_error(exc), self.work_path, what="the new file") from exc
+        self.chunk_times_used, self._chunk_n = _layout(n, self.chunk_times)
+        try:
+            self._reserve(_HEADER_BYTES + _chunk_bytes(1, n, (self.chunk_times_used, self._chunk_n)))
+            self._write_header(sim, meta)
+            self._create_datasets()
+            self._create_objects()
+            self._create_collisions()
+            self._held = []  # every dataset, open for the file's life (see _BROKEN_FILES)
+            self._file.visititems(lambda _, obj: self._held.append(obj) if isinstance(obj, h5py.Dataset) else None)
+            self._ds = {name: self._file[name] for name in ("t",) + VARIABLES}
+            self._grow(n)
+            self._file.flush()
+        except (OSError, RuntimeError) as exc:
+            self._abandon_new_file(exc)
+
+    def _abandon_new_file(self, exc):
+        """The file could not even be set up: remove it (it holds no row) and raise OutputError."""
+        f, self._file = self._file, None
+        try:
+            f.close()
+        except (OSError, RuntimeError):
+            _never_release([f] + getattr(self, "_held", []))
+        else:
+            os.remove(self.work_path)
+        raise OutputError(*_os_error(exc), self.work_path, what="the file header") from exc
 
     def write(self, t, sample):
         """Append the output row of time ``t`` [s] (``sample`` in the simulation frame), then flush."""
+        if self._failure is not None:
+            raise self._failure
         if self._file is None:
             raise RuntimeError("Recorder.write before open (the Recorder is a Simulation.run sink)")
         out = convert_sample(sample, t, src=self._sim.frame, dst=self.system, earth=self._sim.earth,
                              system_options=self.system_options)
         n = out["position"].shape[0]
+        layout = (self.chunk_times_used, self._chunk_n)
+        need = _chunk_bytes(self.rows + 1, max(n, self.obj_count), layout) - _chunk_bytes(self.rows, self.obj_count,
+                                                                                          layout)
+        try:
+            self._reserve(need + (_OBJECT_CHUNK * 100 if n > self.obj_count else 0))
+        except OSError as exc:  # nothing of this row reached HDF5: the file is as the last flush left it
+            self._fail(exc, t, intact=True)
+        try:
+            self._write_row(t, out, n)
+        except (OSError, RuntimeError) as exc:  # h5py raises HDF5's write errors as either
+            self._fail(exc, t, intact=False)
+
+    def _write_row(self, t, out, n):
         if n > self.obj_count:
             self._grow(n)
         row = self.rows
         f = self._file
         for name in VARIABLES:
-            ds = f[name]
+            ds = self._ds[name]
             ds.resize(row + 1, axis=0)
             ds[row, :n] = out[name]
             if n < self.obj_count:  # fewer objects than before (not expected): the rest reads as absent
                 ds[row, n:] = False if name == "active" else np.nan
-        f["t"].resize(row + 1, axis=0)
-        f["t"][row] = t
+        self._ds["t"].resize(row + 1, axis=0)
+        self._ds["t"][row] = t
         f.flush()  # the row reaches the file before complete_until claims it
         self.rows = row + 1
         f.attrs["complete_until"] = float(t)
         f.attrs["complete_rows"] = self.rows
         f.flush()
 
-    def close(self, complete):
-        """Mark the file complete (or not, after an error or Ctrl-C) and close it."""
-        if self._file is None:
+    def _reserve(self, need):
+        """Allocate file space for ``need`` more bytes than HDF5 uses now, plus _SLACK_BYTES, so that a
+        full disk or a file-size limit is met here and not inside an HDF5 flush (see the module
+        docstring). OSError when the space is not there."""
+        fd = self._file.id.get_vfd_handle()
+        want = self._file.id.get_filesize() + int(need) + _SLACK_BYTES
+        if want <= self._reserved:
             return
+        start = min(self._reserved, os.fstat(fd).st_size)  # everything below is allocated
+        ahead = want + max(int(need), 4 << 20)  # a few rows ahead: fewer calls
         try:
-            self._file.attrs["complete"] = bool(complete)
-            self._file.flush()
+            ok = _reserve_space(fd, start, ahead)
+        except OSError:
+            ok, ahead = _reserve_space(fd, start, want), want  # raises when even this does not fit
+        self._reserved = ahead if ok else float("inf")  # inf: the file system cannot reserve; stop trying
+
+    def _fail(self, exc, t, *, intact, what="row"):
+        code, text = _os_error(exc)
+        self._failure = OutputError(code, text, self.work_path, what=what, row=self.rows, t=float(t),
+                                    rows_kept=self.rows, intact=intact)
+        if not intact:  # leave the file alone: closing it would crash the process (see _BROKEN_FILES)
+            _never_release([self._file] + self._held)
+            self._file, self._held, self._ds = None, [], {}
+            self.final_path = self.work_path
+        raise self._failure from exc
+
+    def close(self, complete):
+        """Mark the file complete (or not, after an error or Ctrl-C), close it, compress it if asked,
+        and put it in place (see the module docstring); safe to call again, and after a failed write."""
+        f = self._file
+        if f is None:
+            return
+        self._file = None
+        complete = bool(complete) and self._failure is None
+        try:
+            if self._failure is None:
+                f.attrs["complete"] = complete
+                f.flush()
+            self._trim(f)
+            f.close()  # closes the held datasets too
+        except (OSError, RuntimeError) as exc:
+            _never_release([f] + self._held)
+            self.final_path = self.work_path
+            code, text = _os_error(exc)
+            raise OutputError(code, text, self.work_path, what="the end of the run", rows_kept=self.rows,
+                              intact=False) from exc
         finally:
-            self._file.close()
-            self._file = None
+            self._held, self._ds = [], {}
+        if self._compression and self._failure is None:
+            self._compress()
+        self._place(complete)
+
+    def _trim(self, f):
+        """Give back the space reserved beyond HDF5's end of file (HDF5 does not truncate it)."""
+        fd = f.id.get_vfd_handle()
+        size = f.id.get_filesize()
+        if os.fstat(fd).st_size > size:
+            os.ftruncate(fd, size)
+
+    def _place(self, complete):
+        """A complete run's file replaces an earlier one; an incomplete one stays beside it."""
+        full = os.path.abspath(self.path)
+        if self.work_path != full and complete:
+            os.replace(self.work_path, full)
+            self.final_path = full
+        else:
+            self.final_path = self.work_path
+
+    def _compress(self):
+        """Copy the closed, uncompressed work file into a compressed one and put that in its place;
+        any failure (Ctrl-C included) keeps the uncompressed file, with a note in ``warnings``."""
+        stem, ext = os.path.splitext(self.work_path)
+        tmp = f"{stem}.compressing{ext}"
+        try:
+            _remove_stale(tmp)
+            _repack(self.work_path, tmp, self._compression, self.compression, self._h5py)
+            os.replace(tmp, self.work_path)
+        except (Exception, KeyboardInterrupt) as exc:  # noqa: BLE001 - the uncompressed file is whole
+            reason = "interrupted" if isinstance(exc, KeyboardInterrupt) else f"failed ({exc})"
+            self.warnings.append(f"{self.compression} compression {reason}; the file is kept uncompressed")
+            try:
+                _remove_stale(tmp)
+            except OSError:
+                pass
 
     def log_collisions(self, records):
         """Append collision records: dict of equal-length arrays with the keys of ``COLLISION_FIELDS``
         (time [s], id_a, id_b, point [m] (M, 3) and normal (M, 3) in the simulation frame, impulse
         [N s], rel_speed [m/s], energy_lost [J]); flushed at once."""
+        if self._failure is not None:
+            raise self._failure
         if self._file is None:
             raise RuntimeError("Recorder.log_collisions needs an open run (call it between open and close)")
         if not isinstance(records, dict):
@@ -330,21 +679,22 @@ class Recorder:
             values[name] = arr
         group = self._file["collisions"]
         start = group["time"].shape[0]
-        for name, arr in values.items():
-            group[name].resize(start + m, axis=0)
-            group[name][start:] = arr
-        group.attrs["count"] = start + m
-        self._file.flush()
+        record = sum(int(np.prod(spec[0], dtype=np.int64)) * np.dtype(spec[1]).itemsize
+                     for spec in COLLISION_FIELDS.values())
+        try:
+            self._reserve((m + _OBJECT_CHUNK) * record)
+        except OSError as exc:
+            self._fail(exc, self._sim.t, intact=True, what="collision records after row")
+        try:
+            for name, arr in values.items():
+                group[name].resize(start + m, axis=0)
+                group[name][start:] = arr
+            group.attrs["count"] = start + m
+            self._file.flush()
+        except (OSError, RuntimeError) as exc:
+            self._fail(exc, self._sim.t, intact=False, what="collision records after row")
 
     # -- file creation ---------------------------------------------------------------------------
-    def _chunk_objects(self, n):
-        """Objects per chunk: a power of two >= n (room to grow) within about _CHUNK_BYTES."""
-        fit = max(1, _CHUNK_BYTES // (self.chunk_times_used * 4 * 8))
-        want = 16
-        while want < n:
-            want *= 2
-        return min(want, fit)
-
     def _write_header(self, sim, meta):
         f = self._file
         versions = _versions()
@@ -354,7 +704,7 @@ class Recorder:
             "attitude_frame": self.attitude_frame, "sim_frame": sim.frame,
             "system_options": json.dumps({k: repr(v) for k, v in self.system_options.items()}),
             "complete_until": math.nan, "complete_rows": 0, "complete": False,
-            "chunk_times": self.chunk_times_used,
+            "chunk_times": self.chunk_times_used, "compression": self.compression,
             "t_start": float(meta.get("t_start", sim.t)), "duration": float(meta.get("duration", math.nan)),
             "record_every": float(meta.get("record_every", math.nan)),
             "integrator": str(getattr(integ, "name", integ)),
@@ -369,7 +719,7 @@ class Recorder:
         f.create_dataset("scenario", data=self.scenario_text, dtype=self._h5py.string_dtype())
 
     def _dataset_kwargs(self, trailing):
-        kwargs = dict(self._compression)
+        kwargs = {}  # never compressed during the run (module docstring); _compress applies it at close
         kwargs["rdcc_nbytes"] = _CACHE_BYTES
         kwargs["rdcc_nslots"] = 10007  # a prime well above the chunks a cache holds
         # every element inside the extent is written explicitly (rows in write, earlier rows of new
@@ -456,6 +806,59 @@ class Recorder:
         self.obj_count = n
 
 
+def _expected_rows(meta):
+    """Output rows of a run from its ``meta`` (duration and record_every [s]), or None when unknown."""
+    duration, every = meta.get("duration"), meta.get("record_every")
+    try:
+        rows = round(abs(float(duration)) / float(every)) + 1
+    except (TypeError, ValueError, ZeroDivisionError, OverflowError):
+        return None
+    return rows if math.isfinite(rows) else None
+
+
+def _copy_time_rows(src, dst, rows):
+    """Copy the first ``rows`` rows of dataset ``src`` into ``dst``, one time-block of chunks at a time."""
+    block = src.chunks[0] if src.chunks else max(rows, 1)
+    for start in range(0, rows, block):
+        stop = min(start + block, rows)
+        dst[start:stop] = src[start:stop]
+
+
+def _repack(src_path, dst_path, kwargs, label, h5py):
+    """Write ``dst_path`` (new) as a copy of the recorder file ``src_path`` whose time-row datasets use
+    the h5py compression ``kwargs``; the rest (objects, collisions, scenario) is copied as it is."""
+    with h5py.File(src_path, "r") as src:
+        rows = int(src.attrs["complete_rows"])
+        dst = h5py.File(dst_path, "w-")
+        try:
+            fd = dst.id.get_vfd_handle()
+            _reserve_space(fd, 0, os.path.getsize(src_path) + _SLACK_BYTES)  # the worst case: no gain
+            for key, value in src.attrs.items():
+                dst.attrs[key] = value
+            dst.attrs["compression"] = label
+            for name, obj in src.items():
+                if name == "t" or name in VARIABLES:
+                    shape = (min(rows, obj.shape[0]),) + obj.shape[1:]
+                    ds = dst.create_dataset(name, shape=shape, maxshape=obj.maxshape, dtype=obj.dtype,
+                                            chunks=obj.chunks, fillvalue=obj.fillvalue, **kwargs)
+                    for key, value in obj.attrs.items():
+                        ds.attrs[key] = value
+                    _copy_time_rows(obj, ds, shape[0])
+                else:
+                    src.copy(obj, dst, name=name)
+            dst.flush()
+            size = dst.id.get_filesize()
+            if os.fstat(fd).st_size > size:
+                os.ftruncate(fd, size)
+        except BaseException:
+            try:
+                dst.close()
+            except (OSError, RuntimeError):
+                _never_release([dst])
+            raise
+        dst.close()
+
+
 # ---------------------------------------------------------------------------------------------
 # reading
 
@@ -478,16 +881,31 @@ def _decode(value):
     return value
 
 
+def open_run_file(path):
+    """The recorder file ``path`` opened read-only (an ``h5py.File``); ValueError naming the path when
+    it does not exist, is not an HDF5 file or is not a recorder file."""
+    h5py = _require_h5py()
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"recorder file does not exist: {path!r}")
+    if not h5py.is_hdf5(path):
+        raise ValueError(f"{path!r} is not an HDF5 file (expected an avid_warp recorder file)")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:  # e.g. a truncated file, or one locked by a writer
+        raise ValueError(f"{path!r} cannot be opened as an HDF5 file: {exc}") from exc
+    if _decode(f.attrs.get("format", "")) != FORMAT:
+        f.close()
+        raise ValueError(f"{path!r} is not an avid_warp recorder file (format attribute missing)")
+    return f
+
+
 def read_run(path, *, rows=None):
     """Read a recorder file into a ``RunData``: only its first ``complete_rows`` rows (the whole ones),
     or the first ``rows`` of them."""
-    h5py = _require_h5py()
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ValueError(f"path must be an existing recorder file, got {path!r}")
-    with h5py.File(path, "r") as f:
-        if _decode(f.attrs.get("format", "")) != FORMAT:
-            raise ValueError(f"{path!r} is not an avid_warp recorder file (format attribute missing)")
+    with open_run_file(path) as f:
         meta = {key: _decode(value) for key, value in f.attrs.items()}
         meta["versions"] = json.loads(meta.get("versions", "{}"))
         meta["scenario"] = _decode(f["scenario"][()])
@@ -512,4 +930,6 @@ def read_run(path, *, rows=None):
     return out
 
 
-__all__ = ["Recorder", "RunData", "read_run", "convert_sample", "VARIABLES", "COLLISION_FIELDS"]
+__all__ = ["Recorder", "RunData", "read_run", "convert_sample", "VARIABLES", "COLLISION_FIELDS", "OutputError",
+           "estimate_file_bytes", "check_output_path", "open_run_file", "check_free_space", "partial_path", "format_bytes",
+           "OBJECT_ROW_BYTES"]

@@ -1,13 +1,33 @@
 """``avid-warp run SCENARIO.toml``: validate a scenario, run it with a progress line, record it.
 
     avid-warp run scenario.toml [-o key=value ...] [--device cpu|cuda:0] [--out run.h5] [--usd run.usdc]
+                                [--force] [--no-progress]
 
-Everything (the scenario, its mesh and population files, the device, the output paths) is checked
-before any output file is created, so an invalid scenario leaves nothing behind. The HDF5 recorder
-and the optional USD stage receive every sample while the run goes; on Ctrl-C the run stops after
-the current output interval's launch, the files are closed with ``complete = False`` (every whole
-row kept) and the exit code is 130. Exit codes: 0 done, 1 integration failure (partial file kept),
-2 invalid scenario or arguments, 130 interrupted.
+Before any output file is created, everything that can be checked is: the scenario, its mesh and
+population files, the device, the output paths (folder exists and is writable, the suffix of the USD
+stage, neither output is the scenario file), the memory the population needs and the size of the
+HDF5 file (rows x objects x 201 bytes, against the free space of its file system, shown on the start
+line); then ``Simulation.run`` checks the run settings (integrator, collisions, events, overlaps)
+before it opens the outputs. So bad input leaves nothing behind.
+
+Outputs are never overwritten silently: an existing ``--out``/``--usd`` file is refused (exit 2)
+unless ``--force`` is given, and the scenario file is refused even then. With ``--force`` the earlier
+file stays until the new run completes: the new one is written beside it (``run.partial.h5``) and
+replaces it only at a clean end; after a failure or Ctrl-C the earlier file is unchanged and the
+message names the partial one. A file that does not exist yet is written in place.
+
+While the run goes, the HDF5 recorder (and the optional USD stage) receive every sample; the
+recorder's crash guarantee (a killed run keeps every complete row, whatever the compression) and the
+cost of each ``output.compression`` are described in ``avid_warp.recorder``. On Ctrl-C the run stops
+after the current output interval's launch and the files are closed with ``complete = False``; a
+full disk stops the run at the row that does not fit, keeping the rows before it.
+
+Exit codes:
+    0    done: the run is complete and the files are in place
+    1    run failed (an object's integration failed): the partial file is kept
+    2    bad input (scenario, arguments, paths, memory or file-size estimate): nothing written
+    3    output write failed (disk full, file-size limit, I/O error): the complete rows are kept
+    130  interrupted (Ctrl-C): before the run started nothing is written, after it the rows so far are kept
 """
 
 import argparse
@@ -15,11 +35,18 @@ import os
 import sys
 import time
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_OUTPUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+_EPILOG = "exit codes:\n" + __doc__.split("Exit codes:\n", 1)[1].rstrip()
+_OUT = "output (--out / output.path)"
+_USD = "USD stage (--usd / output.usd)"
+_USD_SUFFIXES = (".usd", ".usda", ".usdc")
 
 
 def add_run_arguments(subparser):
     """Arguments of ``avid-warp run`` on an argparse (sub)parser; returns it."""
+    subparser.formatter_class = argparse.RawDescriptionHelpFormatter
+    subparser.epilog = _EPILOG
     subparser.add_argument("scenario", help="scenario file (.toml), see avid_warp.scenario")
     subparser.add_argument("-o", "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                            help="override a scenario key before validation, e.g. -o gravity.degree=8 "
@@ -27,6 +54,8 @@ def add_run_arguments(subparser):
     subparser.add_argument("--device", default=None, help="Warp device: cpu or cuda:N (default: CUDA if present)")
     subparser.add_argument("--out", default=None, help="HDF5 output file (default: the scenario's output.path)")
     subparser.add_argument("--usd", default=None, help="also write a USD stage (.usdc/.usd/.usda)")
+    subparser.add_argument("--force", action="store_true",
+                           help="replace existing output files (each is kept until the new run completes)")
     subparser.add_argument("--no-progress", action="store_true", help="do not show the progress line")
     return subparser
 
@@ -84,61 +113,103 @@ def _fail(message):
     return EXIT_INVALID
 
 
-def _check_output_path(path, what):
-    """ValueError unless ``path``'s folder exists (checked before any file is made)."""
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"{what} folder does not exist: {folder!r}")
-    if os.path.isdir(path):
-        raise ValueError(f"{what} is a folder, not a file: {path!r}")
+def _same_file(a, b):
+    """Whether paths ``a`` and ``b`` name one file (links and hard links included)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _check_targets(args, out, usd):
+    """The output paths checked before anything is written (ValueError / FileExistsError)."""
+    from .recorder import check_output_path
+
+    for path, what in ((out, _OUT), (usd, _USD)):
+        if path is not None and _same_file(path, args.scenario):
+            raise ValueError(f"{what} is the scenario file {path!r}: choose another name (the scenario is "
+                             f"never overwritten, even with --force)")
+    if usd is not None:
+        if os.path.splitext(usd)[1].lower() not in _USD_SUFFIXES:
+            raise ValueError(f"{_USD} must end in {', '.join(_USD_SUFFIXES)} (.usdc/.usd binary, .usda text), "
+                             f"got {usd!r}")
+        if _same_file(usd, out):
+            raise ValueError(f"the USD stage and the HDF5 file must differ, both are {out!r}")
+    check_output_path(out, what=_OUT, overwrite=args.force, force="--force")
+    if usd is not None:
+        check_output_path(usd, what=_USD, overwrite=args.force, force="--force")
 
 
 def _prepare(args):
-    """(scenario, device, sinks) with everything validated; no file is created here."""
+    """(scenario, device, sinks, estimated bytes) with everything validated; no file is created here."""
     from .device import pick_device
-    from .recorder import Recorder
+    from .recorder import Recorder, check_free_space
     from .scenario import load_scenario
     from .usd import UsdSink
 
     scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()))
-    device = pick_device(args.device)
     out = args.out or scenario.output.path
     usd = args.usd or scenario.output.usd
-    _check_output_path(out, "output (--out / output.path)")
+    _check_targets(args, out, usd)
+    device = pick_device(args.device)
     recorder = Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text,
-                        chunk_times=scenario.output.chunk_times, compression=scenario.output.compression)
+                        chunk_times=scenario.output.chunk_times, compression=scenario.output.compression,
+                        overwrite=args.force)
+    rows = round(abs(scenario.duration) / scenario.output.record_every) + 1
+    estimate = recorder.expected_bytes(scenario.obj_count, rows)
+    check_free_space(out, estimate, what=_OUT)
     sinks = [recorder]
     if usd is not None:
-        _check_output_path(usd, "USD (--usd / output.usd)")
-        if os.path.abspath(usd) == os.path.abspath(out):
-            raise ValueError(f"the USD stage and the HDF5 file must differ, both are {out!r}")
-        sinks.append(UsdSink(usd))
-    return scenario, device, sinks
+        sinks.append(UsdSink(usd, overwrite=args.force))
+    return scenario, device, sinks, estimate
 
 
 def run_main(args):
     """Run ``avid-warp run`` from parsed ``args`` (see ``add_run_arguments``); returns the exit code."""
-    from .scenario import ScenarioError
-    from .sim import SimulationError
-
     try:
-        scenario, device, sinks = _prepare(args)
+        return _run_main(args)
+    except KeyboardInterrupt:  # while loading, validating or building: no sink is open yet
+        print("\navid-warp run: interrupted before the run started; nothing written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _run_main(args):
+    from .recorder import format_bytes
+    from .scenario import ScenarioError
+
+    print(f"avid-warp run: preparing {args.scenario}", file=sys.stderr, flush=True)
+    try:
+        scenario, device, sinks, estimate = _prepare(args)
     except ScenarioError as exc:
         return _fail(str(exc))
+    except OSError as exc:  # FileExistsError, no space: the message is in strerror
+        return _fail(exc.strerror or str(exc))
     except (ValueError, TypeError) as exc:
         return _fail(f"{args.scenario}: {exc}")
     try:
         sim = scenario.build(device)
-    except KeyboardInterrupt:
-        print("avid-warp run: interrupted before the run started; nothing written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    progress = ProgressLine(scenario.duration, events=lambda: _event_count(sim), show=not args.no_progress)
-    run_sinks = sinks + [progress]
+    except ScenarioError as exc:
+        return _fail(str(exc))
+    except (ValueError, TypeError, MemoryError) as exc:
+        return _fail(f"{args.scenario}: {type(exc).__name__ + ': ' if isinstance(exc, MemoryError) else ''}{exc}")
+    recorder = sinks[0]
+    note = f", compressed ({recorder.compression}) at the end" if recorder.compression != "none" else ""
     print(f"avid-warp run: {scenario.name}: {sim.population.obj_count} objects, {scenario.duration:g} s in "
-          f"{scenario.frame} on {sim.device}, output {sinks[0].path}", file=sys.stderr)
+          f"{scenario.frame} on {sim.device}, output {recorder.path} (about {format_bytes(estimate)}{note})",
+          file=sys.stderr)
+    return _run(args, scenario, sim, sinks)
+
+
+def _run(args, scenario, sim, sinks):
+    from .recorder import OutputError
+    from .sim import SimulationError
+
+    progress = ProgressLine(scenario.duration, events=lambda: _event_count(sim), show=not args.no_progress)
     wall = time.perf_counter()
     try:
-        traj = sim.run(sinks=run_sinks, store=False, **scenario.run_kwargs())
+        traj = sim.run(sinks=sinks + [progress], store=False, **scenario.run_kwargs())
     except KeyboardInterrupt:
         _report_stop(sim, sinks, progress.t, time.perf_counter() - wall, "interrupted")
         return EXIT_INTERRUPTED
@@ -146,15 +217,38 @@ def run_main(args):
         print(f"\navid-warp run: {exc}", file=sys.stderr)
         _report_stop(sim, sinks, progress.t, time.perf_counter() - wall, "failed")
         return EXIT_FAILED
+    except OSError as exc:  # OutputError of the recorder or the stage, or another sink's write error
+        text = str(exc) if isinstance(exc, OutputError) else f"{getattr(exc, 'filename', '') or 'a sink'}: {exc}"
+        print(f"\navid-warp run: output write failed: {text}", file=sys.stderr)
+        _report_stop(sim, sinks, progress.t, time.perf_counter() - wall, "stopped")
+        return EXIT_OUTPUT
+    except (ValueError, TypeError) as exc:
+        if sinks[0].work_path is None:  # refused by Simulation.run before it opened any output
+            return _fail(f"{args.scenario}: {exc}")
+        raise
     print(summary(sim, traj, scenario.duration, time.perf_counter() - wall, sinks))
+    for sink in sinks:
+        for warning in getattr(sink, "warnings", ()):
+            print(f"avid-warp run: note: {warning}", file=sys.stderr)
     return EXIT_OK
 
 
 def _report_stop(sim, sinks, t_saved, wall, why):
-    rows = getattr(sinks[0], "rows", 0)
+    recorder = sinks[0]
+    where = recorder.final_path or recorder.work_path or recorder.path
     last = "" if t_saved is None else f", the last at t = {t_saved:.6g} s"
-    print(f"avid-warp run: {why} at t = {sim.t:.6g} s after {wall:.1f} s wall; {rows} output row(s) saved "
-          f"to {sinks[0].path}{last} (complete = False)", file=sys.stderr)
+    lines = [f"avid-warp run: {why} at t = {sim.t:.6g} s after {wall:.1f} s wall; {recorder.rows} output row(s) "
+             f"saved to {where}{last} (complete = False)"]
+    for sink in sinks:
+        target = os.path.abspath(getattr(sink, "path", None) or sink.out_path)
+        kept = getattr(sink, "final_path", None)
+        if kept and os.path.abspath(kept) != target:
+            lines.append(f"avid-warp run: {getattr(sink, 'path', None) or sink.out_path} is unchanged (the "
+                         f"earlier run's file); this run's partial output is {kept}")
+    for sink in sinks:
+        for warning in getattr(sink, "warnings", ()):
+            lines.append(f"avid-warp run: note: {warning}")
+    print("\n".join(lines), file=sys.stderr)
 
 
 def summary(sim, traj, duration, wall, sinks=()):
@@ -171,7 +265,8 @@ def summary(sim, traj, duration, wall, sinks=()):
         f"throughput     {steps / wall:.4g} object-steps/s, "
         f"{n * abs(duration) / wall:.4g} simulated object-s per wall s",
     ]
-    lines += [f"wrote          {getattr(s, 'path', None) or s.out_path}" for s in sinks]
+    lines += [f"wrote          {getattr(s, 'final_path', None) or getattr(s, 'path', None) or s.out_path}"
+              for s in sinks]
     return "\n".join(lines)
 
 

@@ -21,14 +21,23 @@ time_codes_per_second, and the stage's timeCodesPerSecond is that same value, so
 is one simulated second. Objects that do not exist yet or are inactive are hidden (invisibleIds, or
 the Xform's visibility). A ``Mesh`` body is drawn as a USD Mesh when its Shape is passed in
 ``shapes`` (the recorder stores only its bounding box; without it a box stand-in is drawn).
+
+Overwriting follows the recorder's rule: an existing stage is replaced only with ``overwrite=True``
+(``avid-warp usd --force``), and only once the new stage is saved complete: it is written as
+``<name>.partial<ext>`` beside the old one and moved over it (``os.replace``); a run that ends
+incomplete leaves the old stage unchanged and its own as the partial file (``UsdSink.final_path``).
+The in-run sink keeps the stage in memory and saves it when the run closes (complete or not): unlike
+the HDF5 file, a killed process leaves no stage.
 """
 
 import numbers
 import os
+import sys
 
 import numpy as np
 
-from .recorder import convert_sample, _require_h5py, FORMAT
+from .recorder import (OutputError, _os_error, _remove_stale, check_output_path, convert_sample, open_run_file,
+                       partial_path)
 from .shapes import (SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE, Mesh,
                      Shape)
 
@@ -302,11 +311,7 @@ class _StageWriter:
 
 def _rows_from_file(path):
     """(objects dict, frame, iterator of (t, position, quaternion, active)) streaming a recorder file."""
-    h5py = _require_h5py()
-    f = h5py.File(path, "r")
-    if f.attrs.get("format") != FORMAT:
-        f.close()
-        raise ValueError(f"{path!r} is not an avid_warp recorder file (format attribute missing)")
+    f = open_run_file(path)
     objects = {"name": f["objects/name"].asstr()[:], "shape_id": f["objects/shape_id"][:],
                "shape_params": f["objects/shape_params"][:]}
     frame = str(f.attrs["frame"])
@@ -342,7 +347,7 @@ def _rows_from_dict(data):
 
 
 def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, time_codes_per_second=1.0,
-               shapes=None):
+               shapes=None, overwrite=False):
     """Write a USD stage of a recorded run; returns the path written.
 
     run_path_or_dict:      a recorder file (streamed row by row) or a dict with t (T,), position (T, N, 3) [m],
@@ -354,12 +359,14 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
                            first ``DEFAULT_NAMED``); the others go to the PointInstancer.
     time_codes_per_second: time codes per simulated second (also the stage's timeCodesPerSecond).
     shapes:                optional {name or index: Shape} for named bodies (needed to draw a Mesh).
+    overwrite:             replace an existing ``out_path`` (default False: FileExistsError), once the new
+                           stage is saved (module docstring).
     The run's frame must be Cartesian ("ECI" or "ECF"); the stage's axes are that frame's.
     """
+    out = _check_out_path(out_path)
+    full = check_output_path(out, what="out_path", overwrite=overwrite)
     if isinstance(run_path_or_dict, (str, os.PathLike)):
         path = os.fspath(run_path_or_dict)
-        if not os.path.isfile(path):
-            raise ValueError(f"run_path_or_dict must be an existing recorder file or a dict, got {path!r}")
         objects, frame, rows = _rows_from_file(path)
         source = path
     elif hasattr(run_path_or_dict, "keys") or hasattr(run_path_or_dict, "VARIABLES"):
@@ -369,12 +376,18 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
         raise TypeError(f"run_path_or_dict must be a path or a dict, got {type(run_path_or_dict).__name__}")
     if frame not in ("ECI", "ECF"):
         raise ValueError(f"USD export needs positions in a Cartesian frame (ECI or ECF), the run has {frame!r}")
-    writer = _StageWriter(out_path, frame=frame, named=named, shapes=shapes, stage_origin=stage_origin,
+    work = partial_path(full) if os.path.lexists(full) else full
+    _remove_stale(work)
+    writer = _StageWriter(work, frame=frame, named=named, shapes=shapes, stage_origin=stage_origin,
                           time_codes_per_second=time_codes_per_second, source=source)
     writer.set_objects(objects["name"], objects["shape_id"], objects["shape_params"])
     for t, position, quaternion, active in rows:
         writer.add(t, position, quaternion, active)
-    return writer.save(complete=True)
+    writer.save(complete=True)
+    writer.stage = None  # release the layer before its file is renamed
+    if work != full:
+        os.replace(work, full)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,24 +399,38 @@ class UsdSink:
 
     Arguments as ``export_usd``; ``frame`` ("ECI"/"ECF", default the simulation's) is the stage's
     frame. Objects appended during the run join the PointInstancer (named bodies are chosen at open).
+    After close, ``final_path`` is where the stage is (``out_path``, or the partial file an incomplete
+    run leaves beside an earlier stage); a failure to save raises ``avid_warp.recorder.OutputError``.
     """
 
     def __init__(self, out_path, *, frame=None, stage_origin=None, named=None, time_codes_per_second=1.0,
-                 shapes=None):
+                 shapes=None, overwrite=False):
         self.out_path = _check_out_path(out_path)
         if frame is not None and str(frame).upper() not in ("ECI", "ECF"):
             raise ValueError(f"frame must be 'ECI', 'ECF' or None (the simulation's), got {frame!r}")
+        if not isinstance(overwrite, bool):
+            raise TypeError(f"overwrite must be a bool, got {type(overwrite).__name__}")
+        self.overwrite = overwrite
+        check_output_path(self.out_path, what="out_path", overwrite=overwrite)
         self.frame = None if frame is None else str(frame).upper()
         self._options = {"stage_origin": stage_origin, "named": named,
                          "time_codes_per_second": _check_tcps(time_codes_per_second), "shapes": shapes}
         self._writer = None
+        self.work_path = None
+        self.final_path = None
 
     def open(self, sim, meta):
         if self._writer is not None:
             raise RuntimeError("this UsdSink is already open; make one per run")
+        full = check_output_path(self.out_path, what="out_path", overwrite=self.overwrite)
         self._sim = sim
         self._frame = self.frame or sim.frame
-        self._writer = _StageWriter(self.out_path, frame=self._frame, **self._options)
+        self.work_path = partial_path(full) if os.path.lexists(full) else full
+        try:
+            _remove_stale(self.work_path)
+            self._writer = _StageWriter(self.work_path, frame=self._frame, **self._options)
+        except (OSError, RuntimeError) as exc:  # pxr reports a failed save as a RuntimeError (Tf.ErrorException)
+            raise OutputError(*_os_error(exc), self.work_path, what="the USD stage") from exc
         self._refresh(sim.population.obj_count)
 
     def _refresh(self, n):
@@ -419,8 +446,21 @@ class UsdSink:
         self._writer.add(t, out["position"], out["quaternion"], out["active"])
 
     def close(self, complete):
-        if self._writer is not None:
-            self._writer.save(complete=complete)
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return
+        try:
+            writer.save(complete=complete)
+        except (OSError, RuntimeError) as exc:
+            self.final_path = self.work_path
+            raise OutputError(*_os_error(exc), self.work_path, what="the USD stage") from exc
+        writer.stage = None  # release the layer before its file is renamed
+        full = os.path.abspath(self.out_path)
+        if complete and self.work_path != full:
+            os.replace(self.work_path, full)
+            self.final_path = full
+        else:
+            self.final_path = self.work_path
 
 
 # ---------------------------------------------------------------------------------------------
@@ -450,17 +490,28 @@ def add_usd_arguments(subparser):
                            help="stage origin x,y,z [m] (default: mean position of the first sample)")
     subparser.add_argument("--time-codes-per-second", type=float, default=1.0,
                            help="time codes per simulated second (default 1)")
+    subparser.add_argument("--force", action="store_true",
+                           help="replace an existing stage (kept until the new one is saved)")
+    subparser.epilog = "exit codes: 0 written, 2 bad input (missing or foreign run file, existing output)"
     return subparser
 
 
 def usd_main(args):
-    """Run ``avid-warp usd`` from parsed ``args``; returns 0."""
+    """Run ``avid-warp usd`` from parsed ``args``; returns the exit code (0 written, 2 bad input)."""
     named = args.named
     if named is not None:
         named = int(named) if named.strip().isdigit() else [s for s in named.split(",") if s]
     out = args.output or os.path.splitext(args.run)[0] + ".usdc"
-    path = export_usd(args.run, out, stage_origin=args.origin, named=named,
-                      time_codes_per_second=args.time_codes_per_second)
+    try:
+        open_run_file(args.run).close()  # a clear message before anything is created
+        path = export_usd(args.run, out, stage_origin=args.origin, named=named,
+                          time_codes_per_second=args.time_codes_per_second, overwrite=args.force)
+    except OSError as exc:  # FileExistsError: the message is in strerror
+        print(f"avid-warp usd: error: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except (ValueError, TypeError) as exc:
+        print(f"avid-warp usd: error: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {path}")
     return 0
 

@@ -193,15 +193,18 @@ class Slow:
     def close(self, complete): pass
 
 sim = build("cpu")
-sim.run(2000 * 60.0, record_every=60.0, sinks=[Recorder({path!r}, chunk_times=8), Slow()], store=False)
+sim.run(2000 * 60.0, record_every=60.0, sinks=[Recorder({path!r}, chunk_times=8, compression={compression!r}), Slow()],
+        store=False)
 '''
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
-def test_killed_run_leaves_a_readable_complete_prefix(tmp_path, sig):
-    """A recording process interrupted (SIGINT) or killed (SIGKILL) mid-run; CPU device in a subprocess."""
+@pytest.mark.parametrize("sig, compression", [(signal.SIGINT, None), (signal.SIGKILL, None), (signal.SIGKILL, "lzf"),
+                                              (signal.SIGKILL, "gzip"), (signal.SIGKILL, 1), (signal.SIGKILL, 9)])
+def test_killed_run_leaves_a_readable_complete_prefix(tmp_path, sig, compression):
+    """A recording process interrupted (SIGINT) or killed (SIGKILL) mid-run, with every compression the
+    Recorder offers (rows are written uncompressed during the run); CPU device in a subprocess."""
     path = str(tmp_path / "killed.h5")
-    code = KILLED.format(tests=os.path.join(ROOT, "tests"), build=BUILD, path=path)
+    code = KILLED.format(tests=os.path.join(ROOT, "tests"), build=BUILD, path=path, compression=compression)
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             env=env, cwd=ROOT, text=True)
@@ -228,6 +231,8 @@ def test_killed_run_leaves_a_readable_complete_prefix(tmp_path, sig):
     assert run.meta["complete_until"] == run["t"][-1] == 60.0 * (rows - 1)
     with h5py.File(path, "r") as f:  # plain h5py opens it too; at most one row past complete_rows
         assert f["position"].shape[0] in (rows, rows + 1)
+        if sig == signal.SIGKILL:  # no close ran: the rows are as written, uncompressed
+            assert f["position"].compression is None
     # the prefix equals an uninterrupted run of the same length (same device, deterministic)
     ref = build("cpu").run((rows - 1) * 60.0, record_every=60.0)
     for name in VARIABLES:
@@ -261,7 +266,7 @@ def test_population_growing_between_writes(device, tmp_path):
     sim = build(device, "ECI", n=3)
     spawn = Spawner(rows=[1, 3])
     path = tmp_path / "grow.h5"
-    sim.run(600.0, integrator="rk4", dt=10.0, record_every=100.0, sinks=[Recorder(path, chunk_times=2), spawn],
+    sim.run(600.0, integrator="rk4", dt=2.0, record_every=100.0, sinks=[Recorder(path, chunk_times=2), spawn],
             store=False)
     run = read_run(path)
     assert run["position"].shape == (7, 5, 3) and run["active"].shape == (7, 5)
