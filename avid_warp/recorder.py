@@ -274,15 +274,24 @@ class OutputError(OSError):
         return text
 
 
+_KNOWN_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO)
+
+
 def _os_error(exc):
-    """(errno, strerror) of an OSError, or of the HDF5 error text h5py raises (RuntimeError)."""
+    """(errno, strerror) of an OSError, or of the error text h5py (RuntimeError with HDF5's "errno = N")
+    or pxr (Tf.ErrorException naming the system's message) raise."""
     if isinstance(exc, OSError) and exc.errno is not None:
         return exc.errno, exc.strerror or os.strerror(exc.errno)
-    found = re.search(r"errno = (\d+)", str(exc))
+    text = str(exc)
+    found = re.search(r"errno = (\d+)", text)
     if found:
         code = int(found.group(1))
         return code, os.strerror(code)
-    return errno.EIO, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else 'HDF5 error'}"
+    for code in _KNOWN_ERRNOS:
+        if os.strerror(code) in text:
+            return code, os.strerror(code)
+    first = next((line.strip() for line in text.splitlines() if line.strip()), "no message")
+    return errno.EIO, f"{type(exc).__name__}: {first[:300]}"
 
 
 def partial_path(path):
@@ -391,6 +400,8 @@ def _reserve_space(fd, start, end):
     cannot (the reservation is then skipped); OSError (ENOSPC, EFBIG, ...) when the space is not there."""
     if end <= start:
         return True
+    if not hasattr(os, "posix_fallocate"):  # e.g. macOS
+        return False
     try:
         os.posix_fallocate(fd, start, end - start)
     except OSError as exc:
@@ -438,7 +449,7 @@ class Recorder:
                     until the new run completes (module docstring).
 
     One Recorder records one run. ``log_collisions`` may be called while the run is open. After the
-    run: ``rows`` (complete rows), ``final_path`` (where they are: ``path``, or the partial file that
+    run: ``rows`` (complete rows), ``complete``, ``final_path`` (where they are: ``path``, or the partial file that
     an incomplete run leaves beside an earlier file), ``warnings`` (notes such as a compression given up),
     ``estimated_bytes`` (the size estimated at open). A failed write raises ``OutputError``.
     """
@@ -472,6 +483,7 @@ class Recorder:
         self.obj_count = 0
         self.final_path = None
         self.work_path = None
+        self.complete = False  # set by a clean close of a complete run
         self.warnings = []
         self.estimated_bytes = None
 
@@ -619,6 +631,7 @@ class Recorder:
         if self._compression and self._failure is None:
             self._compress()
         self._place(complete)
+        self.complete = complete
 
     def _trim(self, f):
         """Give back the space reserved beyond HDF5's end of file (HDF5 does not truncate it)."""

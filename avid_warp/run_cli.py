@@ -169,13 +169,17 @@ def _prepare(args):
 def run_main(args):
     """Run ``avid-warp run`` from parsed ``args`` (see ``add_run_arguments``); returns the exit code."""
     try:
-        return _run_main(args)
-    except KeyboardInterrupt:  # while loading, validating or building: no sink is open yet
+        setup = _setup(args)
+    except KeyboardInterrupt:  # while loading, validating or building: no output file exists yet
         print("\navid-warp run: interrupted before the run started; nothing written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    if isinstance(setup, int):
+        return setup
+    return _run(args, *setup)
 
 
-def _run_main(args):
+def _setup(args):
+    """(scenario, sim, sinks) ready to run, or the exit code of bad input (reported on stderr)."""
     from .recorder import format_bytes
     from .scenario import ScenarioError
 
@@ -199,7 +203,7 @@ def _run_main(args):
     print(f"avid-warp run: {scenario.name}: {sim.population.obj_count} objects, {scenario.duration:g} s in "
           f"{scenario.frame} on {sim.device}, output {recorder.path} (about {format_bytes(estimate)}{note})",
           file=sys.stderr)
-    return _run(args, scenario, sim, sinks)
+    return scenario, sim, sinks
 
 
 def _run(args, scenario, sim, sinks):
@@ -226,10 +230,14 @@ def _run(args, scenario, sim, sinks):
         if sinks[0].work_path is None:  # refused by Simulation.run before it opened any output
             return _fail(f"{args.scenario}: {exc}")
         raise
-    print(summary(sim, traj, scenario.duration, time.perf_counter() - wall, sinks))
-    for sink in sinks:
-        for warning in getattr(sink, "warnings", ()):
-            print(f"avid-warp run: note: {warning}", file=sys.stderr)
+    try:
+        print(summary(sim, traj, scenario.duration, time.perf_counter() - wall, sinks))
+        for sink in sinks:
+            for warning in getattr(sink, "warnings", ()):
+                print(f"avid-warp run: note: {warning}", file=sys.stderr)
+    except KeyboardInterrupt:
+        print("\navid-warp run: interrupted after the run completed; the output files are complete", file=sys.stderr)
+        return EXIT_INTERRUPTED
     return EXIT_OK
 
 
@@ -237,8 +245,11 @@ def _report_stop(sim, sinks, t_saved, wall, why):
     recorder = sinks[0]
     where = recorder.final_path or recorder.work_path or recorder.path
     last = "" if t_saved is None else f", the last at t = {t_saved:.6g} s"
-    lines = [f"avid-warp run: {why} at t = {sim.t:.6g} s after {wall:.1f} s wall; {recorder.rows} output row(s) "
-             f"saved to {where}{last} (complete = False)"]
+    if recorder.rows or os.path.exists(where):
+        lines = [f"avid-warp run: {why} at t = {sim.t:.6g} s after {wall:.1f} s wall; {recorder.rows} output "
+                 f"row(s) saved to {where}{last} (complete = {bool(getattr(recorder, 'complete', False))})"]
+    else:
+        lines = [f"avid-warp run: {why} at t = {sim.t:.6g} s after {wall:.1f} s wall; no output file was made"]
     for sink in sinks:
         target = os.path.abspath(getattr(sink, "path", None) or sink.out_path)
         kept = getattr(sink, "final_path", None)

@@ -502,8 +502,12 @@ def usd_main(args):
     if named is not None:
         named = int(named) if named.strip().isdigit() else [s for s in named.split(",") if s]
     out = args.output or os.path.splitext(args.run)[0] + ".usdc"
+    what = "output stage (-o / --output)"
     try:
-        open_run_file(args.run).close()  # a clear message before anything is created
+        open_run_file(args.run).close()  # clear messages before anything is created
+        if os.path.splitext(out)[1].lower() not in _EXTENSIONS:
+            raise ValueError(f"{what} must end in one of {_EXTENSIONS} (.usdc/.usd: binary), got {out!r}")
+        check_output_path(out, what=what, overwrite=args.force, force="--force")
         path = export_usd(args.run, out, stage_origin=args.origin, named=named,
                           time_codes_per_second=args.time_codes_per_second, overwrite=args.force)
     except OSError as exc:  # FileExistsError: the message is in strerror

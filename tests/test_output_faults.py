@@ -154,6 +154,31 @@ def test_compression_is_applied_when_the_run_ends(tmp_path, compression, level):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["packed.h5", "plain.h5"]  # no temporary left
 
 
+def test_sigkill_during_the_compression_at_close_keeps_the_uncompressed_file(tmp_path):
+    """The process is killed while it copies the finished file into a compressed one (seen by the
+    temporary file appearing): the uncompressed file is there, complete, with every row."""
+    out = tmp_path / "k.h5"
+    items = ["populations[0].count=1999", "output.record_every=60", "duration=12000"]
+    run = Watched(cli(SCENARIO, "--device", "cpu", "--no-progress", "--out", str(out),
+                      *overrides(items + ["output.compression=gzip"])))
+    tmp = tmp_path / "k.compressing.h5"
+    end = time.monotonic() + 90.0
+    while not tmp.exists() and run.proc.poll() is None and time.monotonic() < end:
+        time.sleep(0.002)
+    run.proc.send_signal(signal.SIGKILL)
+    rc, _, err = run.finish()
+    assert rc == -signal.SIGKILL, f"the copy was not caught running: rc {rc}\n{err[-2000:]}"
+    data = read_run(out)
+    assert data.meta["complete"] is True and data.meta["complete_rows"] == 201
+    with h5py.File(out, "r") as f:
+        assert f["position"].compression is None
+    ref = tmp_path / "ref.h5"
+    assert run_cli_main([SCENARIO, "--device", "cpu", "--no-progress", "--out", str(ref), *overrides(items)]) == 0
+    expected = read_run(ref)
+    for name in ("t",) + VARIABLES:
+        np.testing.assert_array_equal(data[name], expected[name], err_msg=name)
+
+
 def test_interrupted_compression_keeps_the_whole_uncompressed_file(tmp_path, monkeypatch):
     """A failure (here Ctrl-C) while the finished file is being compressed leaves the uncompressed one."""
     import avid_warp.recorder as recorder
@@ -509,6 +534,17 @@ def test_usd_command_on_a_missing_or_foreign_file_is_exit_2(tmp_path, capsys):
         assert err.startswith("avid-warp usd: error: ") and fragment in err and str(path) in err, err
         assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.h5", "plain.h5"]
+    # a recorder file: written once, then refused without --force, replaced with it
+    run = tmp_path / "r.h5"
+    assert run_cli_main(_small(tmp_path, "--out", str(run))) == EXIT_OK
+    assert cli_main(["usd", str(run)]) == EXIT_OK
+    stage = (tmp_path / "r.usdc").read_bytes()
+    capsys.readouterr()
+    assert cli_main(["usd", str(run), "--named", "2"]) == EXIT_INVALID
+    assert "--force" in capsys.readouterr().err and (tmp_path / "r.usdc").read_bytes() == stage
+    assert cli_main(["usd", str(run), "--named", "2", "--force"]) == EXIT_OK
+    assert (tmp_path / "r.usdc").read_bytes() != stage
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.h5", "plain.h5", "r.h5", "r.usdc"]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -540,3 +576,20 @@ def test_ctrl_c_while_the_scenario_is_prepared(tmp_path):
     assert rc == EXIT_INTERRUPTED, err[-3000:]
     assert "interrupted before the run started; nothing written" in err and "Traceback" not in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_usd_stage_that_cannot_be_saved_is_an_output_error(tmp_path, monkeypatch, capsys):
+    """pxr reports a failed save as Tf.ErrorException (a RuntimeError) with the system's text: exit 3
+    naming the stage; the HDF5 file keeps its rows."""
+    from avid_warp.usd import _StageWriter
+
+    def full(self, complete=True):
+        raise RuntimeError("\n\tError in 'ArFilesystemWritableAsset::Write': 'Error occurred writing file: "
+                           "No space left on device'")
+
+    monkeypatch.setattr(_StageWriter, "save", full)
+    out, usd = tmp_path / "r.h5", tmp_path / "r.usdc"
+    assert run_cli_main(_small(tmp_path, "--out", str(out), "--usd", str(usd))) == EXIT_OUTPUT
+    err = capsys.readouterr().err
+    assert f"writing the USD stage of '{usd}' failed: [Errno 28] No space left on device" in err, err
+    assert read_run(out).meta["complete_rows"] == 11
