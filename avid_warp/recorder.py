@@ -538,7 +538,7 @@ class Recorder:
             _never_release([f] + getattr(self, "_held", []))
         else:
             os.remove(self.work_path)
-        raise OutputError(*_os_error(exc), self.work_path, what="the file header") from exc
+        raise OutputError(*_os_error(exc), self.work_path, what="the header and first rows") from exc
 
     def write(self, t, sample):
         """Append the output row of time ``t`` [s] (``sample`` in the simulation frame), then flush."""
