@@ -149,7 +149,7 @@ def _prepare(args):
     from .scenario import load_scenario
     from .usd import UsdSink
 
-    scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()))
+    scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()), device=args.device)
     out = args.out or scenario.output.path
     usd = args.usd or scenario.output.usd
     _check_targets(args, out, usd)

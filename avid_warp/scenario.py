@@ -320,13 +320,16 @@ def timing_overrides(duration=None, record_every=None):
     return overrides
 
 
-def recorder_sinks(scenario, out):
-    """[Recorder(out, ...)] in the scenario's output frame, with its text as metadata; [] for no ``out``."""
+def recorder_sinks(scenario, out, *, overwrite=False):
+    """[Recorder(out, ...)] with the scenario's output settings (frame, chunk_times, compression) and its
+    text as metadata; [] for no ``out``. An existing ``out`` is refused unless ``overwrite``."""
     if not out:
         return []
     from .recorder import Recorder
 
-    return [Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text)]
+    return [Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text,
+                     chunk_times=scenario.output.chunk_times, compression=scenario.output.compression,
+                     overwrite=overwrite)]
 
 
 def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, device=None):

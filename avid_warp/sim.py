@@ -421,7 +421,7 @@ class Simulation:
         with deferred_interrupt():  # a Ctrl-C lands between samples, never inside a file write
             for sink in sinks:
                 sink.write(self.t, sample)
-        self._last_recorded = self.t
+            self._last_recorded = self.t  # before a held-back Ctrl-C is raised at the block's end
 
     @property
     def collision_count(self):
@@ -512,7 +512,6 @@ class Simulation:
         self._progress = progress
         self._last_recorded = None
         opened = []
-        complete = False
         try:
             for sink in sinks:
                 sink.open(self, meta)
@@ -522,9 +521,10 @@ class Simulation:
             except KeyboardInterrupt:
                 self._record_partial(traj if store else None, sinks)
                 raise
-            complete = True
-        finally:
-            self._close_sinks(opened, complete)
+        except BaseException:
+            self._close_sinks(opened, False, raise_errors=False)  # the error in flight is the one to report
+            raise
+        self._close_sinks(opened, True)
         return traj
 
     def _check_rk4_turn(self, dt):
@@ -557,15 +557,16 @@ class Simulation:
             pass
 
     @staticmethod
-    def _close_sinks(sinks, complete):
-        """Close every opened sink, even when one of them fails to close (the first error is re-raised)."""
+    def _close_sinks(sinks, complete, *, raise_errors=True):
+        """Close every opened sink, even when one of them fails to close; the first close error is
+        re-raised when ``raise_errors`` (not while another error is already on its way out)."""
         error = None
         for sink in sinks:
             try:
                 sink.close(complete)
             except Exception as exc:  # noqa: BLE001 - the others must still be closed
                 error = error or exc
-        if error is not None:
+        if error is not None and raise_errors:
             raise error
 
     def _run_intervals(self, integ, report, store, sinks, sign, interval, n_intervals, backprop_check, progress):

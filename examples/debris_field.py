@@ -20,7 +20,7 @@ from avid_warp.scenario import load_scenario, recorder_sinks, timing_overrides
 SCENARIO = "scenarios/debris_field.toml"
 
 
-def run(n=10_000, duration=None, *, record_every=None, device=None, out=None):
+def run(n=10_000, duration=None, *, record_every=None, device=None, out=None, force=False):
     """Run the scenario with ``n`` debris for ``duration`` [s] (default: the file's, one orbit).
 
     Returns a dict: scenario, sim, traj (the Trajectory, ECI), altitude (T, N) [m] above the WGS84
@@ -29,7 +29,7 @@ def run(n=10_000, duration=None, *, record_every=None, device=None, out=None):
     overrides = {"populations[0].count": int(n)}
     overrides.update(timing_overrides(duration, record_every))
     scenario = load_scenario(asset_path(SCENARIO), overrides=overrides)
-    sinks = recorder_sinks(scenario, out)
+    sinks = recorder_sinks(scenario, out, overwrite=force)
     start = time.perf_counter()
     sim, traj = scenario.run(device=device, sinks=sinks)
     wall = time.perf_counter() - start
@@ -43,8 +43,9 @@ def main(argv=None):
     parser.add_argument("--duration", type=float, default=None, help="simulated time [s] (default: one orbit)")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file (at the end of the run)")
     args = parser.parse_args(argv)
-    data = run(args.n, args.duration, device=args.device, out=args.out)
+    data = run(args.n, args.duration, device=args.device, out=args.out, force=args.force)
     traj, wall = data["traj"], data["wall"]
     n_obj = traj.position.shape[1]
     alt = data["altitude"][:, 1:]

@@ -29,7 +29,7 @@ def _spread(n):
                                       "velocity": [150.0, 60.0, 900.0]}}}]
 
 
-def run(n=1, duration=None, *, record_every=None, rotating=True, device=None, out=None):
+def run(n=1, duration=None, *, record_every=None, rotating=True, device=None, out=None, force=False):
     """Run the scenario for ``duration`` [s] (default: the file's 180 s), Earth turning or not.
 
     Returns a dict: scenario, sim, traj (ECF), enu (T, N, 3) [m] positions in the site's east/north/up
@@ -40,7 +40,7 @@ def run(n=1, duration=None, *, record_every=None, rotating=True, device=None, ou
     if n > 1:
         overrides["populations"] = _spread(int(n) - 1)
     scenario = load_scenario(asset_path(SCENARIO), overrides=overrides)
-    sinks = recorder_sinks(scenario, out)
+    sinks = recorder_sinks(scenario, out, overwrite=force)
     sim, traj = scenario.run(device=device, sinks=sinks)
     site = np.array([np.radians(SITE_DEG[0]), np.radians(SITE_DEG[1]), SITE_DEG[2]])
     shape = traj.position.shape
@@ -55,8 +55,9 @@ def main(argv=None):
     parser.add_argument("--no-rotation", action="store_true", help="non-rotating Earth (no Coriolis)")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file (at the end of the run)")
     args = parser.parse_args(argv)
-    data = run(args.n, args.duration, rotating=not args.no_rotation, device=args.device, out=args.out)
+    data = run(args.n, args.duration, rotating=not args.no_rotation, device=args.device, out=args.out, force=args.force)
     enu = data["enu"][:, 0]
     k = int(np.argmax(enu[:, 2]))
     print(f"after {data['traj'].t[-1]:.0f} s: east {enu[-1, 0] / 1e3:.3f} km, north {enu[-1, 1] / 1e3:.3f} km, "

@@ -30,7 +30,7 @@ def _copies(n):
                                       "raan_deg": 120.0, "argp_deg": 40.0, "nu_deg": 12.0}}}]
 
 
-def run(n=1, duration=None, *, record_every=None, gradient_torque=True, device=None, out=None):
+def run(n=1, duration=None, *, record_every=None, gradient_torque=True, device=None, out=None, force=False):
     """Run the scenario (``n`` rocket bodies) for ``duration`` [s] (default: the file's).
 
     Returns a dict: scenario, sim, traj (ECI), inertia (N, 3) [kg m^2], h_eci (T, N, 3) inertial angular
@@ -41,7 +41,7 @@ def run(n=1, duration=None, *, record_every=None, gradient_torque=True, device=N
     if n > 1:
         overrides["populations"] = _copies(int(n) - 1)
     scenario = load_scenario(asset_path(SCENARIO), overrides=overrides)
-    sinks = recorder_sinks(scenario, out)
+    sinks = recorder_sinks(scenario, out, overwrite=force)
     sim, traj = scenario.run(device=device, sinks=sinks)
     inertia = sim.population.numpy("obj_inertia")
     h_body = inertia * traj.omega_body
@@ -58,8 +58,9 @@ def main(argv=None):
     parser.add_argument("--no-torque", action="store_true", help="switch the gravity-gradient torque off")
     parser.add_argument("--device", default=None, help="Warp device (cpu, cuda:0)")
     parser.add_argument("--out", default=None, help="also record the run to this HDF5 file")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file (at the end of the run)")
     args = parser.parse_args(argv)
-    data = run(args.n, args.duration, gradient_torque=not args.no_torque, device=args.device, out=args.out)
+    data = run(args.n, args.duration, gradient_torque=not args.no_torque, device=args.device, out=args.out, force=args.force)
     h, e = data["h_eci"][:, 0], data["rot_energy"][:, 0]
     rates = np.degrees(np.linalg.norm(data["traj"].omega_body[:, 0], axis=-1))
     print(f"rocket body over {data['traj'].t[-1]:.0f} s: |omega| {rates[0]:.3f} -> {rates[-1]:.3f} deg/s, "

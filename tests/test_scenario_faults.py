@@ -218,8 +218,6 @@ def test_cli_refuses_a_huge_population_with_exit_2(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
 
 
-@pytest.mark.xfail(strict=True, reason="avid_warp/run_cli.py run_main does not catch a ScenarioError raised by "
-                                       "Scenario.build yet (traceback instead of exit 2); remove this mark with the fix")
 def test_cli_reports_an_error_of_build_with_exit_2(tmp_path, monkeypatch, capsys):
     from avid_warp.sim import Simulation
 
