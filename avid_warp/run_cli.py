@@ -36,6 +36,8 @@ import sys
 import time
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_OUTPUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+DEFAULT_PROGRESS_EVERY = 3600.0
+"""Longest piece [s] of simulated time between progress updates (one extra step per object per piece)."""
 
 _EPILOG = "exit codes:\n" + __doc__.split("Exit codes:\n", 1)[1].rstrip()
 _OUT = "output (--out / output.path)"
@@ -57,6 +59,10 @@ def add_run_arguments(subparser):
     subparser.add_argument("--force", action="store_true",
                            help="replace existing output files (each is kept until the new run completes)")
     subparser.add_argument("--no-progress", action="store_true", help="do not show the progress line")
+    subparser.add_argument("--progress-every", type=float, default=DEFAULT_PROGRESS_EVERY, metavar="SECONDS",
+                           help="split output intervals longer than this simulated time [s] so that the progress "
+                                "line moves and Ctrl-C keeps the finished part (about one extra integrator step "
+                                f"per piece; default {DEFAULT_PROGRESS_EVERY:g} s; 0: never split)")
     return subparser
 
 
@@ -87,6 +93,14 @@ class ProgressLine:
         now = time.perf_counter()
         done = abs(t - self._t0) >= self.duration * (1.0 - 1e-12)
         if self.show and (done or now - self._last >= self.min_interval):
+            self._last = now
+            self._draw(now)
+
+    def progress(self, t, sim):
+        """A piece of a long output interval ended at t [s] (``Simulation.run(progress_every=...)``)."""
+        self.t = t
+        now = time.perf_counter()
+        if self.show and now - self._last >= self.min_interval:
             self._last = now
             self._draw(now)
 
@@ -213,7 +227,10 @@ def _run(args, scenario, sim, sinks):
     progress = ProgressLine(scenario.duration, events=lambda: _event_count(sim), show=not args.no_progress)
     wall = time.perf_counter()
     try:
-        traj = sim.run(sinks=sinks + [progress], store=False, **scenario.run_kwargs())
+        if not args.progress_every >= 0.0:  # NaN included
+            return _fail(f"--progress-every must be >= 0 s (0: never split), got {args.progress_every!r}")
+        piece = args.progress_every if args.progress_every > 0.0 else None
+        traj = sim.run(sinks=sinks + [progress], store=False, progress_every=piece, **scenario.run_kwargs())
     except KeyboardInterrupt:
         _report_stop(sim, sinks, progress.t, time.perf_counter() - wall, "interrupted")
         return EXIT_INTERRUPTED

@@ -548,8 +548,10 @@ class Simulation:
             self.collider.check_overlaps()
 
     def _record_partial(self, traj, sinks):
-        """After a Ctrl-C inside an output interval: the state at the last finished piece as a final row."""
-        if self._last_recorded is None or self.t == self._last_recorded:
+        """After a Ctrl-C inside an output interval: the state at the last finished piece as a final row.
+        Not with collisions: the collision stepper may be between its save and restore (rows up to the
+        last output time are kept)."""
+        if self._last_recorded is None or self.t == self._last_recorded or self.collider is not None:
             return
         try:
             self._record(traj, sinks)

@@ -593,3 +593,36 @@ def test_usd_stage_that_cannot_be_saved_is_an_output_error(tmp_path, monkeypatch
     err = capsys.readouterr().err
     assert f"writing the USD stage of '{usd}' failed: [Errno 28] No space left on device" in err, err
     assert read_run(out).meta["complete_rows"] == 11
+
+
+# ---------------------------------------------------------------------------------------------
+# a long output interval: the progress line moves and Ctrl-C keeps the finished part
+
+
+def test_ctrl_c_in_one_long_interval_keeps_the_finished_part(tmp_path):
+    out = tmp_path / "long.h5"
+    span = 576000.0  # one output interval of 160 h, advanced in pieces of 600 s
+    run = Watched(cli(SCENARIO, "--device", "cpu", "--out", str(out), "--progress-every", "600",
+                      *overrides(["populations[0].count=200", f"duration={span}", f"output.record_every={span}"])))
+    # the line moves inside the interval (it used to sit at 0 % until the end)
+    run.wait_for(lambda text: 1200.0 <= progress_time(text) < span)
+    run.proc.send_signal(signal.SIGINT)
+    rc, _, err = run.finish()
+    assert rc == EXIT_INTERRUPTED, err[-2000:]
+    data = read_run(out)
+    t = data["t"]
+    assert data.meta["complete"] is False and len(t) == 2 and t[0] == 0.0
+    assert 1200.0 <= t[1] < span and t[1] % 600.0 == 0.0  # the state at the last finished piece
+    assert np.all(np.isfinite(data["position"][1])) and data["active"][1].all()
+    # the piece's state is where an uninterrupted run is at that time, within the integration error (the
+    # pieces change the step sequence: ~1-2 cm after a few hours at the scenario's rtol)
+    ref = load_scenario(SCENARIO, overrides=["populations[0].count=200", f"duration={t[1]}",
+                                             f"output.record_every={t[1]}"]).run(device="cpu")[1]
+    assert np.max(np.linalg.norm(data["position"][1] - ref.position[-1], axis=1)) < 0.1  # m
+
+
+def test_progress_every_must_not_be_negative(tmp_path, capsys):
+    assert run_cli_main([SCENARIO, "--device", "cpu", "--out", str(tmp_path / "x.h5"), "--progress-every", "-5",
+                         "--no-progress", *overrides(SMALL)]) == EXIT_INVALID
+    assert "--progress-every must be >= 0 s" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
