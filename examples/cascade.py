@@ -35,7 +35,9 @@ def run(n=10000, hours=6.0, *, margin=500.0, device=None, seed=21, lc_min=0.5, r
     if record_every is None:
         record_every = duration / max(1, round(duration / 1800.0))
     gravity = avid_warp.GravityModel.zonal(2)
-    config = CollisionConfig(interval=10.0, margin=margin)
+    # with spheres inflated by the margin, a fragment is often born inside a third object's sphere: a
+    # contact of the cascade model, not an input error (the default "reject" would stop the run)
+    config = CollisionConfig(interval=10.0, margin=margin, overlap="contact")
     sim = avid_warp.Simulation("ECI", gravity, device=device, attitude=False, capacity=4 * n, collisions=config,
                                cascade=Cascade(lc_min=lc_min, no_collide_s=3600.0, sphere_contact=True),
                                events=avid_warp.EventLayer(seed=seed))
