@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+from . import bench_collide, bench_device
+from .bench_common import leo_simulation, parse_specs
 from .generators import leo_shell
 
 DAY = 86400.0
@@ -58,19 +60,7 @@ def numpy_rk4(r, v, dt, n_steps, acc_fn):
 
 # -- our engine ----------------------------------------------------------------------------------
 def _simulation(gravity, r, v, *, device, attitude, seed=1):
-    from . import Body, Simulation, Sphere
-
-    sim = Simulation("ECI", gravity, device=device, attitude=attitude, earth=_still_earth(),
-                     capacity=len(r))
-    omega = np.random.default_rng(seed).normal(0.0, 0.01, (len(r), 3)) if attitude else (0.0, 0.0, 0.0)
-    sim.add_many(Body("debris", 1.0, shape=Sphere(0.1)), r=r, v=v, omega=omega)
-    return sim
-
-
-def _still_earth():
-    from .frames import Earth
-
-    return Earth.non_rotating()
+    return leo_simulation(gravity, len(r), device, attitude=attitude, seed=seed, r=r, v=v)
 
 
 def _run_engine(gravity, r, v, span, spec, *, device, attitude):
@@ -87,18 +77,6 @@ def _run_engine(gravity, r, v, span, spec, *, device, attitude):
 def _reference(gravity, r, v, span, *, device):
     sim = _simulation(gravity, r, v, device=device, attitude=False)
     return sim.run(span, rtol=1e-14, atol=1e-9).position[-1]
-
-
-def parse_specs(text):
-    """"dop853:1e-10,rk4:30" -> [("dop853", 1e-10), ("rk4", 30.0)]."""
-    specs = []
-    for item in text.split(","):
-        name, _, value = item.partition(":")
-        name = name.strip().lower()
-        if name not in ("dop853", "rk4") or not value:
-            raise ValueError(f"--integrators items must be dop853:RTOL or rk4:DT, got {item!r}")
-        specs.append((name, float(value)))
-    return specs
 
 
 def bench_propagate(sizes, specs, *, device=None, days=1.0, degree=6, sample=16, baseline_dt=10.0,
@@ -169,22 +147,14 @@ def add_arguments(parser):
     prop.add_argument("--attitude", choices=("both", "on", "off"), default="both")
     prop.add_argument("--baseline-dt", type=float, default=10.0, help="NumPy RK4 step [s]")
     prop.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
-    from . import bench_collide
-
     bench_collide.add_arguments(sub.add_parser("collide", help="propagation with collision screening (LEO)"))
-    from . import bench_device
-
     bench_device.add_arguments(sub.add_parser("device", help="throughput vs the device's bandwidth (GPU tuning)"))
 
 
 def main(args):
     if args.bench == "collide":
-        from . import bench_collide
-
         return bench_collide.main(args)
     if args.bench == "device":
-        from . import bench_device
-
         return bench_device.main(args)
     sizes = [int(float(x)) for x in args.n.split(",")]
     modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.attitude]

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from .generators import leo_shell
+from .bench_common import leo_simulation, parse_specs
 
 DAY = 86400.0
 # bytes one launch reads and writes per object: r, v, w (3 x 24 read + write), q (32 x 2), mass,
@@ -36,14 +36,7 @@ def copy_bandwidth(wp, device, n_bytes=1 << 30, repeats=5):
 
 def _sim(gravity, n, device, attitude=True, seed=1):
     """n LEO objects (the first k of a population of n are the same as those of any larger one)."""
-    from . import Body, Simulation, Sphere
-    from .frames import Earth
-
-    r, v = leo_shell(max(n, 1), seed=seed)
-    sim = Simulation("ECI", gravity, device=device, attitude=attitude, capacity=n, earth=Earth.non_rotating())
-    w = np.random.default_rng(seed).normal(0.0, 0.05, (n, 3)) if attitude else (0.0, 0.0, 0.0)
-    sim.add_many(Body("debris", 1.0, shape=Sphere(0.1)), r=r, v=v, omega=w)
-    return sim
+    return leo_simulation(gravity, n, device, attitude=attitude, seed=seed)
 
 
 def _timed(wp, sim, span, method):
@@ -145,7 +138,5 @@ def add_arguments(parser):
 
 
 def main(args):
-    from .bench import parse_specs
-
-    run_table([int(float(x)) for x in args.n.split(",")], parse_specs(args.methods), device=args.device,
+    run_table([int(float(x)) for x in args.n.split(",")], parse_specs(args.methods, "--methods"), device=args.device,
               span=args.span, gravity_specs=tuple(args.gravity.split(",")), cpu_ratio=args.cpu_ratio)

@@ -17,3 +17,22 @@ def test_bench_propagate_defaults_run_small(capsys):
     errors = {key: float(row[7]) for key, row in methods.items()}
     assert errors[("dop853:1e-11", "no")] < errors[("dop853:1e-09", "no")] < 1.0  # metres, tighter is better
     assert errors[("dop853:1e-09", "yes")] == pytest.approx(errors[("dop853:1e-09", "no")], rel=1e-6)
+
+
+def _table(text, width):
+    return [line.split() for line in text.splitlines() if line and not line.startswith("#") and
+            len(line.split()) == width and line.split()[0] != "gravity"]
+
+
+def test_bench_device_defaults_run_small_on_the_cpu(capsys):
+    main(["bench", "device", "--device", "cpu", "--n", "200", "--gravity", "zonal:6", "--span", "3600"])
+    rows = _table(capsys.readouterr().out, 11)
+    assert {row[2] for row in rows} == {"dop853:1e-09", "rk4:10"}  # the default methods, RK4 included
+    assert all(float(row[7]) < 1.0 for row in rows)  # metres after an hour against DOP853 at rtol 1e-13
+
+
+def test_bench_method_lists_are_checked():
+    with pytest.raises(ValueError, match="--methods items must be dop853:RTOL or rk4:DT"):
+        main(["bench", "device", "--device", "cpu", "--n", "10", "--methods", "euler:1"])
+    with pytest.raises(ValueError, match="--integrators items need a value > 0"):
+        main(["bench", "propagate", "--n", "10", "--integrators", "rk4:-10"])
