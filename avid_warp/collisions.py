@@ -48,9 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .device import init_warp, pick_device
+from .kernels import ids
 from .validation import positive
 
-MODES = ("collide", "conjunction")
+MODES = ids.COLLISION_MODES
 INTERVAL_RANGE = (1e-3, 86400.0)
 """Accepted collision intervals [s]: below a millisecond (15 m at 15 km/s) a day would need 1e8
 stretches; above a day the swept bounds of an orbit cover most of it."""
@@ -66,7 +67,7 @@ RECORD_DTYPE = np.dtype([
 ])
 """Fields of a screening record (see the module docstring for units)."""
 
-_FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = 1, 2, 4  # kernels.broadphase FLAG_*
+_FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = ids.FLAG_IMPACT, ids.FLAG_LOCAL_MIN, ids.FLAG_START_OVERLAP
 
 
 def _int_field(value, field, lo):
@@ -142,7 +143,7 @@ class CollisionConfig:
 
     @property
     def mode_id(self):
-        return MODES.index(self.mode)
+        return ids.COLLISION_MODES.index(self.mode)
 
 
 # -- inputs ------------------------------------------------------------------------------------------
@@ -281,7 +282,7 @@ class Screener:
         block = max(256, -(-total // 2048))
         n_blocks = -(-total // block)
         blocks = self._buffers.get("stat_blocks")
-        n_stats = self.k.STAT_COUNT
+        n_stats = ids.STAT_COUNT
         if blocks is None or blocks.shape[0] < n_blocks:
             blocks = wp.empty((n_blocks, n_stats), dtype=wp.float64, device=self.device)
             self._buffers["stat_blocks"] = blocks
@@ -290,10 +291,12 @@ class Screener:
                   inputs=[centre, hull, radial, radius, n, total, block, blocks], device=self.device)
         wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
         s = stats.numpy()[:n_stats]
-        active = max(s[9], 1.0)
-        return {"lo": s[0:3], "hi": s[3:6], "mean_reach": s[6] / active, "hull_max": s[7],
-                "radius_max": s[8], "active": int(s[9]), "radial_min": s[10], "radial_max": s[11],
-                "typical_radial_width": math.exp(s[12] / active)}
+        active = max(s[ids.STAT_ACTIVE], 1.0)
+        return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
+                "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
+                "radius_max": s[ids.STAT_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
+                "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
+                "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
 
     def _radial_bins(self, pop, m):
         """Radial shells of the grid's groups: ``radial_bin_factor`` typical (geometric-mean) radial widths

@@ -25,10 +25,12 @@ from typing import NamedTuple
 import numpy as np
 
 from .bodies import Body
+from .kernels import ids
 from .shapes import Mesh, Shape
 from .validation import as_float_array, positive, unit_quaternions
 
-TOI_STATUS = {0: "none", 1: "hit", 2: "max_iterations"}
+TOI_STATUS = dict(enumerate(ids.TOI_NAMES))
+"""Name of each time-of-impact status id, ``{0: "none", 1: "hit", 2: "max_iterations"}``."""
 """Time-of-impact status codes (kernels.contact TOI_*) -> names."""
 
 TOI_MAX_ITERATIONS = 200

@@ -6,7 +6,7 @@ cylinder centred on the origin, cone with its apex at z = +3 h/4 and its base pl
 (the centroid of a cone lies a quarter of its height above the base). A ``Mesh`` is read in its own
 frame and moved into the body frame by ``mesh_to_body``.
 
-Shape ids are mirrored from ``kernels/shapes.py`` (plain ints here, so the host needs no Warp).
+Shape ids are ``kernels/ids.py``'s (plain ints, so the host needs no Warp), re-exported here.
 Each shape gives ``shape_id``, ``params`` (3 floats handed to the kernels, see kernels/shapes.py),
 ``volume`` [m^3], ``principal_inertia(mass)`` [kg m^2], ``bounding_radius()`` [m],
 ``surface_points(n, seed)`` [m] and ``to_trimesh()``, all in the body frame.
@@ -20,15 +20,17 @@ import os
 
 import numpy as np
 
+from .kernels import ids
 from .validation import as_float_array, positive
 
-SHAPE_SPHERE = 0
-SHAPE_ELLIPSOID = 1
-SHAPE_CYLINDER = 2
-SHAPE_CONE = 3
-SHAPE_BOX = 4
-SHAPE_MESH = 5
-SHAPE_NAMES = {0: "sphere", 1: "ellipsoid", 2: "cylinder", 3: "cone", 4: "box", 5: "mesh"}
+SHAPE_SPHERE = ids.SHAPE_SPHERE
+SHAPE_ELLIPSOID = ids.SHAPE_ELLIPSOID
+SHAPE_CYLINDER = ids.SHAPE_CYLINDER
+SHAPE_CONE = ids.SHAPE_CONE
+SHAPE_BOX = ids.SHAPE_BOX
+SHAPE_MESH = ids.SHAPE_MESH
+SHAPE_NAMES = dict(enumerate(ids.SHAPE_NAMES))
+"""Name of each shape id, ``{0: "sphere", ...}`` (from ``kernels.ids.SHAPE_NAMES``)."""
 """Shape id -> name; ids equal the ``wp.constant`` values of ``avid_warp.kernels.shapes``."""
 
 

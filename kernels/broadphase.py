@@ -29,17 +29,19 @@ so an event at a node is reported by one interval only. All loops have fixed tri
 
 import warp as wp
 
+from . import ids
+
 wp.set_module_options({"enable_backward": False})
 
-FLAG_IMPACT = wp.constant(1)
+FLAG_IMPACT = wp.constant(ids.FLAG_IMPACT)
 """The pair's contact distance is crossed downwards in the interval (``time`` is the time of impact)."""
-FLAG_LOCAL_MIN = wp.constant(2)
+FLAG_LOCAL_MIN = wp.constant(ids.FLAG_LOCAL_MIN)
 """``tca`` is a local minimum of the distance (else the smaller end of the interval)."""
-FLAG_START_OVERLAP = wp.constant(4)
+FLAG_START_OVERLAP = wp.constant(ids.FLAG_START_OVERLAP)
 """Overlapping and approaching at the start of the screened span: the impact time is the start."""
 
-MODE_COLLIDE = wp.constant(0)
-MODE_CONJUNCTION = wp.constant(1)
+MODE_COLLIDE = wp.constant(ids.MODE_COLLIDE)
+MODE_CONJUNCTION = wp.constant(ids.MODE_CONJUNCTION)
 
 NEWTON_ITERS = wp.constant(60)
 S_TOL = wp.constant(wp.float64(1.0e-15))
@@ -395,10 +397,19 @@ def swept_spheres(
     radial[p] = radial_range(cp, centre)
 
 
-STAT_COUNT = 13
-"""Population statistics per block: min xyz, max xyz, sum of hull + radius, max hull, max radius,
-active count, min radial low, max radial high, sum of log(radial width + 1 mm) (a geometric mean:
-a few eccentric objects do not widen every shell)."""
+STAT_COUNT = ids.STAT_COUNT
+"""Population statistics per block, slots ``ids.STAT_*``: min xyz, max xyz, sum of hull + radius, max
+hull, max radius, active count, min radial low, max radial high, sum of log(radial width + 1 mm) (a
+geometric mean: a few eccentric objects do not widen every shell)."""
+STAT_LO = wp.constant(ids.STAT_LO)
+STAT_HI = wp.constant(ids.STAT_HI)
+STAT_REACH_SUM = wp.constant(ids.STAT_REACH_SUM)
+STAT_HULL_MAX = wp.constant(ids.STAT_HULL_MAX)
+STAT_RADIUS_MAX = wp.constant(ids.STAT_RADIUS_MAX)
+STAT_ACTIVE = wp.constant(ids.STAT_ACTIVE)
+STAT_RADIAL_MIN = wp.constant(ids.STAT_RADIAL_MIN)
+STAT_RADIAL_MAX = wp.constant(ids.STAT_RADIAL_MAX)
+STAT_LOG_WIDTH_SUM = wp.constant(ids.STAT_LOG_WIDTH_SUM)
 
 
 @wp.kernel
@@ -445,15 +456,15 @@ def sphere_stats_blocks(
             rad_hi = wp.max(rad_hi, rr[1])
             width_sum += wp.log(rr[1] - rr[0] + wp.float64(1.0e-3))
     for c in range(3):
-        stats[b, c] = lo[c]
-        stats[b, 3 + c] = hi[c]
-    stats[b, 6] = s_sum
-    stats[b, 7] = h_max
-    stats[b, 8] = r_max
-    stats[b, 9] = cnt
-    stats[b, 10] = rad_lo
-    stats[b, 11] = rad_hi
-    stats[b, 12] = width_sum
+        stats[b, STAT_LO + c] = lo[c]
+        stats[b, STAT_HI + c] = hi[c]
+    stats[b, STAT_REACH_SUM] = s_sum
+    stats[b, STAT_HULL_MAX] = h_max
+    stats[b, STAT_RADIUS_MAX] = r_max
+    stats[b, STAT_ACTIVE] = cnt
+    stats[b, STAT_RADIAL_MIN] = rad_lo
+    stats[b, STAT_RADIAL_MAX] = rad_hi
+    stats[b, STAT_LOG_WIDTH_SUM] = width_sum
 
 
 @wp.kernel
@@ -463,21 +474,21 @@ def sphere_stats_reduce(blocks: wp.array2d(dtype=wp.float64), n_blocks: int, sta
     for c in range(STAT_COUNT):
         stats[c] = wp.float64(0.0)
     for c in range(3):
-        stats[c] = big
-        stats[3 + c] = -big
-    stats[10] = big
-    stats[11] = -big
+        stats[STAT_LO + c] = big
+        stats[STAT_HI + c] = -big
+    stats[STAT_RADIAL_MIN] = big
+    stats[STAT_RADIAL_MAX] = -big
     for b in range(n_blocks):
         for c in range(3):
-            stats[c] = wp.min(stats[c], blocks[b, c])
-            stats[3 + c] = wp.max(stats[3 + c], blocks[b, 3 + c])
-        stats[6] = stats[6] + blocks[b, 6]
-        stats[7] = wp.max(stats[7], blocks[b, 7])
-        stats[8] = wp.max(stats[8], blocks[b, 8])
-        stats[9] = stats[9] + blocks[b, 9]
-        stats[10] = wp.min(stats[10], blocks[b, 10])
-        stats[11] = wp.max(stats[11], blocks[b, 11])
-        stats[12] = stats[12] + blocks[b, 12]
+            stats[STAT_LO + c] = wp.min(stats[STAT_LO + c], blocks[b, STAT_LO + c])
+            stats[STAT_HI + c] = wp.max(stats[STAT_HI + c], blocks[b, STAT_HI + c])
+        stats[STAT_REACH_SUM] = stats[STAT_REACH_SUM] + blocks[b, STAT_REACH_SUM]
+        stats[STAT_HULL_MAX] = wp.max(stats[STAT_HULL_MAX], blocks[b, STAT_HULL_MAX])
+        stats[STAT_RADIUS_MAX] = wp.max(stats[STAT_RADIUS_MAX], blocks[b, STAT_RADIUS_MAX])
+        stats[STAT_ACTIVE] = stats[STAT_ACTIVE] + blocks[b, STAT_ACTIVE]
+        stats[STAT_RADIAL_MIN] = wp.min(stats[STAT_RADIAL_MIN], blocks[b, STAT_RADIAL_MIN])
+        stats[STAT_RADIAL_MAX] = wp.max(stats[STAT_RADIAL_MAX], blocks[b, STAT_RADIAL_MAX])
+        stats[STAT_LOG_WIDTH_SUM] = stats[STAT_LOG_WIDTH_SUM] + blocks[b, STAT_LOG_WIDTH_SUM]
 
 
 @wp.struct

@@ -31,6 +31,7 @@ Methods (all loops have fixed trip counts):
 
 import warp as wp
 
+from . import ids
 from .shapes import SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE
 
 wp.set_module_options({"enable_backward": False})
@@ -52,11 +53,11 @@ PEN_REFINE_PASSES = wp.constant(16)
 PEN_GAP_REL = wp.constant(wp.float64(1.0e-6))
 """Gap, as a fraction of the size, by which B is moved clear of A in those passes [-]."""
 
-TOI_HIT = wp.constant(1)
+TOI_HIT = wp.constant(ids.TOI_HIT)
 """Time of impact: the distance reached the tolerance at ``toi_time``."""
-TOI_NONE = wp.constant(0)
+TOI_NONE = wp.constant(ids.TOI_NONE)
 """Time of impact: no contact before t1."""
-TOI_MAX_ITER = wp.constant(2)
+TOI_MAX_ITER = wp.constant(ids.TOI_MAX_ITER)
 """Time of impact: iterations ran out; ``toi_time`` is a safe lower bound of the impact time."""
 
 ZERO = wp.constant(wp.float64(0.0))

@@ -1,17 +1,19 @@
-"""Shape ids shared by the kernels (broad/narrow phase, record, USD hand-off).
+"""Shape ids shared by the kernels (broad/narrow phase, record, USD hand-off), as Warp constants.
 
-Mirrored as plain ints in ``avid_warp/shapes.py`` (host code must not need Warp to name a shape);
-``tests/test_bodies.py`` checks the two lists agree. Parameters per shape, ``obj_shape_params``
-(vec3d, [m]): sphere (r, 0, 0); ellipsoid (a, b, c) semi-axes; cylinder (radius, length, 0) along
-body z; cone (radius, height, 0), apex at +z, base plane at z = -height/4; box (lx, ly, lz) full
-edges; mesh: half-extents of its body-frame bounding box.
+The ids are defined once in ``kernels/ids.py`` (``SHAPE_*``, names ``SHAPE_NAMES``), which host code
+imports without Warp. Parameters per shape, ``obj_shape_params`` (vec3d, [m]): sphere (r, 0, 0);
+ellipsoid (a, b, c) semi-axes; cylinder (radius, length, 0) along body z; cone (radius, height, 0),
+apex at +z, base plane at z = -height/4; box (lx, ly, lz) full edges; mesh: half-extents of its
+body-frame bounding box.
 """
 
 import warp as wp
 
-SHAPE_SPHERE = wp.constant(0)
-SHAPE_ELLIPSOID = wp.constant(1)
-SHAPE_CYLINDER = wp.constant(2)
-SHAPE_CONE = wp.constant(3)
-SHAPE_BOX = wp.constant(4)
-SHAPE_MESH = wp.constant(5)
+from . import ids
+
+SHAPE_SPHERE = wp.constant(ids.SHAPE_SPHERE)
+SHAPE_ELLIPSOID = wp.constant(ids.SHAPE_ELLIPSOID)
+SHAPE_CYLINDER = wp.constant(ids.SHAPE_CYLINDER)
+SHAPE_CONE = wp.constant(ids.SHAPE_CONE)
+SHAPE_BOX = wp.constant(ids.SHAPE_BOX)
+SHAPE_MESH = wp.constant(ids.SHAPE_MESH)

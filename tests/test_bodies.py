@@ -194,10 +194,6 @@ def test_bounding_radius_of_builtins_matches_fine_mesh_extremes():
 
 
 def test_shape_ids_and_params():
-    import avid_warp.kernels.shapes as kshapes  # Warp constants; importing launches nothing
-
-    for name in ("SPHERE", "ELLIPSOID", "CYLINDER", "CONE", "BOX", "MESH"):
-        assert getattr(shapes, f"SHAPE_{name}") == getattr(kshapes, f"SHAPE_{name}")
     assert [shapes.SHAPE_SPHERE, shapes.SHAPE_ELLIPSOID, shapes.SHAPE_CYLINDER, shapes.SHAPE_CONE,
             shapes.SHAPE_BOX, shapes.SHAPE_MESH] == [0, 1, 2, 3, 4, 5]
     assert Sphere(2.0).params == (2.0, 0.0, 0.0) and Sphere(2.0).shape_id == 0
