@@ -1,7 +1,8 @@
 """Cartesian frames of coords.py and their transforms to and from ECF (state and Jacobian).
 
 ECI:  r_eci = Q r_ecf with Q = Rz(theta(t)) (avid_warp.frames), and with W = [w x] (w = omega z):
-      v_eci = Q (v_ecf + W r_ecf),  a_eci = Q (a_ecf + 2 W v_ecf + W W r_ecf).
+      v_eci = Q (v_ecf + W r_ecf),  a_eci = Q (a_ecf + 2 W v_ecf + W W r_ecf). The states are
+      ``frames.eci_from_ecf`` / ``ecf_from_eci``; this module adds the Jacobian blocks.
 ENU:  r_enu = M^T (r_ecf - r_site), M = [east north up] of the site's geodetic normal (static).
 FACE: r_face = C^T (r_ecf - r_face_origin), C = rotation face -> ECF (static).
 """
@@ -10,7 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .attitude import quat_to_matrix
 from .coords_geodetic import WGS84, ecf_to_geodetic_position, geodetic_to_ecf_position
+from .frames import ecf_from_eci, eci_from_ecf
 from .validation import as_float_array, unit_quaternions
 
 ROTATION_ORTHONORMAL_TOL = 1e-9
@@ -61,14 +64,8 @@ class Site:
         return enu_axes(self.lat, self.lon)
 
 
-def quaternion_to_matrix(q):
-    """Rotation matrix (3, 3) of a unit quaternion (x, y, z, w), scalar last."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+quaternion_to_matrix = quat_to_matrix
+"""Old name of ``avid_warp.attitude.quat_to_matrix`` (re-export)."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +94,7 @@ class Face:
         q = unit_quaternions(q_face_to_ecf, "q_face_to_ecf")
         if q.ndim != 1:
             raise ValueError(f"q_face_to_ecf must have shape (4,), got {q.shape}")
-        return cls(r_ecf, quaternion_to_matrix(q))
+        return cls(r_ecf, quat_to_matrix(q))
 
     @property
     def matrix(self):
@@ -132,7 +129,10 @@ def _face(ctx):
 
 
 def _rotation_matrices(ctx):
-    """(Q, W): ECF -> ECI rotations (N, 3, 3) at the times t, and the Earth-rate cross matrix (3, 3)."""
+    """(Q, W): ECF -> ECI rotations (N, 3, 3) at the times t, and the Earth-rate cross matrix (3, 3).
+
+    For the Jacobian blocks only (and the check of t's shape); the states themselves go through
+    ``avid_warp.frames.eci_from_ecf`` / ``ecf_from_eci``."""
     t = as_float_array(ctx["t"], "t")
     n = ctx["n"]
     if t.ndim > 1 or (t.ndim == 1 and t.shape[0] != n):
@@ -175,11 +175,7 @@ def frame_to_ecf(frame, derivs, d, ctx):
     if frame == "ECI":
         q, w = _rotation_matrices(ctx)
         qt = np.swapaxes(q, -1, -2)
-        out = [np.einsum("nij,nj->ni", qt, derivs[0])]
-        if len(derivs) > 1:
-            out.append(np.einsum("nij,nj->ni", qt, derivs[1]) - out[0] @ w.T)
-        if len(derivs) > 2:
-            out.append(np.einsum("nij,nj->ni", qt, derivs[2]) - 2.0 * out[1] @ w.T - out[0] @ (w @ w).T)
+        out = [x for x in ecf_from_eci(ctx["earth"], ctx["t"], *derivs) if x is not None]
         return out, _jacobian(qt, -w @ qt, d, n)
     rot, origin = _static_frame(frame, ctx)
     out = [derivs[0] @ rot.T + origin] + [x @ rot.T for x in derivs[1:]]
@@ -193,12 +189,7 @@ def frame_from_ecf(frame, derivs, d, ctx):
         return derivs, None
     if frame == "ECI":
         q, w = _rotation_matrices(ctx)
-        x = derivs[0]
-        out = [np.einsum("nij,nj->ni", q, x)]
-        if len(derivs) > 1:
-            out.append(np.einsum("nij,nj->ni", q, derivs[1] + x @ w.T))
-        if len(derivs) > 2:
-            out.append(np.einsum("nij,nj->ni", q, derivs[2] + 2.0 * derivs[1] @ w.T + x @ (w @ w).T))
+        out = [x for x in eci_from_ecf(ctx["earth"], ctx["t"], *derivs) if x is not None]
         return out, _jacobian(q, q @ w, d, n)
     rot, origin = _static_frame(frame, ctx)
     out = [(derivs[0] - origin) @ rot] + [x @ rot for x in derivs[1:]]

@@ -2,7 +2,8 @@
 
 Convention: ECF is ECI turned by the Earth rotation angle theta(t) = theta_epoch + omega * t about
 z, with t the simulation time since the epoch [s]. So r_eci = Rz(theta) r_ecf and
-v_eci = Rz(theta) (v_ecf + omega_vec x r_ecf). Precession, nutation and polar motion are not
+v_eci = Rz(theta) (v_ecf + omega_vec x r_ecf) and
+a_eci = Rz(theta) (a_ecf + 2 omega_vec x v_ecf + omega_vec x (omega_vec x r_ecf)). Precession, nutation and polar motion are not
 modelled: ECI here is the frame in which the Earth's spin axis is fixed (a "true of date" frame
 frozen at the epoch).
 """
@@ -14,9 +15,10 @@ import math
 import numpy as np
 
 from .constants import EARTH_OMEGA
+from .kernels import ids
 
-FRAMES = ("ECI", "ECF")
-"""Names of the frames a simulation can run in."""
+FRAMES = ids.FRAMES
+"""Names of the frames a simulation can run in (``kernels.ids.FRAMES``: the index is the kernels' frame id)."""
 
 _J2000_JD = 2451545.0
 _UNIX_EPOCH_JD = 2440587.5
@@ -95,3 +97,69 @@ def check_frame(frame):
     if name not in FRAMES:
         raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
     return name
+
+
+# ---------------------------------------------------------------------------- ECI <-> ECF of states
+def _turn(rot, x, inverse):
+    """Rows x (N, 3) or (3,) turned by rot (3, 3) (or its transpose), or row by row by rot (N, 3, 3)."""
+    if rot.ndim == 2:
+        return x @ rot if inverse else x @ rot.T
+    return np.einsum("nji,nj->ni" if inverse else "nij,nj->ni", rot, x)
+
+
+def _states(r, v, a):
+    r = np.asarray(r, dtype=np.float64)
+    v = None if v is None else np.asarray(v, dtype=np.float64)
+    a = None if a is None else np.asarray(a, dtype=np.float64)
+    if a is not None and v is None:
+        raise ValueError("an acceleration needs the velocity too (the Coriolis term): pass v with a")
+    return r, v, a
+
+
+def eci_from_ecf(earth, t, r, v=None, a=None):
+    """ECF position r [m], velocity v [m/s], acceleration a [m/s^2] (N, 3) or (3,) -> ECI at time t [s].
+
+    Returns (r_eci, v_eci, a_eci); v_eci / a_eci are None where v / a are not given (a needs v).
+    ``t`` is a scalar, or (N,) for one time per row. With w = ``earth.omega_vector`` and
+    R = ``earth.ecf_to_eci_matrix(t)``: r_eci = R r, v_eci = R (v + w x r),
+    a_eci = R (a + 2 w x v + w x (w x r)). Inverse: ``ecf_from_eci``. Device twin:
+    ``kernels/dynamics.py`` (r_ecf, v_ecf and the fictitious accelerations of the ECF equations).
+    """
+    r, v, a = _states(r, v, a)
+    rot = earth.ecf_to_eci_matrix(t)
+    w = earth.omega_vector
+    r_out = _turn(rot, r, False)
+    if v is None:
+        return r_out, None, None
+    wr = np.cross(w, r)
+    v_out = _turn(rot, v + wr, False)
+    if a is None:
+        return r_out, v_out, None
+    a_in = a + 2.0 * np.cross(w, v) + np.cross(w, wr)
+    return r_out, v_out, _turn(rot, a_in, False)
+
+
+def ecf_from_eci(earth, t, r, v=None, a=None):
+    """ECI position r [m], velocity v [m/s], acceleration a [m/s^2] (N, 3) or (3,) -> ECF at time t [s].
+
+    The inverse of ``eci_from_ecf`` (same arguments and return): r_ecf = R^T r, v_ecf = R^T v - w x r_ecf,
+    a_ecf = R^T a - 2 w x v_ecf - w x (w x r_ecf).
+    """
+    r, v, a = _states(r, v, a)
+    rot = earth.ecf_to_eci_matrix(t)
+    w = earth.omega_vector
+    r_f = _turn(rot, r, True)
+    if v is None:
+        return r_f, None, None
+    wr = np.cross(w, r_f)
+    v_f = _turn(rot, v, True) - wr
+    if a is None:
+        return r_f, v_f, None
+    a_f = _turn(rot, a, True) - 2.0 * np.cross(w, v_f) - np.cross(w, wr)
+    return r_f, v_f, a_f
+
+
+def inertial_velocity(earth, r_ecf, v_ecf):
+    """Inertial velocity in ECF axes [m/s], v_ecf + w x r_ecf, of ECF positions r_ecf [m] and velocities
+    v_ecf [m/s] (N, 3) or (3,): the velocity an orbit test needs, without turning the axes to ECI."""
+    return np.asarray(v_ecf, dtype=np.float64) + np.cross(earth.omega_vector, np.asarray(r_ecf, dtype=np.float64))

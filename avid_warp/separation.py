@@ -23,7 +23,7 @@ import numbers
 
 import numpy as np
 
-from .attitude import quat_to_matrix
+from .attitude import matrix_to_quat, qmul, quat_to_matrix
 from .bodies import Body
 from .shapes import Sphere
 from .validation import as_float_array, positive, unit_quaternions
@@ -39,34 +39,6 @@ MASS_CHECK_RTOL = 1e-12
 
 
 # ---------------------------------------------------------------------------- small helpers
-def qmul(a, b):
-    """Hamilton product a (x) b of quaternions (..., 4), scalar last (x, y, z, w)."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, -1, keepdims=True)], -1)
-
-
-def matrix_to_quat(m):
-    """Unit quaternions (x, y, z, w) of rotation matrices (..., 3, 3) (Shepperd's branch choice)."""
-    m = np.asarray(m, dtype=np.float64)
-    tr = np.trace(m, axis1=-2, axis2=-1)
-    diag = np.diagonal(m, axis1=-2, axis2=-1)
-    # 4 candidate magnitudes 4 x^2, 4 y^2, 4 z^2, 4 w^2; take the largest for accuracy
-    cand = np.stack([1 + 2 * diag[..., 0] - tr, 1 + 2 * diag[..., 1] - tr, 1 + 2 * diag[..., 2] - tr, 1 + tr], -1)
-    k = np.argmax(cand, axis=-1)
-    s = 2.0 * np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
-    x = np.select([k == 0, k == 1, k == 2, k == 3], [0.25 * s, (m[..., 0, 1] + m[..., 1, 0]) / s,
-                  (m[..., 0, 2] + m[..., 2, 0]) / s, (m[..., 2, 1] - m[..., 1, 2]) / s])
-    y = np.select([k == 0, k == 1, k == 2, k == 3], [(m[..., 0, 1] + m[..., 1, 0]) / s, 0.25 * s,
-                  (m[..., 1, 2] + m[..., 2, 1]) / s, (m[..., 0, 2] - m[..., 2, 0]) / s])
-    z = np.select([k == 0, k == 1, k == 2, k == 3], [(m[..., 0, 2] + m[..., 2, 0]) / s,
-                  (m[..., 1, 2] + m[..., 2, 1]) / s, 0.25 * s, (m[..., 1, 0] - m[..., 0, 1]) / s])
-    w = np.select([k == 0, k == 1, k == 2, k == 3], [(m[..., 2, 1] - m[..., 1, 2]) / s,
-                  (m[..., 0, 2] - m[..., 2, 0]) / s, (m[..., 1, 0] - m[..., 0, 1]) / s, 0.25 * s])
-    q = np.stack([x, y, z, w], -1)
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
-
-
 def inertia_tensors(q, inertia):
     """Inertia tensors in the frame [kg m^2], (N, 3, 3), of principal moments (N, 3) at attitudes q (N, 4)."""
     rot = quat_to_matrix(q)

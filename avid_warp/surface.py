@@ -18,6 +18,7 @@ import numpy as np
 
 from .coords_geodetic import Ellipsoid, ecf_to_geodetic_position
 from .constants import WGS84_A
+from .frames import Earth, inertial_velocity
 
 _WGS84 = Ellipsoid()
 _CIRCULAR_E = 1e-10  # below this eccentricity the periapsis direction is undefined: use the equator
@@ -61,7 +62,7 @@ def check_states(r, v, *, frame, earth_omega, mu, min_altitude, suborbital, name
         return
     v_in = np.asarray(v, dtype=np.float64).reshape(-1, 3)
     if frame == "ECF":
-        v_in = v_in + np.cross([0.0, 0.0, earth_omega], r)
+        v_in = inertial_velocity(Earth(omega=float(earth_omega)), r, v_in)
     low = periapsis_altitude(r, v_in, mu)
     _refuse(low < min_altitude, low, names, min_altitude,
             "has an orbit whose periapsis is at a geodetic altitude of {:.6g} m, below min_altitude = {:g} m: "

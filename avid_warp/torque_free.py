@@ -30,6 +30,7 @@ from SciPy here (``scipy.special.elliprf``, ``elliprj``) and are written out in 
 
 import numpy as np
 
+from .attitude import qaxis, qconj, qexp, qmul, rotate
 from .validation import as_float_array, unit_quaternions
 
 LANDEN_LEVELS = 6
@@ -37,42 +38,6 @@ LANDEN_LEVELS = 6
 
 M1_FLOOR = 1.0e-100
 """Smallest complementary parameter m1 = 1 - m kept off the separatrix (smaller is raised to it) [-]."""
-
-
-# ---------------------------------------------------------------- quaternion helpers (x, y, z, w)
-def _qmul(a, b):
-    """Hamilton product a (x) b of quaternions (..., 4), scalar last."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    v = aw * bv + bw * av + np.cross(av, bv)
-    w = aw * bw - np.sum(av * bv, axis=-1, keepdims=True)
-    return np.concatenate([v, w], axis=-1)
-
-
-def _qconj(a):
-    return np.concatenate([-a[..., :3], a[..., 3:]], axis=-1)
-
-
-def _qexp(rotvec):
-    """Unit quaternion of the rotation vector ``rotvec`` (..., 3) [rad]."""
-    theta = np.linalg.norm(rotvec, axis=-1, keepdims=True)
-    half_sinc = 0.5 * np.sinc(theta / (2.0 * np.pi))  # sin(theta/2) / theta, finite at 0
-    return np.concatenate([rotvec * half_sinc, np.cos(0.5 * theta)], axis=-1)
-
-
-def _qaxis(angle, axis):
-    """Quaternions of rotations by ``angle`` (...) about the coordinate axis ``axis`` (0, 1, 2)."""
-    q = np.zeros(np.shape(angle) + (4,))
-    q[..., axis] = np.sin(0.5 * angle)
-    q[..., 3] = np.cos(0.5 * angle)
-    return q
-
-
-def _rotate(q, v):
-    """R(q) v for quaternions (..., 4) and vectors (..., 3)."""
-    qv, qw = q[..., :3], q[..., 3:]
-    t = 2.0 * np.cross(qv, v)
-    return v + qw * t + np.cross(qv, t)
 
 
 # Rotations P_k taking body axis e_k to z (and e_{k+1} to x): cyclic, so proper.
@@ -91,7 +56,7 @@ def _align_quat(h_body, pole):
     v3 = h_body[idx, pole]
     alpha = np.arctan2(v1, v2)
     beta = np.arctan2(np.hypot(v1, v2), v3)
-    return _qmul(_qmul(_qaxis(beta, 0), _qaxis(alpha, 2)), _POLE_QUAT[pole])
+    return qmul(qmul(qaxis(beta, 0), qaxis(alpha, 2)), _POLE_QUAT[pole])
 
 
 # ---------------------------------------------------------------- Jacobi elliptic functions
@@ -238,7 +203,7 @@ def _complete_k(m1):
 
 # ---------------------------------------------------------------- the three cases
 def _spin(q, w, inert, t):
-    return _qmul(q, _qexp(w * t[:, None])), w.copy()
+    return qmul(q, qexp(w * t[:, None])), w.copy()
 
 
 def _axis_of_symmetry(inert, w):
@@ -258,16 +223,9 @@ def _axisymmetric(q, w, inert, t):
     h = inert * w
     # precession about the fixed H at H / I_t, then body spin about the symmetry axis e_s
     spin_angle = lam * t
-    q_new = _qmul(_qmul(q, _qexp(h * (t / i_t)[:, None])), _qaxis_rows(spin_angle, s))
-    w_new = _rotate(_qaxis_rows(-spin_angle, s), w)
+    q_new = qmul(qmul(q, qexp(h * (t / i_t)[:, None])), qaxis(spin_angle, s))
+    w_new = rotate(qaxis(-spin_angle, s), w)
     return q_new, w_new
-
-
-def _qaxis_rows(angle, axis):
-    q = np.zeros((len(angle), 4))
-    q[np.arange(len(angle)), axis] = np.sin(0.5 * angle)
-    q[:, 3] = np.cos(0.5 * angle)
-    return q
 
 
 def _elliptic_params(w, inert):
@@ -367,7 +325,7 @@ def _triaxial(q, w, inert, t):
     psi = h_norm * t / p["i3"] + h_norm * (1.0 / p["i3"] - 1.0 / p["i1"]) * p["nu"] / p["omega_p"] * (ju - j0)
     a0 = _align_quat(inert * w, p["e"])
     a1 = _align_quat(inert * w_new, p["e"])
-    q_new = _qmul(_qmul(_qmul(q, _qconj(a0)), _qaxis(psi, 2)), a1)
+    q_new = qmul(qmul(qmul(q, qconj(a0)), qaxis(psi, 2)), a1)
     return q_new, w_new
 
 
