@@ -9,6 +9,7 @@ import itertools
 
 import numpy as np
 
+from .attitude import quat_to_matrix
 from .shapes import Shape
 from .validation import as_float_array, positive
 
@@ -154,4 +155,38 @@ def bodies_to_arrays(bodies):
     }
 
 
-__all__ = ["Body", "bodies_to_arrays", "INERTIA_REL_TOL"]
+def kinetic_energy(mass, inertia, v, omega):
+    """Total kinetic energy sum(m v.v / 2 + omega.I omega / 2) [J], a float, of bodies (the one home of
+    the formula).
+
+    mass (M,) [kg]; inertia (M, 3) principal moments [kg m^2] in body axes; v (M, 3) velocity [m/s]
+    in any inertial frame; omega (M, 3) angular velocity [rad/s] in BODY axes (the axes of
+    ``inertia``). A single body may pass a scalar mass and (3,) vectors.
+    """
+    mass, inertia, v, omega = (np.asarray(x, dtype=np.float64) for x in (mass, inertia, v, omega))
+    return float(0.5 * np.sum(mass * np.sum(v * v, axis=-1)) + 0.5 * np.sum(inertia * omega * omega))
+
+
+def angular_momentum(mass, inertia, r, v, q, omega, about=(0.0, 0.0, 0.0)):
+    """Total angular momentum sum(m (r - about) x v) + sum(spin) [kg m^2/s], (3,), about the fixed point
+    ``about`` [m], in the axes of the frame of r and v (the one home of the formula).
+
+    mass (M,) [kg]; r (M, 3) [m] and v (M, 3) [m/s] in an inertial frame. The spin is taken in one of
+    two forms:
+
+    * ``q`` (M, 4) attitudes body -> frame (x, y, z, w): ``inertia`` (M, 3) principal moments
+      [kg m^2] and ``omega`` (M, 3) [rad/s] in BODY axes; spin = R(q) (I omega).
+    * ``q=None``: ``inertia`` (M, 3, 3) inertia tensors [kg m^2] and ``omega`` (M, 3) [rad/s], both in
+      FRAME axes; spin = I omega.
+    """
+    mass = np.asarray(mass, dtype=np.float64)
+    r, v, omega = (np.asarray(x, dtype=np.float64) for x in (r, v, omega))
+    d = r - np.asarray(about, dtype=np.float64)
+    if q is None:
+        spin = np.einsum("nij,nj->i", np.asarray(inertia, dtype=np.float64), omega)
+    else:
+        spin = np.einsum("nij,nj->i", quat_to_matrix(q), np.asarray(inertia, dtype=np.float64) * omega)
+    return np.cross(d, mass[:, None] * v).sum(axis=0) + spin
+
+
+__all__ = ["Body", "bodies_to_arrays", "INERTIA_REL_TOL", "kinetic_energy", "angular_momentum"]

@@ -52,7 +52,7 @@ import sys
 import numpy as np
 
 from .attitude import quat_to_matrix
-from .bodies import Body
+from .bodies import Body, angular_momentum
 from .separation import SpawnSet, as_state, point_mass_tensor, seeded_rng
 from .shapes import SHAPE_BOX, Box, Cone, Cylinder, Ellipsoid, Mesh, Sphere
 from .validation import positive
@@ -103,10 +103,11 @@ def collision_count(lc, mass_parameter):
     return 0.1 * mass_parameter**0.75 * np.asarray(lc, dtype=np.float64) ** -1.71
 
 
-def is_catastrophic(mass_a, mass_b, v_impact):
-    """True when 0.5 m_p v^2 / m_t >= 40 J/g, with target = the heavier of the two [kg], v [m/s]."""
+def is_catastrophic(mass_a, mass_b, v_impact, threshold=CATASTROPHIC_SPECIFIC_ENERGY):
+    """True when 0.5 m_p v^2 / m_t >= ``threshold`` [J/kg] (default 40 J/g), with target = the heavier of
+    the two [kg], v [m/s] the impact speed (the one home of the criterion; ``Cascade`` uses it)."""
     m_t, m_p = max(mass_a, mass_b), min(mass_a, mass_b)
-    return 0.5 * m_p * v_impact**2 / m_t >= CATASTROPHIC_SPECIFIC_ENERGY
+    return 0.5 * m_p * v_impact**2 / m_t >= threshold
 
 
 def collision_mass_parameter(mass_a, mass_b, v_impact):
@@ -510,7 +511,7 @@ def _spin_tensors(rot, inertia):
 
 def _angular_momentum(mass, d, u, spin_tensors, omega):
     """Angular momentum about the origin of d [kg m^2/s]: sum m d x u + I omega (inertial axes)."""
-    return np.cross(d, mass[:, None] * u).sum(0) + np.einsum("nij,nj->i", spin_tensors, omega)
+    return angular_momentum(mass, spin_tensors, d, u, None, omega)
 
 
 def _solve(tensor, rhs):

@@ -20,13 +20,16 @@ import warnings
 
 import numpy as np
 
+from .bodies import kinetic_energy
+from .breakup import CATASTROPHIC_SPECIFIC_ENERGY, is_catastrophic
 from .validation import positive
 
 
 @dataclass(frozen=True)
 class Cascade:
     """Collisions whose specific energy (1/2 m_p v^2 / m_t) reaches ``specific_energy`` [J/kg] (NASA
-    model: 40 J/g) become break-ups with fragments down to ``lc_min`` [m]; others are impulses.
+    model: 40 J/g, ``breakup.CATASTROPHIC_SPECIFIC_ENERGY``; the test is ``breakup.is_catastrophic``)
+    become break-ups with fragments down to ``lc_min`` [m]; others are impulses.
 
     no_collide_s:   fragments of one break-up ignore each other for this long [s].
     sphere_contact: take the bounding spheres plus the collision margin as the colliding surfaces
@@ -34,7 +37,7 @@ class Cascade:
     """
 
     lc_min: float = 0.1
-    specific_energy: float = 40e3
+    specific_energy: float = CATASTROPHIC_SPECIFIC_ENERGY
     no_collide_s: float = 10.0
     sphere_contact: bool = False
 
@@ -218,7 +221,7 @@ class CollisionStepper:
         pop = self.sim.population
         mass = pop.numpy("obj_mass")[[a, b]]
         dv = np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b])
-        return 0.5 * mass.min() * dv * dv / mass.max() >= self.cascade.specific_energy
+        return is_catastrophic(mass[0], mass[1], dv, self.cascade.specific_energy)
 
     def _impulse(self, a, b, t, point, normal):
         if not self._contact_impulses(np.array([a]), np.array([b]), t, point[None], normal[None])[0]:
@@ -370,9 +373,8 @@ class CollisionStepper:
 
     def _kinetic(self, ids):
         pop = self.sim.population
-        m, inertia = pop.numpy("obj_mass")[ids], pop.numpy("obj_inertia")[ids]
-        v, w = pop.numpy("obj_v")[ids], pop.numpy("obj_w")[ids]
-        return float(0.5 * (m @ np.sum(v * v, 1)) + 0.5 * np.sum(inertia * w * w))
+        return kinetic_energy(pop.numpy("obj_mass")[ids], pop.numpy("obj_inertia")[ids], pop.numpy("obj_v")[ids],
+                              pop.numpy("obj_w")[ids])
 
     def _log(self, t, a, b, point, normal, impulse, rel_speed, energy_lost, to_sinks=True):
         """Append a collision to the log and to the sinks (``to_sinks=False``: held until the next

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .bodies import Body
+from .bodies import Body, kinetic_energy  # kinetic_energy: re-exported (its home is bodies)
 from .kernels import ids
 from .shapes import Mesh, Shape
 from .validation import as_float_array, positive, unit_quaternions
@@ -388,12 +388,6 @@ def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, 
         ])
     imp, vn0, vn1, lost = (a.numpy() for a in out)
     return v_dev.numpy(), w_dev.numpy(), CollisionResults(order, imp, vn0, vn1, lost, loss)
-
-
-def kinetic_energy(mass, inertia, v, w):
-    """Total kinetic energy sum(m v^2/2 + w.I w/2) [J] of bodies (mass (M,), inertia (M, 3), v, w (M, 3))."""
-    mass, inertia, v, w = (np.asarray(x, dtype=np.float64) for x in (mass, inertia, v, w))
-    return float(0.5 * np.sum(mass * np.sum(v * v, axis=-1)) + 0.5 * np.sum(inertia * w * w))
 
 
 __all__ = [

@@ -14,7 +14,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from avid_warp import shapes
-from avid_warp.bodies import INERTIA_REL_TOL, Body, bodies_to_arrays
+from avid_warp.bodies import INERTIA_REL_TOL, Body, angular_momentum, bodies_to_arrays, kinetic_energy
 from avid_warp.shapes import Box, Cone, Cylinder, Ellipsoid, Mesh, Sphere
 
 MASS = 3.7  # [kg]
@@ -463,3 +463,23 @@ def test_bodies_to_arrays():
     assert empty["inertia"].shape == (0, 3) and empty["shape_id"].shape == (0,)
     with pytest.raises(TypeError, match=r"bodies\[1\] must be a Body"):
         bodies_to_arrays([bodies[0], "x"])
+
+
+def test_kinetic_energy_and_angular_momentum():
+    rng = np.random.default_rng(4)
+    mass = rng.uniform(1.0, 5.0, 4)
+    inertia = rng.uniform(0.5, 2.0, (4, 3))
+    r, v, omega = rng.normal(size=(4, 3)), rng.normal(size=(4, 3)), rng.normal(size=(4, 3))
+    q = Rotation.random(4, random_state=5).as_quat()  # x, y, z, w
+    e = sum(0.5 * m * vi @ vi + 0.5 * wi @ (ii * wi) for m, ii, vi, wi in zip(mass, inertia, v, omega))
+    assert kinetic_energy(mass, inertia, v, omega) == pytest.approx(e, rel=1e-14)
+    assert kinetic_energy(2.0, (1.0, 2.0, 3.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)) == pytest.approx(2.0)
+    about = np.array([0.3, -0.2, 0.1])
+    rot = Rotation.from_quat(q).as_matrix()
+    h = sum(np.cross(ri - about, m * vi) + R @ (ii * wi)
+            for m, ii, ri, vi, wi, R in zip(mass, inertia, r, v, omega, rot))
+    assert np.allclose(angular_momentum(mass, inertia, r, v, q, omega, about), h, rtol=1e-13, atol=1e-13)
+    # the frame-axes form: tensors R I R^T and omega R w give the same momentum
+    tensors = np.einsum("nij,nj,nkj->nik", rot, inertia, rot)
+    h_frame = angular_momentum(mass, tensors, r, v, None, np.einsum("nij,nj->ni", rot, omega), about)
+    assert np.allclose(h_frame, h, rtol=1e-13, atol=1e-13)

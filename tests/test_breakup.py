@@ -310,6 +310,17 @@ def test_catastrophic_threshold():
     assert collision_mass_parameter(950.0, 560.0, 11.7e3) == (1510.0, True)
 
 
+def test_catastrophic_threshold_is_one_definition():
+    from avid_warp.breakup import CATASTROPHIC_SPECIFIC_ENERGY
+    from avid_warp.collision_step import Cascade
+
+    assert Cascade().specific_energy == CATASTROPHIC_SPECIFIC_ENERGY == 40e3
+    v = math.sqrt(2 * 10e3 * 950.0 / 560.0)  # 10 J/g
+    assert is_catastrophic(950.0, 560.0, v * 1.0001, threshold=10e3)
+    assert not is_catastrophic(950.0, 560.0, v * 0.9999, threshold=10e3)
+    assert not is_catastrophic(950.0, 560.0, v * 1.0001)
+
+
 # ---------------------------------------------------------------- geometry, seeds, placement
 
 
