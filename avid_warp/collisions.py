@@ -13,7 +13,7 @@ Hermite polynomial through (r, v, a) at both ends.
   ``screen(...)`` is the one-call form.
 * ``brute_force_screen``: all-pairs reference (exact polynomial roots in NumPy, or an all-pairs Warp
   broad phase feeding the same closest-approach kernel).
-* ``CollisionLog``: collision responses (the fields of ``recorder.COLLISION_FIELDS``) for the event
+* ``CollisionLog``: collision responses (the fields of ``COLLISION_FIELDS``) for the event
   layer and the recorder.
 * ``sphere_overlaps``: pairs whose bounding spheres overlap at one instant (``wp.HashGrid`` queries
   per size level, near-linear); with ``OverlapReport`` / ``OverlapError`` it serves
@@ -804,8 +804,20 @@ def _level_grid(wp, dev, rel, radius, members, margin):
 
 
 # -- collision log -----------------------------------------------------------------------------------
-# the log's fields are the recorder's /collisions datasets: one definition for both
-from .recorder import COLLISION_FIELDS as LOG_FIELDS  # noqa: E402
+COLLISION_FIELDS = {
+    # name: (trailing shape, dtype, units, meaning)
+    "time": ((), np.float64, "s", "time of contact since the epoch"),
+    "id_a": ((), np.int64, "1", "object id (index) of the first body"),
+    "id_b": ((), np.int64, "1", "object id (index) of the second body"),
+    "point": ((3,), np.float64, "m", "contact point, simulation frame"),
+    "normal": ((3,), np.float64, "1", "unit contact normal from a to b, simulation frame"),
+    "impulse": ((), np.float64, "N s", "magnitude of the normal impulse"),
+    "rel_speed": ((), np.float64, "m/s", "relative speed at contact"),
+    "energy_lost": ((), np.float64, "J", "kinetic energy dissipated (negative: a break-up added energy)"),
+}
+"""Fields of a collision response: ``CollisionLog`` rows, ``Recorder.log_collisions`` records and the
+``/collisions`` datasets of a run file (defined here, where collisions are made; sinks import it)."""
+LOG_FIELDS = COLLISION_FIELDS
 
 
 class CollisionLog:

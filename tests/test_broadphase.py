@@ -426,6 +426,18 @@ def test_repeated_runs_are_bit_identical(device):
 
 
 # -- collision log ----------------------------------------------------------------------------------
+def test_collision_fields_are_defined_by_the_collision_layer():
+    import subprocess
+    import sys
+
+    from avid_warp import collisions
+
+    assert collisions.LOG_FIELDS is collisions.COLLISION_FIELDS
+    code = "import sys, avid_warp.collisions; print('avid_warp.recorder' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"  # the collision layer does not import an output sink
+
+
 def test_collision_log_round_trip_and_recorder_fields():
     from avid_warp.collisions import LOG_FIELDS
     from avid_warp.recorder import COLLISION_FIELDS
