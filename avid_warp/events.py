@@ -17,11 +17,14 @@ import numbers
 
 import numpy as np
 
-KINDS = ("removal", "mass_change", "reentry", "spawn", "separation", "explosion", "collision_breakup")
-"""Event kinds with a built-in handler (more can be registered with ``EventLayer.register``)."""
+from .kernels import ids
 
-SPAWNING_KINDS = ("spawn", "separation", "explosion", "collision_breakup")
-"""Built-in kinds that add objects (a registered kind may too)."""
+KINDS = ids.EVENT_KINDS
+"""Event kinds with a built-in handler (more can be registered with ``EventLayer.register``);
+``kernels.ids.EVENT_KINDS``."""
+
+SPAWNING_KINDS = ids.SPAWNING_EVENT_KINDS
+"""Built-in kinds that add objects (a registered kind may too); ``kernels.ids.SPAWNING_EVENT_KINDS``."""
 
 
 @dataclass(frozen=True, order=True)
