@@ -2,7 +2,8 @@
 
 Serves ``avid_warp/collisions.py``. On a collision interval [t_j, t_j + h] an object's path is the
 quintic Hermite polynomial through (r, v, a) at both ends (the same polynomial as
-``integrate.hermite5``), written in s = (t - t_j) / h in [0, 1]:
+``integrate.hermite5``; ``Quintic`` and ``ControlPoints`` live in ``poly.py``), written in
+s = (t - t_j) / h in [0, 1]:
 
 * monomial form p(s) = c0 + c1 s + ... + c5 s^5 (evaluation, derivatives),
 * Bernstein form with control points b0..b5 (b0 = r0, b1 = r0 + h v0 / 5,
@@ -25,11 +26,18 @@ cannot rule an event out, a fine grid; every sign change (- to +) of g = dp . dp
 safeguarded Newton/bisection (a local minimum of the distance), and the first downward crossing of
 the contact distance by the same method on |dp|^2 - R^2. Minima and impacts are taken on s in (0, 1]
 so an event at a node is reported by one interval only. All loops have fixed trip counts.
+
+The instant-overlap and fragment-placement kernels (``overlap_pairs``, ``place_on_rays``) live in
+``placement.py`` and the polynomial helpers in ``poly.py``; both are re-exported here.
 """
 
 import warp as wp
 
 from . import ids
+from .placement import blocked_until, cell_coord, cell_slot, overlap_pairs, place_on_rays  # noqa: F401 (re-exported)
+from .poly import (  # noqa: F401 (re-exported)
+    ControlPoints, Quintic, control_points, quintic_curv, quintic_from_hermite, quintic_pos, quintic_rate,
+)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -48,22 +56,6 @@ S_TOL = wp.constant(wp.float64(1.0e-15))
 
 
 @wp.struct
-class Quintic:
-    """Path over one interval, p(s) = sum_k c_k s^k [m], s in [0, 1]; node values kept exactly."""
-
-    c0: wp.vec3d
-    c1: wp.vec3d
-    c2: wp.vec3d
-    c3: wp.vec3d
-    c4: wp.vec3d
-    c5: wp.vec3d
-    p0: wp.vec3d  # p(0) [m]
-    w0: wp.vec3d  # dp/ds (0) = h v0 [m]
-    p1: wp.vec3d  # p(1) [m]
-    w1: wp.vec3d  # dp/ds (1) = h v1 [m]
-
-
-@wp.struct
 class Approach:
     """Outcome of one pair on one interval (s in [0, 1]; -1 = none)."""
 
@@ -71,86 +63,6 @@ class Approach:
     d_min: wp.float64  # that distance [m]
     s_hit: wp.float64  # first downward crossing of the contact distance, -1 when none
     flags: int
-
-
-@wp.func
-def quintic_from_hermite(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
-                         h: wp.float64) -> Quintic:
-    """Monomial coefficients of the quintic Hermite interpolant (expanded ``integrate.hermite5`` basis)."""
-    d = p0 - p1
-    hv0 = h * v0
-    hv1 = h * v1
-    ha0 = (h * h) * a0
-    ha1 = (h * h) * a1
-    q = Quintic()
-    q.c0 = p0
-    q.c1 = hv0
-    q.c2 = wp.float64(0.5) * ha0
-    q.c3 = wp.float64(-10.0) * d - wp.float64(6.0) * hv0 - wp.float64(4.0) * hv1 - wp.float64(1.5) * ha0 \
-        + wp.float64(0.5) * ha1
-    q.c4 = wp.float64(15.0) * d + wp.float64(8.0) * hv0 + wp.float64(7.0) * hv1 + wp.float64(1.5) * ha0 - ha1
-    q.c5 = wp.float64(-6.0) * d - wp.float64(3.0) * hv0 - wp.float64(3.0) * hv1 - wp.float64(0.5) * ha0 \
-        + wp.float64(0.5) * ha1
-    q.p0 = p0
-    q.w0 = hv0
-    q.p1 = p1
-    q.w1 = hv1
-    return q
-
-
-@wp.func
-def quintic_pos(q: Quintic, s: wp.float64) -> wp.vec3d:
-    if s == wp.float64(0.0):
-        return q.p0
-    if s == wp.float64(1.0):
-        return q.p1
-    return ((((q.c5 * s + q.c4) * s + q.c3) * s + q.c2) * s + q.c1) * s + q.c0
-
-
-@wp.func
-def quintic_rate(q: Quintic, s: wp.float64) -> wp.vec3d:
-    """dp/ds [m] (velocity times h)."""
-    if s == wp.float64(0.0):
-        return q.w0
-    if s == wp.float64(1.0):
-        return q.w1
-    return (((wp.float64(5.0) * q.c5 * s + wp.float64(4.0) * q.c4) * s + wp.float64(3.0) * q.c3) * s
-            + wp.float64(2.0) * q.c2) * s + q.c1
-
-
-@wp.func
-def quintic_curv(q: Quintic, s: wp.float64) -> wp.vec3d:
-    """d2p/ds2 [m]."""
-    return ((wp.float64(20.0) * q.c5 * s + wp.float64(12.0) * q.c4) * s + wp.float64(6.0) * q.c3) * s \
-        + wp.float64(2.0) * q.c2
-
-
-@wp.struct
-class ControlPoints:
-    """Bernstein control points b0..b5 [m] of one interval's path (the path lies in their convex hull)."""
-
-    b0: wp.vec3d
-    b1: wp.vec3d
-    b2: wp.vec3d
-    b3: wp.vec3d
-    b4: wp.vec3d
-    b5: wp.vec3d
-
-
-@wp.func
-def control_points(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
-                   h: wp.float64) -> ControlPoints:
-    """Control points of the quintic Hermite path through (p, v, a) at both ends of an interval of h [s]."""
-    fifth = wp.float64(0.2)
-    hh = h * h / wp.float64(20.0)
-    cp = ControlPoints()
-    cp.b0 = p0
-    cp.b5 = p1
-    cp.b1 = p0 + (fifth * h) * v0
-    cp.b2 = p0 + (wp.float64(2.0) * fifth * h) * v0 + hh * a0
-    cp.b4 = p1 - (fifth * h) * v1
-    cp.b3 = p1 - (wp.float64(2.0) * fifth * h) * v1 + hh * a1
-    return cp
 
 
 @wp.func
@@ -775,176 +687,3 @@ def screen_pairs(
     ev_contact[slot] = contact
     ev_r_rel[slot] = quintic_pos(q, s_at)
     ev_v_rel[slot] = quintic_rate(q, s_at) / h
-
-
-# -- overlaps at one instant (serves ``CollisionStepper.check_overlaps``) ------------------------------
-@wp.kernel
-def overlap_pairs(
-    # model
-    grid: wp.uint64,
-    grid_obj: wp.array(dtype=wp.int32),
-    obj_level: wp.array(dtype=wp.int32),
-    obj_radius: wp.array(dtype=wp.float64),
-    obj_active: wp.array(dtype=wp.int32),
-    obj_group: wp.array(dtype=wp.int32),
-    obj_nocollide_until: wp.array(dtype=wp.float64),
-    obj_mark: wp.array(dtype=wp.int32),
-    # state in
-    obj_points: wp.array(dtype=wp.vec3d),
-    # params
-    level: int,
-    level_rmax: wp.float64,
-    t: wp.float64,
-    margin: wp.float64,
-    capacity: int,
-    # out
-    pair_count: wp.array(dtype=wp.int32),
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
-):
-    """Pairs (a < b) of active objects, at least one marked, whose bounding spheres plus ``margin`` [m]
-    overlap at time ``t`` [s], with the larger one in size ``level``: the grid holds that level's
-    objects (``grid_obj``: object index of each grid point; cell ~ the level's largest reach), and
-    every object of this level or a smaller one queries it from ``obj_points`` (positions relative to
-    the grid's origin [m]) with reach r + level_rmax + margin, so no query searches farther than its
-    partners' size. A pair inside one level is reported by its lower index. Members of one birth group
-    inside their no-collide window are skipped. Appended below ``capacity`` (the host grows and retries)."""
-    i = wp.tid()
-    if obj_active[i] == 0 or obj_level[i] > level:
-        return
-    ri = obj_radius[i]
-    pi = obj_points[i]
-    same = obj_level[i] == level
-    reach = (ri + level_rmax + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-    query = wp.hash_grid_query(grid, pi, reach)
-    q = int(0)
-    while wp.hash_grid_query_next(query, q):
-        j = grid_obj[q]
-        if j == i or obj_active[j] == 0:
-            continue
-        if same and j < i:
-            continue  # found from both sides: once
-        if obj_mark[i] == 0 and obj_mark[j] == 0:
-            continue
-        gi = obj_group[i]
-        if gi >= 0 and gi == obj_group[j] and t < wp.max(obj_nocollide_until[i], obj_nocollide_until[j]):
-            continue
-        contact = (ri + obj_radius[j] + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-        if wp.length(obj_points[j] - pi) > contact:
-            continue
-        slot = wp.atomic_add(pair_count, 0, 1)
-        if slot < capacity:
-            pair_a[slot] = wp.min(i, j)
-            pair_b[slot] = wp.max(i, j)
-
-
-# -- fragment placement on rays (serves ``breakup._place``) -------------------------------------------
-@wp.func
-def cell_slot(level: int, ix: int, iy: int, iz: int, mask: wp.int64) -> int:
-    """Slot of cell (ix, iy, iz) of ``level`` in the placement hash table (size mask + 1, a power of 2)."""
-    h = (wp.int64(ix) * wp.int64(73856093)) ^ (wp.int64(iy) * wp.int64(19349663)) \
-        ^ (wp.int64(iz) * wp.int64(83492791)) ^ (wp.int64(level) * wp.int64(2654435761))
-    return int(h & mask)
-
-
-@wp.func
-def cell_coord(x: wp.float64, cell: wp.float64) -> int:
-    return int(wp.floor(x / cell))
-
-
-@wp.func
-def blocked_until(w: wp.vec3d, bw: wp.float64, p: wp.vec3d, e: wp.vec3d, b: wp.float64, rel: wp.float64,
-                  absolute: wp.float64) -> wp.float64:
-    """Far end [m] along the ray e of the interval blocked by the sphere (w, bw) for a sphere of radius b
-    at p when they overlap (sum of radii times 1 + rel, plus ``absolute``), else -1."""
-    reach = (b + bw) * (wp.float64(1.0) + rel) + absolute
-    d = p - w
-    reach2 = reach * reach
-    # touching to rounding is free: a sphere put exactly at the end of an interval is not blocked again
-    if wp.dot(d, d) >= reach2 * wp.float64(1.0 - 1.0e-9):
-        return wp.float64(-1.0)
-    t = wp.dot(w, e)
-    h2 = wp.dot(w, w) - t * t
-    return t + wp.sqrt(wp.max(reach2 - h2, wp.float64(0.0)))
-
-
-@wp.kernel
-def place_on_rays(
-    # params (spheres in placement order)
-    dirs: wp.array(dtype=wp.vec3d),
-    rho0: wp.array(dtype=wp.float64),
-    radius: wp.array(dtype=wp.float64),
-    level: wp.array(dtype=wp.int32),
-    level_cell: wp.array(dtype=wp.float64),
-    level_rmax: wp.array(dtype=wp.float64),
-    n_levels: int,
-    rel: wp.float64,
-    absolute: wp.float64,
-    mask: wp.int64,
-    k_begin: int,
-    k_end: int,
-    # state in/out (kept between launches)
-    level_count: wp.array(dtype=wp.int32),
-    head: wp.array(dtype=wp.int32),
-    next_in_cell: wp.array(dtype=wp.int32),
-    pos: wp.array(dtype=wp.vec3d),
-    work: wp.array(dtype=wp.int64),
-):
-    """Sequential (launch with dim=1) placement of spheres k_begin..k_end-1: sphere k goes to the first
-    rho >= rho0[k] along its unit ray dirs[k] from the origin where it overlaps no sphere placed before.
-
-    Placed spheres sit in a hash table of cells, one grid per size level (cell = twice the largest
-    reach of the level), so a query visits a few cells per level; a sphere overlapping the candidate
-    point covers an interval of the ray through it, and the candidate jumps to the farthest end of the
-    intervals covering it (only blocked points are skipped) until it is free. Sphere 0 (a remnant,
-    placed first whatever its size) is tested directly instead of through a grid. work: jumps and
-    spheres visited (accumulated).
-    """
-    jumps = wp.int64(0)
-    visits = wp.int64(0)
-    for k in range(k_begin, k_end):
-        e = dirs[k]
-        b = radius[k]
-        rho = rho0[k]
-        moving = int(1)
-        while moving != 0:
-            moving = 0
-            p = rho * e
-            far = rho
-            if k > 0:
-                far = wp.max(far, blocked_until(pos[0], radius[0], p, e, b, rel, absolute))
-            for lv in range(n_levels):
-                if level_count[lv] == 0:
-                    continue
-                c = level_cell[lv]
-                reach = (b + level_rmax[lv]) * (wp.float64(1.0) + rel) + absolute
-                x0 = cell_coord(p[0] - reach, c)
-                y0 = cell_coord(p[1] - reach, c)
-                z0 = cell_coord(p[2] - reach, c)
-                x1 = cell_coord(p[0] + reach, c)
-                y1 = cell_coord(p[1] + reach, c)
-                z1 = cell_coord(p[2] + reach, c)
-                for ix in range(x0, x1 + 1):
-                    for iy in range(y0, y1 + 1):
-                        for iz in range(z0, z1 + 1):
-                            j = head[cell_slot(lv, ix, iy, iz, mask)]
-                            while j >= 0:
-                                far = wp.max(far, blocked_until(pos[j], radius[j], p, e, b, rel, absolute))
-                                j = next_in_cell[j]
-                                visits += wp.int64(1)
-            if far > rho:
-                rho = far
-                moving = 1
-                jumps += wp.int64(1)
-        pos[k] = rho * e
-        if k == 0:
-            continue
-        lv = level[k]
-        c = level_cell[lv]
-        q = pos[k]
-        slot = cell_slot(lv, cell_coord(q[0], c), cell_coord(q[1], c), cell_coord(q[2], c), mask)
-        next_in_cell[k] = head[slot]
-        head[slot] = k
-        level_count[lv] = level_count[lv] + 1
-    work[0] = work[0] + jumps
-    work[1] = work[1] + visits
