@@ -517,7 +517,34 @@ class Mesh(Shape):
         return trimesh.Trimesh(self._vertices_body.copy(), self._faces.copy(), process=False)
 
 
+def shape_from_params(shape_id, params):
+    """The shape of kernel id ``shape_id`` (``SHAPE_*``) and parameters ``params`` (3 floats [m]): the
+    inverse of ``Shape.shape_id`` / ``Shape.params``, e.g. to rebuild a population row's body.
+
+    A cylinder with radius 0 or length 0 becomes ``Cylinder.rod`` / ``Cylinder.disc``. A mesh keeps only
+    its bounding-box half-extents in ``params``, so it comes back as the ``Box`` of those extents (same
+    ``params``, not the same shape id). Raises ``ValueError`` for an unknown id or params not of 3 values.
+    """
+    if isinstance(shape_id, bool) or not isinstance(shape_id, numbers.Integral) or int(shape_id) not in SHAPE_NAMES:
+        raise ValueError(f"shape_id must be one of {sorted(SHAPE_NAMES)} (SHAPE_*), got {shape_id!r}")
+    p = np.asarray(params, dtype=np.float64)
+    if p.shape != (3,):
+        raise ValueError(f"params must have 3 values, got shape {p.shape}")
+    sid = int(shape_id)
+    if sid == SHAPE_SPHERE:
+        return Sphere(p[0])
+    if sid == SHAPE_ELLIPSOID:
+        return Ellipsoid(p[0], p[1], p[2])
+    if sid == SHAPE_CYLINDER:
+        return Cylinder.rod(p[1]) if p[0] == 0 else Cylinder.disc(p[0]) if p[1] == 0 else Cylinder(p[0], p[1])
+    if sid == SHAPE_CONE:
+        return Cone(p[0], p[1])
+    if sid == SHAPE_BOX:
+        return Box(p[0], p[1], p[2])
+    return Box(2 * p[0], 2 * p[1], 2 * p[2])  # mesh: params are the body-frame half extents
+
+
 __all__ = [
     "Shape", "Sphere", "Ellipsoid", "Cylinder", "Cone", "Box", "Mesh", "SHAPE_SPHERE", "SHAPE_ELLIPSOID",
-    "SHAPE_CYLINDER", "SHAPE_CONE", "SHAPE_BOX", "SHAPE_MESH", "SHAPE_NAMES",
+    "SHAPE_CYLINDER", "SHAPE_CONE", "SHAPE_BOX", "SHAPE_MESH", "SHAPE_NAMES", "shape_from_params",
 ]

@@ -483,3 +483,22 @@ def test_kinetic_energy_and_angular_momentum():
     tensors = np.einsum("nij,nj,nkj->nik", rot, inertia, rot)
     h_frame = angular_momentum(mass, tensors, r, v, None, np.einsum("nij,nj->ni", rot, omega), about)
     assert np.allclose(h_frame, h, rtol=1e-13, atol=1e-13)
+
+
+def test_shape_from_params_inverts_params():
+    for shape in (Sphere(2.0), Ellipsoid(1, 2, 3), Cylinder(1, 2), Cylinder.rod(3.0), Cylinder.disc(0.5),
+                  Cone(1, 2), Box(1, 2, 3)):
+        back = shapes.shape_from_params(shape.shape_id, shape.params)
+        assert back == shape and type(back) is type(shape) and back.params == shape.params
+    assert shapes.shape_from_params(np.int32(shapes.SHAPE_BOX), np.array([1.0, 2.0, 3.0])) == Box(1, 2, 3)
+    mesh = Mesh(trimesh.creation.box(extents=(1, 2, 3)))
+    box = shapes.shape_from_params(mesh.shape_id, mesh.params)  # a mesh keeps only its half extents
+    assert isinstance(box, Box) and box.params == tuple(2 * x for x in mesh.params)
+    assert sorted(box.params) == pytest.approx([1.0, 2.0, 3.0])
+    assert shapes.shape_from_params(shapes.SHAPE_MESH, (0.5, 1.0, 1.5)) == Box(1, 2, 3)
+    with pytest.raises(ValueError, match="shape_id"):
+        shapes.shape_from_params(6, (1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="shape_id"):
+        shapes.shape_from_params(True, (1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="3 values"):
+        shapes.shape_from_params(shapes.SHAPE_SPHERE, (1.0,))
