@@ -53,16 +53,20 @@ class ForceTerm:
 
 
 _KERNEL_CACHE = {}
+"""Compiled kernels per tuple of term functions. The key holds the functions themselves (a
+``wp.Function`` hashes by identity), not their ``id()``: an id is reused once its function is
+collected, and would hand the next function the kernels of the old one. The cache keeps every term
+function it has compiled alive, as the compiled Warp module does anyway."""
 
 
 def kernels_for(terms):
     """(dop853_interval, rk4_steps, evaluate_rates, exact_interval) compiled with ``terms``; cached per
-    term tuple.
+    tuple of term functions.
 
     All simulations without user terms share one Warp module, so it compiles once per machine.
     """
     init_warp()
-    key = tuple(id(term.func) for term in terms)
+    key = tuple(term.func for term in terms)
     if key not in _KERNEL_CACHE:
         from .kernels import dynamics, integrate
 

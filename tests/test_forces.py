@@ -109,3 +109,30 @@ def test_no_kernel_builds_adjoint_code():
                 found += 1
                 assert forward_only(obj), f"{info.name}.{obj.key} would compile adjoint code"
     assert found >= 15  # the kernel files hold 18 kernels
+
+
+def test_kernel_cache_never_hands_one_term_the_kernels_of_another(monkeypatch):
+    """Terms created and dropped in a loop: CPython reuses the id of a collected function at once, so
+    a cache keyed by id() returned the previous term's kernels. Compilation is stubbed out: each
+    "kernel" is the label of the function it was built for."""
+    import gc
+    import types
+
+    from avid_warp import forces
+    from avid_warp.kernels import dynamics, integrate
+
+    class Func:  # stands for a @wp.func: hashable by identity, collected when dropped
+        def __init__(self, label):
+            self.label = label
+
+    monkeypatch.setattr(forces, "_KERNEL_CACHE", {})
+    monkeypatch.setattr(dynamics, "compose_terms", lambda funcs: tuple(f.label for f in funcs))
+    monkeypatch.setattr(dynamics, "make_derivative", lambda composed: (composed, None))
+    monkeypatch.setattr(integrate, "make_integrators", lambda derivative, kick: derivative)
+    for k in range(50):
+        for label in (f"a{k}", f"b{k}"):
+            term = types.SimpleNamespace(func=Func(label))
+            assert forces.kernels_for([term]) == (label,)
+            del term
+            gc.collect()
+    assert forces.kernels_for([]) == ()
