@@ -17,6 +17,7 @@ import numpy as np
 
 from ._paths import asset_path
 from .constants import EGM2008_A, EGM2008_GM, EGM96_A, EGM96_GM, STANDARD_GRAVITY
+from .kernels import ids
 from .validation import as_float_array, positive
 
 MAX_DEGREE = 70
@@ -26,7 +27,7 @@ _MODELS = {
     "EGM2008": ("egm2008_n70.csv", EGM2008_GM, EGM2008_A),
     "EGM96": ("egm96_n70.csv", EGM96_GM, EGM96_A),
 }
-_KINDS = ("point", "zonal", "harmonics", "uniform")
+_KINDS = ids.GRAVITY_KINDS  # the kind id on the device is the index of its name
 
 
 def _model_name(model):
@@ -96,7 +97,8 @@ def _harmonics_table(c, s, degree, order):
             f4 = math.sqrt(half * (2 * n + 1) / (2 * n + 3) * (n + m + 1) * (n + m + 2))
             row[6], row[7] = f4 * c[n, m], f4 * s[n, m]
             rows.append(row)
-    return np.asarray(rows, dtype=np.float64).ravel()
+    table = np.asarray(rows, dtype=np.float64).reshape(len(rows), ids.HARM_STRIDE)  # the kernel's row width
+    return table.ravel()
 
 
 def _zonal_table(j_n, degree):
@@ -104,7 +106,8 @@ def _zonal_table(j_n, degree):
     j_ext = np.zeros(degree + 2)
     j_ext[2 : degree + 1] = j_n[2 : degree + 1]
     rows = [[(2 * j - 1) / (j - 1), j / (j - 1), j_ext[j], j_ext[j - 1]] for j in range(2, degree + 2)]
-    return np.asarray(rows, dtype=np.float64).ravel()
+    table = np.asarray(rows, dtype=np.float64).reshape(len(rows), ids.ZONAL_STRIDE)  # the kernel's row width
+    return table.ravel()
 
 
 @dataclass(frozen=True)
@@ -197,8 +200,7 @@ class GravityModel:
         from .kernels import gravity as kg
 
         f = kg.GravityField()
-        f.kind = {"point": kg.GRAVITY_POINT, "zonal": kg.GRAVITY_ZONAL, "harmonics": kg.GRAVITY_HARMONICS,
-                  "uniform": kg.GRAVITY_UNIFORM}[self.kind]
+        f.kind = ids.GRAVITY_KINDS.index(self.kind)
         f.mu = self.mu
         f.radius = self.radius
         f.degree = self.degree

@@ -9,17 +9,13 @@
 from dataclasses import dataclass
 import math
 
+from .kernels import ids
 
-STATUS_TEXT = {
-    0: "ok",
-    1: "maximum number of steps reached in one output interval (raise max_steps or record more often)",
-    2: "state became non-finite (NaN/inf)",
-    3: "step size underflow (the dynamics are too stiff or singular, e.g. a trajectory through the Earth's centre)",
-    4: "the exact two-body arc went below min_altitude (it meets the Earth; set a re-entry altitude on the event "
-       "layer to remove such objects instead)",
-}
 
-STATUS_MEETS_SURFACE = 4
+STATUS_TEXT = ids.STATUS_TEXT
+"""Message per integrator status code (re-exported from kernels.ids, where the codes are defined)."""
+
+STATUS_MEETS_SURFACE = ids.STATUS_MEETS_SURFACE
 """Status of an object whose exact arc met the surface (kernels.kepler.STATUS_MEETS_SURFACE)."""
 
 

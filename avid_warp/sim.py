@@ -9,13 +9,26 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import attitude as att
+from . import surface
 from ._signals import deferred_interrupt
+from .bodies import Body, bodies_to_arrays
+from .constants import WGS84_A, WGS84_F
 from .device import init_warp, pick_device
+from .events import EventLayer
 from .forces import ForceTerm, kernels_for
 from .frames import Earth, check_frame
+from .gravity import GravityModel
 from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
+from .kernels import ids
 from .population import STATE_FIELDS, Population
+from .recorder import VARIABLES
 from .validation import as_float_array, positive
+
+# Two kinds of import stay in the functions that need them, on purpose:
+# - the Warp kernel modules (avid_warp.kernels.dynamics, .kepler, .population), so that
+#   `import avid_warp.sim` stays Warp-free (warp and a kernel module cost 0.3-0.5 s);
+# - avid_warp.collision_step, needed only with collisions=: it pulls in breakup and separation
+#   (16 ms of the 70 ms `import avid_warp.sim` costs beyond numpy, measured with -X importtime).
 
 RK4_MAX_TURN = 1.0
 """Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts. Past ~2.8 rad a step
@@ -57,8 +70,7 @@ class Trajectory:
     back-propagation check (None when off) and ``backprop_ok`` (N,) whether it met the threshold.
     """
 
-    VARIABLES = ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration",
-                 "quaternion", "omega_body", "active")
+    VARIABLES = VARIABLES  # the recorder's datasets, in its order (one tuple: avid_warp.recorder.VARIABLES)
 
     def __init__(self, frame, names):
         self.frame = frame
@@ -140,8 +152,6 @@ class Simulation:
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
                  energy_loss=None, cascade=None, min_altitude=0.0):
-        from .gravity import GravityModel
-
         self.wp = init_warp()
         self.frame = check_frame(frame)
         self.gravity = gravity if gravity is not None else GravityModel.point_mass()
@@ -165,12 +175,10 @@ class Simulation:
         self.rotation_substep = positive(rotation_substep, "rotation_substep")
         self.min_altitude = None if min_altitude is None else float(as_float_array(min_altitude, "min_altitude",
                                                                                      shape=()))
-        from .events import EventLayer
-
         self._sinks = ()
         self.collider = None
         if collisions is not None:
-            from .collision_step import CollisionStepper
+            from .collision_step import CollisionStepper  # lazy: only with collisions= (see the imports)
 
             self.collider = CollisionStepper(self, collisions, energy_loss=energy_loss, cascade=cascade)
         elif energy_loss is not None or cascade is not None:
@@ -189,8 +197,6 @@ class Simulation:
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
         ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
         ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``)."""
-        from .bodies import Body
-
         if not isinstance(body, Body):
             raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
@@ -207,9 +213,6 @@ class Simulation:
         (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
         ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
         (unless ``suborbital``) orbits that reach below it, are refused naming the row."""
-        from .bodies import Body, bodies_to_arrays
-        from .surface import check_states
-
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
         v_checked = as_float_array(v, "v", shape=(n, 3))
@@ -226,9 +229,9 @@ class Simulation:
             raise ValueError(f"bodies must be one Body or {n} Bodies (one per row of r), got {len(bodies)}")
         label = name or (bodies.name if isinstance(bodies, Body) else "obj")
         if self.gravity.kind != "uniform":  # a uniform field is a local flat-Earth model: no surface to test
-            check_states(r, v_checked, frame=self.frame, earth_omega=float(self.earth.omega),
-                         mu=float(self.gravity.mu), min_altitude=self.min_altitude, suborbital=bool(suborbital),
-                         names=lambda i: label if n == 1 else f"{label}_{i}")
+            surface.check_states(r, v_checked, frame=self.frame, earth_omega=float(self.earth.omega),
+                                 mu=float(self.gravity.mu), min_altitude=self.min_altitude,
+                                 suborbital=bool(suborbital), names=lambda i: label if n == 1 else f"{label}_{i}")
         if isinstance(bodies, Body):
             model = {"mass": bodies.mass, "inertia": bodies.inertia, "shape_id": bodies.shape_id,
                      "shape_params": bodies.shape_params, "radius": bodies.bounding_radius}
@@ -245,10 +248,10 @@ class Simulation:
     # -- device parameters and launches ----------------------------------------------------------
     def _dyn_params(self, split=False):
         if split not in self._params:
-            from .kernels.dynamics import DynParams
+            from .kernels.dynamics import DynParams  # lazy: Warp (see the module imports)
 
             p = DynParams()
-            p.frame = 0 if self.frame == "ECI" else 1
+            p.frame = ids.FRAMES.index(self.frame)
             p.earth_omega = float(self.earth.omega)
             p.earth_theta0 = float(self.earth.theta_epoch)
             p.attitude = 1 if self.attitude else 0
@@ -339,8 +342,7 @@ class Simulation:
         ``min_altitude`` (state: the arrays just propagated)."""
         if self.min_altitude is None:
             return
-        from .constants import WGS84_A, WGS84_F
-        from .kernels.kepler import flag_surface_arcs
+        from .kernels.kepler import flag_surface_arcs  # lazy: Warp (see the module imports)
 
         pop = self.population
         self._launch(flag_surface_arcs, [float(self.gravity.mu), float(dt), float(self.min_altitude), WGS84_A, WGS84_F],
@@ -355,12 +357,12 @@ class Simulation:
         status = pop.numpy("obj_status")
         active = pop.numpy("obj_active")
         bad = np.nonzero((status != 0) & (active != 0))[0]
-        surface = bad[status[bad] == STATUS_MEETS_SURFACE]
-        if surface.size and self.events.reentry_altitude is not None and t_end is not None:
-            for i in surface:
+        met = bad[status[bad] == STATUS_MEETS_SURFACE]
+        if met.size and self.events.reentry_altitude is not None and t_end is not None:
+            for i in met:
                 self.events.detected(self, t_end, "reentry", [int(i)])
-            pop.update_rows("obj_status", surface, np.zeros(surface.size, dtype=np.int32))
-            bad = np.setdiff1d(bad, surface)
+            pop.update_rows("obj_status", met, np.zeros(met.size, dtype=np.int32))
+            bad = np.setdiff1d(bad, met)
         if bad.size:
             code = int(status[bad[0]])
             names = ", ".join(pop.name(int(i)) for i in bad[:5])
@@ -372,7 +374,7 @@ class Simulation:
         """Count the failed objects on the device and read back one int: on CUDA, copying the status and
         active arrays (8 MB at 1e6 objects) cost about a millisecond per collision chunk. One launch, not
         sliced over CPU threads (its atomic counter is shared)."""
-        from .kernels import population as pop_kernels
+        from .kernels import population as pop_kernels  # lazy: Warp (see the module imports)
 
         wp = self.wp
         pop = self.population
@@ -400,7 +402,7 @@ class Simulation:
         euler = att.euler321_from_quat(q)
         w_rel = w
         if self.frame == "ECF":
-            w_rel = w - att.rotate_inv(q, self.earth.omega_vector)
+            w_rel = att.rate_relative(q, w, self.earth.omega_vector)
         sample = {"position": pop.numpy("obj_r"), "velocity": pop.numpy("obj_v"),
                   "acceleration": acc.numpy()[:n].copy(), "euler_321": euler,
                   "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": w_dot.numpy()[:n].copy(),
@@ -608,7 +610,7 @@ class Simulation:
             t_next = self.events.next_time_in(t, t_b)
             t_next = t_b if t_next is None else t_next
             if self.collider is not None:
-                from .collision_step import _add
+                from .collision_step import _add  # lazy: only with collisions= (see the imports)
 
                 steps = _add(steps, self.collider.advance(integ, t, t_next))
             else:
@@ -664,15 +666,14 @@ class Simulation:
         pop = self.population
         if altitude is None or pop.obj_count == 0:
             return
-        from .constants import WGS84_A, WGS84_F
-        from .kernels.population import detect_reentry
+        from .kernels.population import detect_reentry  # lazy: Warp (see the module imports)
 
         wp = self.wp
         count = wp.zeros(1, dtype=wp.int32, device=self.device)
         found = wp.zeros(pop.obj_count, dtype=wp.int32, device=self.device)
         overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
         wp.launch(detect_reentry, dim=pop.obj_count,
-                  inputs=[0, 0.0, float(altitude), WGS84_A, WGS84_F, pop.obj_count, pop.obj_active, pop.obj_r,
+                  inputs=[float(altitude), WGS84_A, WGS84_F, pop.obj_count, pop.obj_active, pop.obj_r,
                           count, found, overflow], device=self.device)
         n = int(count.numpy()[0])
         if n:

@@ -8,10 +8,12 @@ the attitude kinematics use the body's rate relative to the rotating frame, w - 
 
 import warp as wp
 
+from . import ids
+from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .gravity import GravityField, gravity_acc_ecf, gravity_gradient_torque_body
 
-FRAME_ECI = wp.constant(0)
-FRAME_ECF = wp.constant(1)
+FRAME_ECI = wp.constant(ids.FRAME_ECI)
+FRAME_ECF = wp.constant(ids.FRAME_ECF)
 
 
 @wp.struct
@@ -73,14 +75,6 @@ def zero_wrench(x: TermInput) -> Wrench:
     out.force = wp.vec3d()
     out.torque = wp.vec3d()
     return out
-
-
-@wp.func
-def rotate_z(theta: wp.float64, x: wp.vec3d) -> wp.vec3d:
-    """Rz(theta) x: ECF -> ECI components for theta the Earth rotation angle."""
-    c = wp.cos(theta)
-    s = wp.sin(theta)
-    return wp.vec3d(c * x[0] - s * x[1], s * x[0] + c * x[1], x[2])
 
 
 @wp.func

@@ -28,15 +28,17 @@ the host packs per j = 2..N+1 four float64 (ZONAL_STRIDE): (2j-1)/(j-1), j/(j-1)
 
 import warp as wp
 
+from . import ids
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
-GRAVITY_POINT = wp.constant(0)
-GRAVITY_ZONAL = wp.constant(1)
-GRAVITY_HARMONICS = wp.constant(2)
-GRAVITY_UNIFORM = wp.constant(3)
+GRAVITY_POINT = wp.constant(ids.GRAVITY_POINT)
+GRAVITY_ZONAL = wp.constant(ids.GRAVITY_ZONAL)
+GRAVITY_HARMONICS = wp.constant(ids.GRAVITY_HARMONICS)
+GRAVITY_UNIFORM = wp.constant(ids.GRAVITY_UNIFORM)
 
-HARM_STRIDE = wp.constant(8)
-ZONAL_STRIDE = wp.constant(4)
+HARM_STRIDE = wp.constant(ids.HARM_STRIDE)
+ZONAL_STRIDE = wp.constant(ids.ZONAL_STRIDE)
 
 
 @wp.struct

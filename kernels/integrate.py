@@ -18,14 +18,15 @@ as well as the orbit. Only a state whose own rates are non-finite ends the run (
 import warp as wp
 
 from . import dop853_tableau as T
+from . import ids
 from .dynamics import FRAME_ECF, FRAME_ECI, DynParams, State, state_axpy
 from .kepler import kepler_propagate
 from .torque_free import torque_free_step
 
-STATUS_OK = wp.constant(0)
-STATUS_MAX_STEPS = wp.constant(1)
-STATUS_NON_FINITE = wp.constant(2)
-STATUS_STEP_UNDERFLOW = wp.constant(3)
+STATUS_OK = wp.constant(ids.STATUS_OK)
+STATUS_MAX_STEPS = wp.constant(ids.STATUS_MAX_STEPS)
+STATUS_NON_FINITE = wp.constant(ids.STATUS_NON_FINITE)
+STATUS_STEP_UNDERFLOW = wp.constant(ids.STATUS_STEP_UNDERFLOW)
 
 SAFETY = wp.constant(wp.float64(0.9))
 FAC_MIN = wp.constant(wp.float64(0.333))

@@ -8,6 +8,9 @@ fallback, then the Lagrange coefficients f, g, fdot, gdot.
 
 import warp as wp
 
+from . import ids
+from .frames import surface_radius  # re-exported: surface_radius lives in kernels.frames
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
 KEPLER_MAX_ITER = wp.constant(200)  # most root-finding iterations [-]
@@ -192,15 +195,7 @@ def kepler_propagate_kernel(
     ok_out[i] = wp.int32(s.ok)
 
 
-STATUS_MEETS_SURFACE = wp.constant(4)  # extends kernels.integrate STATUS_*: the exact path went below the surface
-
-
-@wp.func
-def surface_radius(x: wp.vec3d, radius_equator: wp.float64, flattening: wp.float64) -> wp.float64:
-    """Spheroid radius [m] under the direction of x, a (1 - f sin^2 phi) (geocentric latitude phi;
-    within 30 m of the ellipsoid, as kernels.population.detect_reentry uses)."""
-    s = x[2] / wp.length(x)
-    return radius_equator * (wp.float64(1.0) - flattening * s * s)
+STATUS_MEETS_SURFACE = wp.constant(ids.STATUS_MEETS_SURFACE)  # the exact path went below the surface
 
 
 @wp.func

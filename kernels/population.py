@@ -4,9 +4,9 @@ from typing import Any
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+from .frames import surface_radius
 
-EVENT_REENTRY = wp.constant(1)
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
 
 @wp.kernel
@@ -25,8 +25,6 @@ def scatter_rows(
 @wp.kernel
 def detect_reentry(
     # params
-    frame: int,
-    theta: wp.float64,
     altitude_min: wp.float64,
     radius_equator: wp.float64,
     flattening: wp.float64,
@@ -42,17 +40,15 @@ def detect_reentry(
 ):
     """Append objects whose height over the spheroid (approximate, < 30 m error) is below altitude_min.
 
-    The height uses the geocentric-latitude radius of the spheroid, r_s = a (1 - f sin^2 phi), which
-    is exact enough for a re-entry threshold (~100 km) and frame-independent (only z matters).
+    The height uses the geocentric-latitude radius of the spheroid, r_s = a (1 - f sin^2 phi)
+    (kernels.frames.surface_radius), which is exact enough for a re-entry threshold (~100 km) and
+    frame-independent (only z matters): the positions may be in ECI or ECF.
     """
     i = wp.tid()
     if active[i] == 0:
         return
     x = r[i]
-    rn = wp.length(x)
-    s = x[2] / rn
-    surface = radius_equator * (wp.float64(1.0) - flattening * s * s)
-    if rn - surface < altitude_min:
+    if wp.length(x) - surface_radius(x, radius_equator, flattening) < altitude_min:
         slot = wp.atomic_add(event_count, 0, 1)
         if slot < capacity:
             event_obj[slot] = i

@@ -199,3 +199,34 @@ def test_warp_matches_numpy(device):
     r1, v1 = propagate_device(r0[5], v0[5], dt[5], MU, device)
     assert r1.shape == (3,)
     assert _rel(r1, r_np[5]) < 1e-12
+
+
+def test_frame_helpers_match_numpy(device):
+    """kernels/frames.py: rotate_z (ECF -> ECI by the Earth angle) and the spheroid radius
+    a (1 - f sin^2 phi) of kernels.kepler.flag_surface_arcs and kernels.population.detect_reentry."""
+    import warp as wp
+
+    from avid_warp.constants import WGS84_A, WGS84_F
+    from avid_warp.kernels import dynamics, frames, kepler
+
+    assert dynamics.rotate_z is frames.rotate_z and kepler.surface_radius is frames.surface_radius
+
+    @wp.kernel
+    def helpers(theta: wp.float64, x: wp.array(dtype=wp.vec3d), rot_out: wp.array(dtype=wp.vec3d),
+                radius_out: wp.array(dtype=wp.float64)):
+        i = wp.tid()
+        rot_out[i] = frames.rotate_z(theta, x[i])
+        radius_out[i] = frames.surface_radius(x[i], wp.float64(WGS84_A), wp.float64(WGS84_F))
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(64, 3)) * 7.0e6
+    theta = 0.7
+    xs = wp.array(x, dtype=wp.vec3d, device=device)
+    rot = wp.full(64, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=device)
+    radius = wp.full(64, np.nan, dtype=wp.float64, device=device)
+    wp.launch(helpers, dim=64, inputs=[theta, xs, rot, radius], device=device)
+    c, s = np.cos(theta), np.sin(theta)
+    expected = np.stack([c * x[:, 0] - s * x[:, 1], s * x[:, 0] + c * x[:, 1], x[:, 2]], -1)
+    np.testing.assert_allclose(rot.numpy(), expected, rtol=1e-15, atol=1e-8)
+    sin_lat = x[:, 2] / np.linalg.norm(x, axis=1)
+    np.testing.assert_allclose(radius.numpy(), WGS84_A * (1.0 - WGS84_F * sin_lat**2), rtol=1e-15)
