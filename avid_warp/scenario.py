@@ -25,14 +25,23 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  or down_site(_deg) = [lat, lon, h] (uniform)
     [forces]     reserved for force terms beyond gravity (none is built in yet: any entry is an error)
     [integrator] method = "dop853" | "rk4", rtol, atol, dt [s] (rk4 step / dop853 largest step),
-                 max_steps, backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
-    [collisions] enabled, interval [s], margin [m], mode ("collide", "conjunction"), cascade (bool),
-                 cascade_lc_min [m],
-                 conjunction_threshold [m], energy_loss [0, 1]
+                 max_steps (defaults and ranges: ``avid_warp.integrators.DOP853`` / ``RK4``),
+                 backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
+    [collisions] enabled, and the ``avid_warp.collisions.CollisionConfig`` fields under their own names:
+                 interval [s] (default 10 s), margin [m] (default 1 m), mode ("collide",
+                 "conjunction"), conjunction_threshold [m] (required in mode "conjunction"), samples,
+                 refine, edges, overlap ("reject", "contact"); energy_loss = the fixed fraction [0, 1]
+                 or a table of ``avid_warp.contact.EnergyLoss`` fields (distribution, fraction, a, b,
+                 seed, tangential_share); cascade = true (with cascade_lc_min [m]) or a table of
+                 ``avid_warp.collision_step.Cascade`` fields (lc_min, specific_energy, no_collide_s,
+                 sphere_contact). Defaults, ranges and messages are those classes'. Changed in issue 12:
+                 the margin default was 0 m and conjunction_threshold defaulted to 1000 m
     [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
                  (default: no re-entry check); event draws are seeded from ``seed``
-    [output]     path (.h5, relative to the working directory), record_every [s], frame (ECI, ECF, LLA,
-                 SPH, CYL, SPH_ECI, CYL_ECI), usd (.usd/.usda/.usdc), chunk_times, compression
+    [output]     path (.h5, relative to the working directory), record_every [s], frame (any
+                 ``avid_warp.coords.SYSTEMS`` name: ``OUTPUT_SYSTEMS``; the ENU-based ones need ``site``
+                 or ``site_deg`` = [lat, lon, h], the FACE-based ones ``face = {r_ecf, q_face_to_ecf}``,
+                 as in a state), usd (.usd/.usda/.usdc), chunk_times, compression
 
     [[bodies]]   name, mass [kg], shape = {kind = "sphere", radius = 1.0} (kinds and keys in
                  ``SHAPE_KEYS``; kind = "mesh" takes file = path relative to the scenario file),
@@ -68,140 +77,20 @@ import datetime as _dt
 import os
 import tomllib
 
-import numpy as np
-
 from .constants import EGM2008_GM
 from .frames import FRAMES, Earth
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
 from .scenario_schema import (ScenarioError, ScenarioTypeError, _Context, _Table, _toml_text, apply_overrides,
                               parse_override)
+from .scenario_sections import (_body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output,
+                                _population)
+# the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
+from .scenario_specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec,
+                             OutputSpec, PopulationSpec)
 
 __all__ = ["Scenario", "ScenarioError", "BodySpec", "PopulationSpec", "IntegratorSpec", "CollisionSpec",
            "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario", "apply_overrides", "parse_override", "SHAPE_KEYS",
            "OUTPUT_SYSTEMS"]
-
-SHAPE_KEYS = {"sphere": ("radius",), "ellipsoid": ("a", "b", "c"), "cylinder": ("radius", "length"),
-              "cone": ("radius", "height"), "box": ("lx", "ly", "lz"), "mesh": ("file",)}
-"""Shape kind -> its keys (lengths [m] > 0; ``file`` of a mesh, relative to the scenario file)."""
-
-OUTPUT_SYSTEMS = ("ECI", "ECF", "LLA", "SPH", "CYL", "SPH_ECI", "CYL_ECI")
-"""Recorder output systems a scenario may name (those that need no site or face)."""
-
-
-# ---------------------------------------------------------------------------------------------
-# the validated spec
-
-
-@dataclass(frozen=True, eq=False)
-class BodySpec:
-    """A named body and its initial state in the simulation frame.
-
-    body: ``avid_warp.Body``; r [m], v [m/s] (3,); quaternion (4,) body -> frame (x, y, z, w);
-    omega_body (3,) [rad/s] body axes; system: the coordinate system the state was given in;
-    suborbital: its orbit may meet the Earth (``Simulation.add(suborbital=True)``).
-    """
-
-    body: object
-    r: np.ndarray
-    v: np.ndarray
-    quaternion: np.ndarray
-    omega_body: np.ndarray
-    system: str
-    suborbital: bool = False
-
-
-@dataclass(frozen=True, eq=False)
-class PopulationSpec:
-    """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, quaternion (N, 4)
-    body -> frame, omega_body (N, 3) [rad/s]; generator: "cloud", "shell" or "file"; suborbital: orbits
-    may meet the Earth (``Simulation.add_many(suborbital=True)``)."""
-
-    name: str
-    body: object
-    generator: str
-    r: np.ndarray
-    v: np.ndarray
-    quaternion: np.ndarray
-    omega_body: np.ndarray
-    suborbital: bool = False
-
-    @property
-    def count(self):
-        return self.r.shape[0]
-
-
-@dataclass(frozen=True)
-class IntegratorSpec:
-    """Integrator choice: ``integrator`` is an ``avid_warp.integrators.DOP853``/``RK4``."""
-
-    integrator: object
-    backprop_check: float = None
-    rotation: str = "auto"
-    exact: str = "auto"
-    rotation_substep: float = 0.05
-
-
-@dataclass(frozen=True)
-class CollisionSpec:
-    """Collision settings: interval [s], margin [m], mode, conjunction_threshold [m], energy_loss [-],
-    overlap ("reject" or "contact": what bodies that start overlapping get, see CollisionConfig)."""
-
-    enabled: bool = False
-    interval: float = 10.0
-    margin: float = 0.0
-    mode: str = "collide"
-    conjunction_threshold: float = 1000.0
-    energy_loss: float = 0.0
-    cascade: bool = False
-    cascade_lc_min: float = 0.1
-    overlap: str = "reject"
-
-    def as_dict(self):
-        """The settings as plain values."""
-        return {"interval": self.interval, "margin": self.margin, "mode": self.mode,
-                "conjunction_threshold": self.conjunction_threshold, "energy_loss": self.energy_loss,
-                "cascade": self.cascade, "cascade_lc_min": self.cascade_lc_min, "overlap": self.overlap}
-
-    def simulation_kwargs(self):
-        """Keyword arguments of ``Simulation`` (collisions, energy_loss, cascade) for these settings."""
-        from .collision_step import Cascade
-        from .collisions import CollisionConfig
-        from .contact import EnergyLoss
-
-        config = CollisionConfig(interval=self.interval, margin=self.margin, mode=self.mode,
-                                 conjunction_threshold=self.conjunction_threshold if self.mode == "conjunction"
-                                 else None, overlap=self.overlap)
-        kwargs = {"collisions": config, "energy_loss": EnergyLoss(fraction=self.energy_loss)}
-        if self.cascade:
-            kwargs["cascade"] = Cascade(lc_min=self.cascade_lc_min)
-        return kwargs
-
-
-@dataclass(frozen=True)
-class EventsSpec:
-    """Event-layer settings: ``reentry_altitude`` [m] over WGS84 (None: no re-entry removal)."""
-
-    reentry_altitude: float = None
-
-    def event_layer(self, seed):
-        """An ``avid_warp.events.EventLayer`` with these settings, its draws seeded from ``seed``."""
-        from .events import EventLayer
-
-        return EventLayer(seed=seed, reentry_altitude=self.reentry_altitude)
-
-
-@dataclass(frozen=True)
-class OutputSpec:
-    """Outputs: HDF5 ``path``, ``record_every`` [s], recorder ``frame`` (system), optional ``usd`` path,
-    ``chunk_times`` and ``compression`` of the recorder."""
-
-    path: str
-    record_every: float
-    frame: str
-    usd: str = None
-    chunk_times: int = 64
-    compression: str = None
-
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
@@ -321,15 +210,12 @@ def timing_overrides(duration=None, record_every=None):
 
 
 def recorder_sinks(scenario, out, *, overwrite=False):
-    """[Recorder(out, ...)] with the scenario's output settings (frame, chunk_times, compression) and its
+    """[Recorder(out, ...)] with the scenario's output settings (``OutputSpec.recorder``: frame, chunk_times,
+    compression, system_options) and its
     text as metadata; [] for no ``out``. An existing ``out`` is refused unless ``overwrite``."""
     if not out:
         return []
-    from .recorder import Recorder
-
-    return [Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text,
-                     chunk_times=scenario.output.chunk_times, compression=scenario.output.compression,
-                     overwrite=overwrite)]
+    return [scenario.output.recorder(out, scenario_text=scenario.recorded_text, overwrite=overwrite)]
 
 
 def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, device=None):
@@ -354,10 +240,6 @@ def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, dev
 
 
 def _scenario(root, text, overrides):
-    # imported here: the section parsers build the specs above, so they import this module
-    from .scenario_sections import (_body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude,
-                                    _output, _population)
-
     ctx = root.ctx
     default_name = os.path.splitext(os.path.basename(ctx.source))[0] if not ctx.source.startswith("<") else "scenario"
     name = root.string("name", default_name)

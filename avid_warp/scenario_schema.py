@@ -5,6 +5,7 @@ Used by ``avid_warp.scenario`` (the public entry point, which re-exports the pub
 ``avid_warp.scenario_sections`` (the per-table parsers).
 """
 
+import dataclasses
 from dataclasses import dataclass
 import math
 import os
@@ -187,6 +188,69 @@ class _Table:
                      if not (k.endswith("_deg") and k[:-4] in known)]
             accepted = ", ".join(names) or "none"
             self.fail(extra[0], f"unknown key (accepted here: {accepted})")
+
+
+def config_from_table(table, cls, *, keys=None, rename=None, defaults=None, values=None):
+    """``cls(**fields)`` from the keys of ``table``: the API's dataclass ``cls`` gives the defaults
+    (``dataclasses.fields``), the ranges and the messages; the table checks only the TOML type.
+
+    keys:     TOML keys read (default: every init field of ``cls``, under its own name);
+    rename:   {TOML key: field name} where they differ (e.g. ``{"dt": "h_max"}``);
+    defaults: {field: value} used where the key is absent, instead of the API's default (a field
+              without either is required);
+    values:   {field: value} set by the caller, not read from the table.
+
+    A field's TOML type follows its annotation (or its default's type): float -> a finite number
+    (integers accepted), int -> an integer, bool -> true/false, str -> a string (lower-cased: the
+    API's choices are lower-case names). A ``ValueError`` / ``TypeError`` of ``cls`` becomes a
+    ``ScenarioError`` / ``ScenarioTypeError`` at the key its message names (else at the table), with
+    the API's message.
+    """
+    rename, defaults = dict(rename or {}), dict(defaults or {})
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    keys = tuple(fields) if keys is None else tuple(keys)
+    out = dict(values or {})
+    for key in keys:
+        name = rename.get(key, key)
+        f = fields[name]
+        if name in defaults:
+            default = defaults[name]
+        elif f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            default = _REQUIRED
+        kind = f.type if isinstance(f.type, type) else type(default)
+        if not table.has(key) and default is not _REQUIRED:
+            if name in defaults:
+                out[name] = default
+            continue  # the API's own default applies
+        if kind is bool:
+            out[name] = table.boolean(key, default)
+        elif kind is int:
+            out[name] = table.integer(key, default)
+        elif kind is str:
+            out[name] = table.string(key, default).lower()
+        elif kind is float:
+            out[name] = table.number(key, default)
+        else:
+            out[name] = table.raw(key, default)
+    try:
+        return cls(**out)
+    except (ValueError, TypeError) as exc:
+        names = {rename.get(k, k): k for k in keys}
+        table.fail(_key_named(str(exc), names), str(exc), isinstance(exc, TypeError))
+
+
+def _key_named(message, names):
+    """The TOML key (of {field: key}) whose field the API's ``message`` names first ("" if none)."""
+    best = None
+    for name, key in names.items():
+        m = re.search(rf"(?<![\w]){re.escape(name)}(?![\w])", message)
+        if m is not None and (best is None or (m.start(), -len(name)) < best[0]):
+            best = ((m.start(), -len(name)), key)
+    return "" if best is None else best[1]
 
 
 def _range_text(lo, hi, lo_open, unit):

@@ -2,7 +2,7 @@
 [collisions], [output], [[bodies]] with their shapes and states, [[populations]] and their generators).
 
 Each parser takes a ``_Table`` (``avid_warp.scenario_schema``) and returns SI values or a spec of
-``avid_warp.scenario``; the file format is described in that module's docstring.
+``avid_warp.scenario_specs`` (re-exported by ``avid_warp.scenario``); the file format is described in that module's docstring.
 """
 
 import math
@@ -12,9 +12,13 @@ import numpy as np
 
 from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
 from .frames import Earth, earth_rotation_angle
-from .scenario import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec, OutputSpec,
-                       PopulationSpec)
-from .scenario_schema import _REQUIRED, _range_text
+from .collision_step import Cascade
+from .collisions import CollisionConfig
+from .contact import EnergyLoss
+from .integrators import DOP853, RK4
+from .scenario_schema import _REQUIRED, _range_text, config_from_table
+from .scenario_specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
+                             IntegratorSpec, OutputSpec, PopulationSpec)
 
 # angular components of each coordinate system's position (for the `_deg` keys)
 _ANGLES = {"SPH": (1, 2), "CYL": (1,), "RAE": (1, 2), "LLA": (0, 1)}
@@ -131,16 +135,11 @@ def _site_lla(table, name):
 
 
 def _integrator(table):
-    from .integrators import DOP853, RK4
-
     method = table.string("method", "dop853", choices=("dop853", "rk4"))
     if method == "rk4":
-        integ = RK4(table.number("dt", lo=0.0, lo_open=True, unit="s"))
-    else:
-        h_max = table.number("dt", None, lo=0.0, lo_open=True, unit="s")
-        integ = DOP853(rtol=table.number("rtol", 1e-10, lo=1e-16, hi=1e-2),
-                       atol=table.number("atol", 1e-9, lo=0.0, lo_open=True), h_max=h_max,
-                       max_steps=table.integer("max_steps", 100_000, lo=1))
+        integ = config_from_table(table, RK4, keys=("dt",))
+    else:  # dt is the largest step, as make_integrator maps it
+        integ = config_from_table(table, DOP853, keys=("rtol", "atol", "dt", "max_steps"), rename={"dt": "h_max"})
     backprop = table.number("backprop_check", None, lo=0.0, lo_open=True, unit="m")
     if backprop is not None and method != "dop853":
         table.fail("backprop_check", "needs method = 'dop853'")
@@ -151,20 +150,37 @@ def _integrator(table):
     return spec
 
 
+_COLLISION_KEYS = ("interval", "margin", "mode", "conjunction_threshold", "samples", "refine", "edges", "overlap")
+"""Keys of [collisions] that are ``CollisionConfig`` fields (same names)."""
+
+
 def _collisions(table):
-    spec = CollisionSpec(
-        enabled=table.boolean("enabled", False),
-        interval=table.number("interval", 10.0, lo=0.0, lo_open=True, unit="s"),
-        margin=table.number("margin", 0.0, lo=0.0, unit="m"),
-        mode=table.string("mode", "collide", choices=("collide", "conjunction")),
-        conjunction_threshold=table.number("conjunction_threshold", 1000.0, lo=0.0, lo_open=True, unit="m"),
-        energy_loss=table.number("energy_loss", 0.0, lo=0.0, hi=1.0),
-        cascade=table.boolean("cascade", False),
-        cascade_lc_min=table.number("cascade_lc_min", 0.1, lo=0.0, lo_open=True, unit="m"),
-        overlap=table.string("overlap", "reject", choices=("reject", "contact")),
-    )
+    """[collisions]: ``enabled``, the ``CollisionConfig`` fields (``_COLLISION_KEYS``), ``energy_loss`` (the
+    fixed fraction, or a table of ``EnergyLoss`` fields) and ``cascade`` (true, or a table of ``Cascade``
+    fields; ``cascade_lc_min`` is ``Cascade.lc_min``). Defaults and checks are the API's."""
+    enabled = table.boolean("enabled", False)
+    config = config_from_table(table, CollisionConfig, keys=_COLLISION_KEYS,
+                               defaults={"interval": COLLISION_INTERVAL})
+    if isinstance(table.raw("energy_loss", None), dict):
+        sub = table.table("energy_loss")
+        energy_loss = config_from_table(sub, EnergyLoss)
+        sub.finish()
+    else:
+        energy_loss = config_from_table(table, EnergyLoss, keys=("energy_loss",), rename={"energy_loss": "fraction"})
+    cascade = None
+    value = table.raw("cascade", False)
+    if isinstance(value, dict):
+        if table.has("cascade_lc_min"):
+            table.fail("cascade_lc_min", "give either cascade_lc_min or cascade = {lc_min = ...}, not both")
+        sub = table.table("cascade")
+        cascade = config_from_table(sub, Cascade)
+        sub.finish()
+    else:
+        on = table.boolean("cascade", False)
+        lc_min = config_from_table(table, Cascade, keys=("cascade_lc_min",), rename={"cascade_lc_min": "lc_min"})
+        cascade = lc_min if on else None
     table.finish()
-    return spec
+    return CollisionSpec(enabled, config, energy_loss, cascade)
 
 
 def _multiple(a, b):
@@ -185,13 +201,14 @@ def _output(table, duration, integ, ctx, name):
     if dt is not None and not _multiple(every, dt):
         table.fail("record_every", f"must be a whole multiple of the RK4 step integrator.dt ({dt} s), got {every} s")
     frame = table.string("frame", ctx.frame, choices=OUTPUT_SYSTEMS, upper=True)
+    options = _system_options(table, frame) or None  # site / face of the ENU- and FACE-based systems
     usd = table.string("usd", None)
     if usd is not None and os.path.splitext(usd)[1].lower() not in _USD_EXTENSIONS:
         table.fail("usd", f"must end in one of {list(_USD_EXTENSIONS)}, got {usd!r}")
     chunk = table.integer("chunk_times", 64, lo=1)
     compression = table.string("compression", "none", choices=("none", "gzip", "lzf"))
     table.finish()
-    return OutputSpec(path, every, frame, usd, chunk, None if compression == "none" else compression)
+    return OutputSpec(path, every, frame, usd, chunk, None if compression == "none" else compression, options)
 
 
 # ---------------------------------------------------------------------------------------------

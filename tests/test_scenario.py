@@ -350,3 +350,111 @@ suborbital = true
     np.testing.assert_allclose(np.linalg.norm(pop.v[1]), 1.0, rtol=1e-12)
     with pytest.raises(ScenarioError, match=r"populations\[0\].count: must be <= the 2 rows"):
         load_scenario(write(tmp_path, text), overrides={"populations[0].count": 3})
+
+
+# ---------------------------------------------------------------------------------------------
+# the scenario builds the API's own config objects (issue 12)
+
+
+def test_collision_spec_takes_the_api_defaults_and_objects():
+    import dataclasses
+
+    from avid_warp.collision_step import Cascade
+    from avid_warp.collisions import CollisionConfig
+    from avid_warp.contact import EnergyLoss
+
+    spec = loads_scenario(BASE).collisions
+    assert isinstance(spec.config, CollisionConfig) and isinstance(spec.energy_loss_config, EnergyLoss)
+    api = {f.name: f.default for f in dataclasses.fields(CollisionConfig)}
+    assert spec.margin == api["margin"] == 1.0  # changed in issue 12: the scenario margin was 0 m
+    assert spec.conjunction_threshold is api["conjunction_threshold"] is None
+    assert spec.interval == 10.0 and spec.mode == "collide" and spec.overlap == "reject"
+    assert spec.energy_loss_config == EnergyLoss() and spec.cascade_config is None and not spec.cascade
+    assert spec.cascade_lc_min == Cascade().lc_min
+    assert spec.simulation_kwargs() == {"collisions": spec.config, "energy_loss": spec.energy_loss_config}
+    assert set(spec.as_dict()) == {"interval", "margin", "mode", "conjunction_threshold", "energy_loss", "cascade",
+                                   "cascade_lc_min", "overlap"}
+
+
+def test_collision_keys_reach_every_api_field():
+    from avid_warp.collision_step import Cascade
+    from avid_warp.contact import EnergyLoss
+
+    spec = loads_scenario(BASE, overrides={
+        "collisions.margin": 0.0, "collisions.samples": 8, "collisions.refine": 4, "collisions.mode": "Conjunction",
+        "collisions.conjunction_threshold": 500.0, "collisions.overlap": "contact",
+        "collisions.energy_loss": {"distribution": "uniform", "a": 0.1, "b": 0.3, "seed": 2},
+        "collisions.cascade": {"lc_min": 0.05, "no_collide_s": 30.0}}).collisions
+    c = spec.config
+    assert (c.margin, c.samples, c.refine, c.mode, c.conjunction_threshold, c.overlap) == \
+        (0.0, 8, 4, "conjunction", 500.0, "contact")
+    assert spec.energy_loss_config == EnergyLoss(distribution="uniform", a=0.1, b=0.3, seed=2)
+    assert spec.cascade_config == Cascade(lc_min=0.05, no_collide_s=30.0)
+    assert spec.simulation_kwargs()["cascade"] is spec.cascade_config
+    old = loads_scenario(BASE, overrides={"collisions.energy_loss": 0.25, "collisions.cascade": True,
+                                          "collisions.cascade_lc_min": 0.2}).collisions
+    assert old.energy_loss == 0.25 and old.cascade_config == Cascade(lc_min=0.2) and old.cascade_lc_min == 0.2
+
+
+@pytest.mark.parametrize("override, key, fragment", [
+    ({"collisions.mode": "conjunction"}, "collisions.conjunction_threshold", "required in mode 'conjunction'"),
+    ({"collisions.interval": 1e6}, "collisions.interval", "86400"),
+    ({"collisions.margin": -1.0}, "collisions.margin", ">= 0"),
+    ({"collisions.energy_loss": 1.5}, "collisions.energy_loss", "EnergyLoss.fraction"),
+    ({"collisions.energy_loss": {"distribution": "uniform", "a": 0.5, "b": 0.2}}, "collisions.energy_loss.a",
+     "<= EnergyLoss.b"),
+    ({"collisions.energy_loss": {"kind": "fixed"}}, "collisions.energy_loss.kind", "unknown key"),
+    ({"collisions.cascade": {"lc_min": -1.0}}, "collisions.cascade.lc_min", "Cascade.lc_min"),
+    ({"collisions.cascade": {"lc_min": 0.1}, "collisions.cascade_lc_min": 0.1}, "collisions.cascade_lc_min",
+     "not both"),
+    ({"collisions.samples": 2.5}, "collisions.samples", "must be an integer"),
+    ({"integrator.rtol": 1.0}, "integrator.rtol", "DOP853.rtol must be in [1e-16, 1e-2]"),
+    ({"integrator.dt": -5.0}, "integrator.dt", "DOP853.h_max"),
+    ({"integrator.max_steps": 0}, "integrator.max_steps", "DOP853.max_steps"),
+    ({"integrator.method": "rk4", "integrator.rtol": None}, "integrator.dt", "is required"),
+    ({"output.frame": "ENU"}, "output.site", "is required"),
+])
+def test_api_messages_name_the_scenario_key(override, key, fragment):
+    override = {k: v for k, v in override.items() if v is not None}
+    text = BASE
+    if override.get("integrator.method") == "rk4":  # the rk4 branch reads dt only
+        text = BASE.replace("rtol = 1e-10\natol = 1e-6\n", "")
+    with pytest.raises(ScenarioError) as info:
+        loads_scenario(text, overrides=override)
+    assert info.value.key == key and fragment in str(info.value), str(info.value)
+
+
+def test_integrator_spec_builds_the_api_integrator():
+    from avid_warp.integrators import DOP853, RK4
+
+    assert loads_scenario(BASE).integrator.integrator == DOP853(rtol=1e-10, atol=1e-6)
+    text = BASE.replace("rtol = 1e-10\natol = 1e-6\n", "dt = 30\nmax_steps = 500\n")
+    assert loads_scenario(text).integrator.integrator == DOP853(h_max=30.0, max_steps=500)
+    text = BASE.replace('method = "dop853"\nrtol = 1e-10\natol = 1e-6\n', 'method = "rk4"\ndt = 10\n')
+    assert loads_scenario(text).integrator.integrator == RK4(10.0)
+
+
+def test_every_recorder_system_is_an_output_system(tmp_path):
+    from avid_warp.scenario import OUTPUT_SYSTEMS, recorder_sinks
+
+    assert OUTPUT_SYSTEMS == tuple(coords.SYSTEMS)
+    enu = loads_scenario(BASE, overrides={"output.frame": "rae", "output.site_deg": [28.5, -80.6, 3.0]}).output
+    assert enu.frame == "RAE"
+    np.testing.assert_allclose(enu.system_options["site"], [math.radians(28.5), math.radians(-80.6), 3.0])
+    face = loads_scenario(BASE, overrides={"output.frame": "RUV", "output.face": {
+        "r_ecf": [6378137.0, 0.0, 0.0], "q_face_to_ecf": [0.0, 0.7071067811865476, 0.0, 0.7071067811865476]}}).output
+    r, q = face.system_options["face"]
+    np.testing.assert_array_equal(r, [6378137.0, 0.0, 0.0])
+    assert loads_scenario(BASE).output.system_options is None
+    with pytest.raises(ScenarioError, match="output.site"):  # a site where the system takes none
+        loads_scenario(BASE, overrides={"output.frame": "LLA", "output.site": [0.0, 0.0, 0.0]})
+    site = [0.5, -1.4, 0.0]
+    scenario = loads_scenario(BASE, overrides={"output.frame": "ENU", "output.site": site, "duration": 240.0})
+    (rec,) = recorder_sinks(scenario, str(tmp_path / "enu.h5"))
+    np.testing.assert_array_equal(rec.system_options["site"], site)
+    sim, traj = scenario.run(device="cpu", sinks=[rec])
+    data = read_run(tmp_path / "enu.h5")
+    k = len(data["t"]) - 1
+    rows = np.concatenate([traj.position[k], traj.velocity[k], traj.acceleration[k]], axis=1)
+    expect = coords.convert(rows, "ECI", "ENU", t=data["t"][k], earth=scenario.earth, site=site)
+    np.testing.assert_allclose(data["position"][k], expect[:, :3], rtol=1e-12, atol=1e-6)
