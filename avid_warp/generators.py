@@ -2,14 +2,14 @@
 
 import numpy as np
 
-from .constants import EGM2008_GM
+from .constants import EGM2008_GM, WGS84_A
 
 
-def leo_shell(n, *, seed=0, alt_min=300e3, alt_max=1200e3, ecc_max=0.01, mu=EGM2008_GM, r_earth=6378137.0):
+def leo_shell(n, *, seed=0, alt_min=300e3, alt_max=1200e3, ecc_max=0.01, mu=EGM2008_GM, r_earth=WGS84_A):
     """``n`` random LEO orbits: (r_eci, v_eci), each (n, 3) [m, m/s].
 
-    Semi-major axes uniform in [r_earth + alt_min, r_earth + alt_max], eccentricity uniform in
-    [0, ecc_max], inclination with isotropic orbit normals, other angles uniform.
+    Semi-major axes uniform in [r_earth + alt_min, r_earth + alt_max] (r_earth default: WGS84_A [m]),
+    eccentricity uniform in [0, ecc_max], inclination with isotropic orbit normals, other angles uniform.
     """
     rng = np.random.default_rng(seed)
     a = rng.uniform(r_earth + alt_min, r_earth + alt_max, n)
