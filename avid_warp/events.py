@@ -260,25 +260,13 @@ def _apply_spawn(sim, event, _rng):
 
 # -- break-ups and separations (NASA standard breakup model, momentum-conserving separations) -------
 def body_of(sim, index):
-    """A ``Body`` rebuilt from population row ``index`` (a mesh becomes its bounding box)."""
+    """A ``Body`` rebuilt from population row ``index`` (``shapes.shape_from_params``: a mesh becomes its
+    bounding box)."""
     from .bodies import Body
-    from . import shapes as sh
+    from .shapes import shape_from_params
 
     pop = sim.population
-    sid = int(pop.obj_shape_id.numpy()[index])
-    p = pop.obj_shape_params.numpy()[index]
-    if sid == sh.SHAPE_SPHERE:
-        shape = sh.Sphere(p[0])
-    elif sid == sh.SHAPE_ELLIPSOID:
-        shape = sh.Ellipsoid(p[0], p[1], p[2])
-    elif sid == sh.SHAPE_CYLINDER:
-        shape = sh.Cylinder.rod(p[1]) if p[0] == 0 else sh.Cylinder.disc(p[0]) if p[1] == 0 else sh.Cylinder(p[0], p[1])
-    elif sid == sh.SHAPE_CONE:
-        shape = sh.Cone(p[0], p[1])
-    elif sid == sh.SHAPE_BOX:
-        shape = sh.Box(p[0], p[1], p[2])
-    else:  # mesh: params are the body-frame half extents
-        shape = sh.Box(2 * p[0], 2 * p[1], 2 * p[2])
+    shape = shape_from_params(int(pop.obj_shape_id.numpy()[index]), pop.obj_shape_params.numpy()[index])
     return Body(pop.name(index), float(pop.obj_mass.numpy()[index]), shape=shape,
                 inertia=pop.obj_inertia.numpy()[index])
 
