@@ -17,6 +17,8 @@ converges for every point; the axes (p = 0) and the equatorial plane (z = 0) hav
 height is the projection of (point - foot) on the normal, which stays exact where the latitude is
 ill conditioned (near the evolute). Accuracy against Karney's exact method (GeographicLib, via
 pygeodesy) is checked in tests/test_coords.py to < 0.1 mm.
+
+Device twin: kernels/coords.py (ecf_to_geodetic, geodetic_to_ecf); this module is its oracle.
 """
 
 from dataclasses import dataclass

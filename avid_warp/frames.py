@@ -3,9 +3,9 @@
 Convention: ECF is ECI turned by the Earth rotation angle theta(t) = theta_epoch + omega * t about
 z, with t the simulation time since the epoch [s]. So r_eci = Rz(theta) r_ecf and
 v_eci = Rz(theta) (v_ecf + omega_vec x r_ecf) and
-a_eci = Rz(theta) (a_ecf + 2 omega_vec x v_ecf + omega_vec x (omega_vec x r_ecf)). Precession, nutation and polar motion are not
-modelled: ECI here is the frame in which the Earth's spin axis is fixed (a "true of date" frame
-frozen at the epoch).
+a_eci = Rz(theta) (a_ecf + 2 omega_vec x v_ecf + omega_vec x (omega_vec x r_ecf)) (``eci_from_ecf``,
+``ecf_from_eci``). Precession, nutation and polar motion are not modelled: ECI here is the frame in
+which the Earth's spin axis is fixed (a "true of date" frame frozen at the epoch).
 """
 
 from dataclasses import dataclass

@@ -2,7 +2,8 @@
 [collisions], [output], [[bodies]] with their shapes and states, [[populations]] and their generators).
 
 Each parser takes a ``_Table`` (``avid_warp.scenario_schema``) and returns SI values or a spec of
-``avid_warp.scenario_specs`` (re-exported by ``avid_warp.scenario``); the file format is described in that module's docstring.
+``avid_warp.scenario_specs`` (re-exported by ``avid_warp.scenario``); the file format is described in
+``avid_warp.scenario``'s docstring.
 """
 
 import math

@@ -11,7 +11,9 @@ A state added to a simulation is refused (``ValueError`` naming the row) when
   not to predict a re-entry.
 
 Latitude and altitude do not depend on the rotation about z, so a position in ECI and in ECF gives
-the same altitude; the orbit uses the inertial velocity (v + omega x r in ECF).
+the same altitude; the orbit uses the inertial velocity (v + omega x r in ECF: ``frames.inertial_velocity``).
+
+Device twin of the periapsis altitude: kernels/kepler.py (the exact two-body arc's surface test).
 """
 
 import numpy as np

@@ -26,6 +26,8 @@ Jacobi functions: descending (m <= 1/2) or ascending (m > 1/2) Landen transforma
 number of levels (Abramowitz & Stegun 16.12 and 16.14), taking the complementary parameter
 m1 = 1 - m directly so that the near-separatrix motion keeps its digits. Carlson's R_F and R_J come
 from SciPy here (``scipy.special.elliprf``, ``elliprj``) and are written out in the Warp module.
+
+Device twin: kernels/torque_free.py; this module is its oracle. Quaternion helpers: ``avid_warp.attitude``.
 """
 
 import numpy as np
