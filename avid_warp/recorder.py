@@ -81,6 +81,7 @@ import shutil
 import numpy as np
 
 from . import attitude as att
+from .collisions import COLLISION_FIELDS
 from .frames import FRAMES
 
 FORMAT = "avid_warp.run"
@@ -101,18 +102,7 @@ _CHARTS = {"SPH": ("r, lon, lat", ("m", "rad", "rad")), "CYL": ("rho, phi, z", (
            "RAE": ("range, az, el", ("m", "rad", "rad")), "LLA": ("lat, lon, h", ("rad", "rad", "m")),
            "RUV": ("range, u, v", ("m", "1", "1"))}
 
-COLLISION_FIELDS = {
-    # name: (trailing shape, dtype, units, meaning)
-    "time": ((), np.float64, "s", "time of contact since the epoch"),
-    "id_a": ((), np.int64, "1", "object id (index) of the first body"),
-    "id_b": ((), np.int64, "1", "object id (index) of the second body"),
-    "point": ((3,), np.float64, "m", "contact point, simulation frame"),
-    "normal": ((3,), np.float64, "1", "unit contact normal from a to b, simulation frame"),
-    "impulse": ((), np.float64, "N s", "magnitude of the normal impulse"),
-    "rel_speed": ((), np.float64, "m/s", "relative speed at contact"),
-    "energy_lost": ((), np.float64, "J", "kinetic energy dissipated (negative: a break-up added energy)"),
-}
-"""Fields of ``Recorder.log_collisions`` records and of the ``/collisions`` datasets."""
+# COLLISION_FIELDS (the /collisions datasets) is defined by the collision layer and re-exported here
 
 _CHUNK_BYTES = 1 << 20  # target size of one chunk [bytes]
 _BLOCK_BYTES = 8 << 20  # most bytes of one dataset's open time-block (chunk_times rows x all objects)

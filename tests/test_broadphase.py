@@ -442,8 +442,7 @@ def test_collision_log_round_trip_and_recorder_fields():
     from avid_warp.collisions import LOG_FIELDS
     from avid_warp.recorder import COLLISION_FIELDS
 
-    assert {k: (v[0], v[1], v[2]) for k, v in LOG_FIELDS.items()} == \
-        {k: (v[0], v[1], v[2]) for k, v in COLLISION_FIELDS.items()}
+    assert COLLISION_FIELDS is LOG_FIELDS  # one definition, re-exported by the recorder
     log = CollisionLog()
     assert len(log) == 0 and log.to_numpy()["point"].shape == (0, 3)
     log.append(12.5, 3, 7, (7e6, 1.0, 2.0), (1.0, 0.0, 0.0), 40.0, 7.5e3, 1.2e6)
