@@ -6,20 +6,22 @@ Each parser takes a ``_Table`` (``avid_warp.scenario_schema``) and returns SI va
 ``avid_warp.scenario``'s docstring.
 """
 
+import inspect
 import math
 import os
 
 import numpy as np
 
-from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
-from .frames import Earth, earth_rotation_angle
 from .collision_step import Cascade
 from .collisions import CollisionConfig
+from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
 from .contact import EnergyLoss
+from .frames import Earth, earth_rotation_angle
 from .integrators import DOP853, RK4
 from .scenario_schema import _REQUIRED, _range_text, config_from_table
 from .scenario_specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
                              IntegratorSpec, OutputSpec, PopulationSpec)
+from .sim import Simulation
 
 # angular components of each coordinate system's position (for the `_deg` keys)
 _ANGLES = {"SPH": (1, 2), "CYL": (1,), "RAE": (1, 2), "LLA": (0, 1)}
@@ -135,6 +137,11 @@ def _site_lla(table, name):
     return lla
 
 
+_SIM_DEFAULTS = {name: p.default for name, p in inspect.signature(Simulation).parameters.items()}
+"""The ``Simulation`` keyword defaults (rotation, exact, rotation_substep): a scenario's defaults are the API's.
+The choices of rotation / exact are restated here until sim.py exposes them as constants."""
+
+
 def _integrator(table):
     method = table.string("method", "dop853", choices=("dop853", "rk4"))
     if method == "rk4":
@@ -144,9 +151,11 @@ def _integrator(table):
     backprop = table.number("backprop_check", None, lo=0.0, lo_open=True, unit="m")
     if backprop is not None and method != "dop853":
         table.fail("backprop_check", "needs method = 'dop853'")
-    spec = IntegratorSpec(integ, backprop, table.string("rotation", "auto", choices=("auto", "split", "coupled")),
-                          table.string("exact", "auto", choices=("auto", "off")),
-                          table.number("rotation_substep", 0.05, lo=0.0, lo_open=True, unit="rad"))
+    spec = IntegratorSpec(integ, backprop,
+                          table.string("rotation", _SIM_DEFAULTS["rotation"], choices=("auto", "split", "coupled")),
+                          table.string("exact", _SIM_DEFAULTS["exact"], choices=("auto", "off")),
+                          table.number("rotation_substep", _SIM_DEFAULTS["rotation_substep"], lo=0.0, lo_open=True,
+                                       unit="rad"))
     table.finish()
     return spec
 
