@@ -70,26 +70,22 @@ on the frame and are stored as simulated.
 """
 
 import datetime as _dt
-import errno
 import json
 import math
 import numbers
 import os
-import re
-import shutil
 
 import numpy as np
 
 from . import attitude as att
 from .collisions import COLLISION_FIELDS
 from .frames import FRAMES
+from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
+                           require_h5py as _require_h5py, never_release as _never_release,
+                           os_error as _os_error, remove_stale as _remove_stale, reserve_space as _reserve_space)
+from .run_file import FORMAT, FORMAT_VERSION, VARIABLES, RunData, open_run_file, read_run
 
-FORMAT = "avid_warp.run"
-FORMAT_VERSION = 1
 
-VARIABLES = ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration",
-             "quaternion", "omega_body", "active")
-"""Datasets of one output row per object (the Trajectory variables, in its order)."""
 
 _WIDTH = {"quaternion": 4, "active": 0}  # trailing size; 0 = none; others 3
 _CARTESIAN_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "euler_321": "rad",
@@ -109,12 +105,6 @@ _BLOCK_BYTES = 8 << 20  # most bytes of one dataset's open time-block (chunk_tim
 _CACHE_BYTES = 24 << 20  # chunk cache of one dataset [bytes]: the open block, with room to grow
 
 
-def _require_h5py():
-    try:
-        import h5py
-    except ImportError as exc:  # pragma: no cover - h5py is a declared dependency
-        raise ImportError("the HDF5 recorder needs h5py: pip install h5py") from exc
-    return h5py
 
 
 # ---------------------------------------------------------------------------------------------
@@ -244,78 +234,6 @@ def _compression_args(compression):
 # output files: checks before the run, size estimate, space reservation, write errors
 
 
-class OutputError(OSError):
-    """Writing an output file failed (disk full, file-size limit, I/O error...): an ``OSError`` with
-    the system's ``errno`` and ``strerror``, ``filename`` (the file), ``row`` (the output row being
-    written, None outside a row), ``rows_kept`` (complete rows in the file) and ``intact`` (False when
-    HDF5 itself failed mid-write: the file may then be unreadable)."""
-
-    def __init__(self, code, strerror, filename, *, what, row=None, t=None, rows_kept=0, intact=True):
-        super().__init__(code, strerror, filename)
-        self.what, self.row, self.t, self.rows_kept, self.intact = what, row, t, rows_kept, intact
-
-    def __str__(self):
-        where = self.what if self.row is None else f"{self.what} {self.row} (t = {self.t:.6g} s)"
-        text = f"writing {where} of {self.filename!r} failed: [Errno {self.errno}] {self.strerror}"
-        if self.row is not None:
-            text += f"; {self.rows_kept} complete row(s) before it"
-        if not self.intact:
-            text += "; HDF5 failed inside its own write, so the file may be unreadable"
-        return text
-
-
-_KNOWN_ERRNOS = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM, errno.EIO)
-
-
-def _os_error(exc):
-    """(errno, strerror) of an OSError, or of the error text h5py (RuntimeError with HDF5's "errno = N")
-    or pxr (Tf.ErrorException naming the system's message) raise."""
-    if isinstance(exc, OSError) and exc.errno is not None:
-        return exc.errno, exc.strerror or os.strerror(exc.errno)
-    text = str(exc)
-    found = re.search(r"errno = (\d+)", text)
-    if found:
-        code = int(found.group(1))
-        return code, os.strerror(code)
-    for code in _KNOWN_ERRNOS:
-        if os.strerror(code) in text:
-            return code, os.strerror(code)
-    first = next((line.strip() for line in text.splitlines() if line.strip()), "no message")
-    return errno.EIO, f"{type(exc).__name__}: {first[:300]}"
-
-
-def partial_path(path):
-    """Where a run writes while the earlier file at ``path`` is kept: run.h5 -> run.partial.h5."""
-    stem, ext = os.path.splitext(os.fspath(path))
-    return f"{stem}.partial{ext}"
-
-
-def check_output_path(path, *, what="path", overwrite=False, force="overwrite=True"):
-    """Check an output file before anything is written; returns its absolute path.
-
-    ValueError: the folder is missing or not writable (read-only file system, permissions), or ``path``
-    is a folder. FileExistsError: ``path`` exists and ``overwrite`` is False (``force`` names the switch
-    that allows it in the message). ``what`` names the argument in the messages.
-    """
-    full = os.path.abspath(os.fspath(path))
-    folder = os.path.dirname(full)
-    if not os.path.isdir(folder):
-        raise ValueError(f"{what}: folder does not exist: {folder!r}")
-    if os.path.isdir(full):
-        raise ValueError(f"{what} is a folder, not a file: {full!r}")
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise ValueError(f"{what}: folder is not writable (read-only file system or permissions): {folder!r}")
-    if os.path.lexists(full) and not overwrite:
-        raise FileExistsError(errno.EEXIST, f"{what} exists: {full!r}; pass {force} to replace it (the old "
-                                            f"file is kept until the new run completes)", full)
-    return full
-
-
-def _remove_stale(path):
-    """Unlink a leftover of an earlier run (a reader holding it keeps its copy); never truncate it."""
-    if os.path.lexists(path):
-        os.remove(path)
-
 
 _OBJECT_BYTES = {"name": 16, "id": 8, "shape_id": 4, "shape_params": 24, "mass": 8, "first_row": 8}
 _OBJECT_CHUNK = 1024  # rows of one chunk of the /objects and /collisions datasets
@@ -364,60 +282,6 @@ def estimate_file_bytes(obj_count, rows, *, chunk_times=64, scenario_bytes=0):
     return (_chunk_bytes(rows, n, layout) + -(-rows // t_chunk) * t_chunk * 8 + objects + _HEADER_BYTES
             + int(scenario_bytes))
 
-
-def format_bytes(n):
-    """``n`` bytes as text: 512 B, 3.4 MiB, 1.2 GiB."""
-    n = float(n)
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
-        if abs(n) < 1024.0 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
-        n /= 1024.0
-    return f"{n:.3g} TiB"  # pragma: no cover
-
-
-def check_free_space(path, need, *, what="path"):
-    """OSError (ENOSPC) with the numbers when ``need`` bytes will not fit on ``path``'s file system."""
-    folder = os.path.dirname(os.path.abspath(os.fspath(path)))
-    free = shutil.disk_usage(folder).free
-    if need > free:
-        raise OSError(errno.ENOSPC, f"{what}: the output needs about {format_bytes(need)} but only "
-                                    f"{format_bytes(free)} are free on the file system of {folder!r}", folder)
-    return free
-
-
-def _reserve_space(fd, start, end):
-    """Allocate the bytes [start, end) of file ``fd`` (posix_fallocate); False where the file system
-    cannot (the reservation is then skipped); OSError (ENOSPC, EFBIG, ...) when the space is not there."""
-    if end <= start:
-        return True
-    if not hasattr(os, "posix_fallocate"):  # e.g. macOS
-        return False
-    try:
-        os.posix_fallocate(fd, start, end - start)
-    except OSError as exc:
-        if exc.errno in (errno.EOPNOTSUPP, errno.ENOSYS, errno.EINVAL, errno.ENODEV):
-            return False
-        raise
-    return True
-
-
-# HDF5 objects of files whose write failed inside the library. HDF5 frees part of a dataset when its
-# close fails (the flush of its chunk cache) but keeps the dataset's id, and closes that id again when
-# the library shuts down at process exit: a use after free, the segmentation fault seen on a full disk.
-# So after such a failure nothing of the file is ever closed by Python: every dataset was kept open
-# since the file was made (transient ids of it close without a flush then), and the file and those
-# datasets are kept alive for good, leaving the only close to HDF5's own shutdown.
-_BROKEN_FILES = []
-
-
-def _never_release(objects):
-    """Keep h5py objects alive until the process ends (past interpreter shutdown: a reference is leaked)."""
-    import ctypes
-
-    for obj in objects:
-        if obj is not None:
-            ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
-            _BROKEN_FILES.append(obj)
 
 
 class Recorder:
@@ -860,77 +724,6 @@ def _repack(src_path, dst_path, kwargs, label, h5py):
                 _never_release([dst])
             raise
         dst.close()
-
-
-# ---------------------------------------------------------------------------------------------
-# reading
-
-
-class RunData(dict):
-    """A recorded run: a dict of numpy arrays (``t``, the ``VARIABLES``, ``name``, ``id``,
-    ``shape_id``, ``shape_params``, ``mass``, ``first_row``, ``collisions`` (a dict)) with the file's
-    metadata in ``meta`` (attributes, ``scenario``, ``units`` per dataset)."""
-
-    @property
-    def meta(self):
-        return self["meta"]
-
-
-def _decode(value):
-    if isinstance(value, bytes):
-        return value.decode("utf-8")
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def open_run_file(path):
-    """The recorder file ``path`` opened read-only (an ``h5py.File``); ValueError naming the path when
-    it does not exist, is not an HDF5 file or is not a recorder file."""
-    h5py = _require_h5py()
-    if not isinstance(path, (str, os.PathLike)):
-        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ValueError(f"recorder file does not exist: {path!r}")
-    if not h5py.is_hdf5(path):
-        raise ValueError(f"{path!r} is not an HDF5 file (expected an avid_warp recorder file)")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:  # e.g. a truncated file, or one locked by a writer
-        raise ValueError(f"{path!r} cannot be opened as an HDF5 file: {exc}") from exc
-    if _decode(f.attrs.get("format", "")) != FORMAT:
-        f.close()
-        raise ValueError(f"{path!r} is not an avid_warp recorder file (format attribute missing)")
-    return f
-
-
-def read_run(path, *, rows=None):
-    """Read a recorder file into a ``RunData``: only its first ``complete_rows`` rows (the whole ones),
-    or the first ``rows`` of them."""
-    with open_run_file(path) as f:
-        meta = {key: _decode(value) for key, value in f.attrs.items()}
-        meta["versions"] = json.loads(meta.get("versions", "{}"))
-        meta["scenario"] = _decode(f["scenario"][()])
-        n_rows = int(meta["complete_rows"])
-        if rows is not None:
-            if isinstance(rows, bool) or not isinstance(rows, numbers.Integral) or not 0 <= rows <= n_rows:
-                raise ValueError(f"rows must be an int in [0, {n_rows}] (the complete rows), got {rows!r}")
-            n_rows = int(rows)
-        out = RunData(t=f["t"][:n_rows])
-        units = {"t": "s"}
-        for name in VARIABLES:
-            out[name] = f[name][:n_rows]
-            units[name] = _decode(f[name].attrs["units"])
-        g = f["objects"]
-        for name in g:
-            out[name] = g[name].asstr()[:] if name == "name" else g[name][:]
-            units[name] = _decode(g[name].attrs["units"])
-        out["collisions"] = {name: f["collisions"][name][:] for name in COLLISION_FIELDS}
-        meta["units"] = units
-        meta["collision_units"] = {name: spec[2] for name, spec in COLLISION_FIELDS.items()}
-        out["meta"] = meta
-    return out
 
 
 __all__ = ["Recorder", "RunData", "read_run", "convert_sample", "VARIABLES", "COLLISION_FIELDS", "OutputError",

@@ -36,8 +36,10 @@ import sys
 
 import numpy as np
 
-from .recorder import (OutputError, _os_error, _remove_stale, check_output_path, convert_sample, open_run_file,
-                       partial_path)
+from .output_files import OutputError, check_output_path, partial_path
+from .output_files import os_error as _os_error, remove_stale as _remove_stale
+from .recorder import convert_sample
+from .run_file import open_run_file
 from .shapes import (SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE, Mesh,
                      Shape)
 
