@@ -79,7 +79,7 @@ import numpy as np
 
 from . import attitude as att
 from .collisions import COLLISION_FIELDS
-from .frames import FRAMES
+from .frames import FRAMES, ecf_from_eci, eci_from_ecf
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
                            require_h5py as _require_h5py, never_release as _never_release,
                            os_error as _os_error, remove_stale as _remove_stale, reserve_space as _reserve_space)
@@ -111,38 +111,10 @@ _CACHE_BYTES = 24 << 20  # chunk cache of one dataset [bytes]: the open block, w
 # frame conversion of one sample
 
 
-def _quat_rot_z(theta, q):
-    """Quaternions Rz(theta) * q (x, y, z, w) for q (N, 4): a turn of the reference frame about z."""
-    c, s = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([c * x - s * y, c * y + s * x, c * z + s * w, c * w - s * z], axis=-1)
-
-
-def _eci_from_ecf(t, r, v, a, earth):
-    """ECF position [m], velocity [m/s], acceleration [m/s^2] (N, 3) -> ECI at time t [s]."""
-    rot = earth.ecf_to_eci_matrix(t)
-    w = earth.omega_vector
-    wr = np.cross(w, r)
-    v_in = v + wr
-    a_in = a + 2.0 * np.cross(w, v) + np.cross(w, wr)
-    return r @ rot.T, v_in @ rot.T, a_in @ rot.T
-
-
-def _ecf_from_eci(t, r, v, a, earth):
-    """ECI position, velocity, acceleration (N, 3) -> ECF at time t [s] (inverse of _eci_from_ecf)."""
-    rot = earth.ecf_to_eci_matrix(t)
-    w = earth.omega_vector
-    r_f, v_in, a_in = r @ rot, v @ rot, a @ rot  # R^T x for row vectors
-    wr = np.cross(w, r_f)
-    v_f = v_in - wr
-    a_f = a_in - 2.0 * np.cross(w, v_f) - np.cross(w, wr)
-    return r_f, v_f, a_f
-
-
 def _attitude_in(frame, q, w_body, earth):
     """Euler 3-2-1 angles and rates of body -> ``frame`` attitudes q (N, 4), inertial body rates w (N, 3)."""
     euler = att.euler321_from_quat(q)
-    w_rel = w_body if frame == "ECI" else w_body - att.rotate_inv(q, earth.omega_vector)
+    w_rel = w_body if frame == "ECI" else att.rate_relative(q, w_body, earth.omega_vector)
     return euler, att.euler321_rates(euler, w_rel)
 
 
@@ -175,12 +147,12 @@ def convert_sample(sample, t, *, src, dst, earth, system_options=None):
     out = dict(sample)
     if att_frame != src:
         theta = float(earth.rotation_angle(t))
-        q = _quat_rot_z(theta if src == "ECF" else -theta, q)
+        q = att.qmul(att.qaxis(theta if src == "ECF" else -theta, 2), q)  # a turn of the frame about z
         out["quaternion"] = q
         out["euler_321"], out["euler_rates"] = _attitude_in(att_frame, q, sample["omega_body"], earth)
     if system in FRAMES:
-        move = _eci_from_ecf if src == "ECF" else _ecf_from_eci
-        out["position"], out["velocity"], out["acceleration"] = move(t, r, v, a, earth)
+        move = eci_from_ecf if src == "ECF" else ecf_from_eci
+        out["position"], out["velocity"], out["acceleration"] = move(earth, t, r, v, a)
         return out
     from .coords import convert
 

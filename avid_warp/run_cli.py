@@ -159,7 +159,7 @@ def _check_targets(args, out, usd):
 def _prepare(args):
     """(scenario, device, sinks, estimated bytes) with everything validated; no file is created here."""
     from .device import pick_device
-    from .recorder import Recorder, check_free_space
+    from .recorder import check_free_space
     from .scenario import load_scenario
     from .usd import UsdSink
 
@@ -168,9 +168,7 @@ def _prepare(args):
     usd = args.usd or scenario.output.usd
     _check_targets(args, out, usd)
     device = pick_device(args.device)
-    recorder = Recorder(out, frame=scenario.output.frame, scenario_text=scenario.recorded_text,
-                        chunk_times=scenario.output.chunk_times, compression=scenario.output.compression,
-                        overwrite=args.force)
+    recorder = scenario.output.recorder(out, scenario_text=scenario.recorded_text, overwrite=args.force)
     rows = round(abs(scenario.duration) / scenario.output.record_every) + 1
     estimate = recorder.expected_bytes(scenario.obj_count, rows)
     check_free_space(out, estimate, what=_OUT)

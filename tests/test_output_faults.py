@@ -626,3 +626,22 @@ def test_progress_every_must_not_be_negative(tmp_path, capsys):
                          "--no-progress", *overrides(SMALL)]) == EXIT_INVALID
     assert "--progress-every must be >= 0 s" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_cli_writes_a_site_system_given_in_the_scenario(tmp_path):
+    """avid-warp run with an ENU output system and its site (the recorder gets the scenario's system
+    options): the rows equal pymap3d's ENU of the ECF rows of the same run."""
+    pymap3d = pytest.importorskip("pymap3d")
+    site = (28.5729, -80.649, 3.0)
+    paths = {}
+    for system in ("ECF", "ENU"):
+        paths[system] = tmp_path / f"{system}.h5"
+        extra = [f"output.frame={system}"] + ([f"output.site_deg=[{site[0]}, {site[1]}, {site[2]}]"]
+                                               if system == "ENU" else [])
+        assert run_cli_main([SCENARIO, "--device", "cpu", "--out", str(paths[system]), "--no-progress",
+                             *overrides(SMALL + ["duration=120"] + extra)]) == EXIT_OK
+    ecf, enu = read_run(paths["ECF"]), read_run(paths["ENU"])
+    assert enu.meta["frame"] == "ENU"
+    x, y, z = (ecf["position"][-1, :, k] for k in range(3))
+    ref = np.stack(pymap3d.ecef2enu(x, y, z, *site), axis=-1)
+    np.testing.assert_allclose(enu["position"][-1], ref, rtol=0, atol=1e-6)
