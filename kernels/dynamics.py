@@ -9,6 +9,7 @@ the attitude kinematics use the body's rate relative to the rotating frame, w - 
 import warp as wp
 
 from . import ids
+from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .gravity import GravityField, gravity_acc_ecf, gravity_gradient_torque_body
 
@@ -185,7 +186,7 @@ def make_derivative(user_term):
             dy.w = euler_rigid_body(y.w, inertia, f.torque)
             w_rel = y.w
             if p.frame == FRAME_ECF:
-                w_rel = y.w - wp.quat_rotate_inv(y.q, omega_earth(p))
+                w_rel = rate_relative(y.q, y.w, omega_earth(p))
             # dq/dt = 1/2 q (x) (w_rel, 0): body rates act on the right
             dy.q = wp.float64(0.5) * (y.q * wp.quatd(w_rel[0], w_rel[1], w_rel[2], wp.float64(0.0)))
         return dy

@@ -19,6 +19,7 @@ import warp as wp
 
 from . import dop853_tableau as T
 from . import ids
+from .attitude import quat_axis
 from .dynamics import FRAME_ECF, FRAME_ECI, DynParams, State, state_axpy
 from .kepler import kepler_propagate
 from .torque_free import torque_free_step
@@ -170,8 +171,7 @@ def hermite5(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3
 @wp.func
 def earth_turn(p: DynParams, dt: wp.float64) -> wp.quatd:
     """Rotation of ECF w.r.t. ECI over dt, as the quaternion that maps body->ECI onto body->ECF."""
-    half = -wp.float64(0.5) * p.earth_omega * dt
-    return wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.sin(half), wp.cos(half))
+    return quat_axis(-p.earth_omega * dt, 2)
 
 
 @wp.func

@@ -17,6 +17,8 @@ Special functions (float64):
 
 import warp as wp
 
+from .attitude import quat_axis, quat_exp  # re-exported: the quaternion helpers live in kernels.attitude
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
 LANDEN_LEVELS = 6
@@ -199,33 +201,6 @@ def separatrix_pi_minus_f(u: wp.float64, n: wp.float64):
     """Pi - F on the separatrix (m = 1): [n u + r atan(r tanh u)] / (1 - n), r^2 = -n."""
     r = wp.sqrt(-n)
     return (n * u + r * wp.atan(r * wp.tanh(u))) / (wp.float64(1.0) - n)
-
-
-# ---------------------------------------------------------------- quaternion helpers
-@wp.func
-def quat_exp(rotvec: wp.vec3d):
-    """Unit quaternion of a rotation vector [rad]."""
-    theta = wp.length(rotvec)
-    half = wp.float64(0.5) * theta
-    k = wp.float64(0.5)  # sin(theta/2)/theta
-    if theta > wp.float64(1.0e-4):
-        k = wp.sin(half) / theta
-    else:
-        k = wp.float64(0.5) * (wp.float64(1.0) - half * half / wp.float64(6.0))
-    return wp.quatd(rotvec[0] * k, rotvec[1] * k, rotvec[2] * k, wp.cos(half))
-
-
-@wp.func
-def quat_axis(angle: wp.float64, axis: int):
-    """Rotation by ``angle`` [rad] about coordinate axis 0, 1 or 2."""
-    s = wp.sin(wp.float64(0.5) * angle)
-    c = wp.cos(wp.float64(0.5) * angle)
-    zero = wp.float64(0.0)
-    if axis == 0:
-        return wp.quatd(s, zero, zero, c)
-    if axis == 1:
-        return wp.quatd(zero, s, zero, c)
-    return wp.quatd(zero, zero, s, c)
 
 
 @wp.func

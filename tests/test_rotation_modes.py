@@ -256,3 +256,42 @@ def test_rk4_tumbler_converges_at_fourth_order_to_closed_form():
     ratio = errors[0][tumbling] / errors[1][tumbling]
     assert np.all(errors[1] < 2e-5), errors[1]  # measured up to 5.6e-6 rad/s
     assert np.all((ratio > 10.0) & (ratio < 25.0)), ratio
+
+
+def test_kernel_attitude_helpers_match_the_host_twins(device):
+    """kernels/attitude.py against avid_warp.attitude: quat_exp / qexp, quat_axis / qaxis and the body
+    rate relative to a rotating frame, rate_relative (the ECF attitude equation's w - R^T Omega)."""
+    from avid_warp import attitude as att
+    from avid_warp.kernels import attitude as katt
+    from avid_warp.kernels import torque_free as ktf
+
+    assert ktf.quat_exp is katt.quat_exp and ktf.quat_axis is katt.quat_axis
+
+    @wp.kernel
+    def helpers(q: wp.array(dtype=wp.quatd), w: wp.array(dtype=wp.vec3d), omega_frame: wp.vec3d,
+                angle: wp.array(dtype=wp.float64), rel_out: wp.array(dtype=wp.vec3d),
+                exp_out: wp.array(dtype=wp.quatd), axis_out: wp.array2d(dtype=wp.quatd)):
+        i = wp.tid()
+        rel_out[i] = katt.rate_relative(q[i], w[i], omega_frame)
+        exp_out[i] = katt.quat_exp(w[i])
+        for k in range(3):
+            axis_out[i, k] = katt.quat_axis(angle[i], k)
+
+    n = 32
+    rng = np.random.default_rng(5)
+    q = Rotation.random(n, random_state=6).as_quat()
+    w = rng.normal(size=(n, 3)) * np.logspace(-8, 0, n)[:, None]  # both branches of quat_exp
+    angle = rng.uniform(-4.0, 4.0, n)
+    omega_frame = np.array([1e-5, -2e-5, 7.292115e-5])
+    nan4 = wp.quatd(np.nan, np.nan, np.nan, np.nan)
+    rel = wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=device)
+    exp = wp.full(n, nan4, dtype=wp.quatd, device=device)
+    axis = wp.full((n, 3), nan4, dtype=wp.quatd, device=device)
+    wp.launch(helpers, dim=n, inputs=[wp.array(q, dtype=wp.quatd, device=device),
+                                      wp.array(w, dtype=wp.vec3d, device=device), wp.vec3d(*omega_frame),
+                                      wp.array(angle, dtype=wp.float64, device=device), rel, exp, axis],
+              device=device)
+    np.testing.assert_allclose(rel.numpy(), att.rate_relative(q, w, omega_frame), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(exp.numpy(), att.qexp(w), rtol=0, atol=1e-15)
+    expected = np.stack([att.qaxis(angle, k) for k in range(3)], axis=1)
+    np.testing.assert_allclose(axis.numpy(), expected, rtol=0, atol=1e-15)
