@@ -34,7 +34,7 @@ def geodetic_altitude(r):
 def periapsis_altitude(r, v_inertial, mu):
     """Geodetic altitude [m] of the lowest point each osculating orbit (N, 3 position [m] and inertial
     velocity [m/s] in one frame) still has ahead of it: its periapsis, or the current position for an
-    orbit leaving on an escape path (e >= 1 past periapsis)."""
+    orbit leaving on an escape path (non-negative energy, past periapsis)."""
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(v_inertial, dtype=np.float64).reshape(-1, 3)
     rn = np.linalg.norm(r, axis=1)
@@ -46,7 +46,10 @@ def periapsis_altitude(r, v_inertial, mu):
     direction = np.where((e > _CIRCULAR_E)[:, None], e_vec / np.maximum(e, _CIRCULAR_E)[:, None], 0.0)
     altitude = geodetic_altitude(r_p[:, None] * direction)
     altitude = np.where(e > _CIRCULAR_E, altitude, r_p - WGS84_A)
-    escaping = (e >= 1.0) & (rv >= 0.0)
+    # escape is decided by the energy, not by e >= 1: a bound radial climb (e = 1 exactly, or rounded
+    # above it) falls back into the Earth
+    unbound = 0.5 * np.einsum("ij,ij->i", v, v) - mu / rn >= 0.0
+    escaping = unbound & (rv >= 0.0)
     return np.where(escaping, geodetic_altitude(r), altitude)
 
 
