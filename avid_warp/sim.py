@@ -21,7 +21,7 @@ from .gravity import GravityModel
 from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
 from .kernels import ids
 from .population import STATE_FIELDS, Population
-from .recorder import VARIABLES
+from .run_file import VARIABLES
 from .validation import as_float_array, positive
 
 # Two kinds of import stay in the functions that need them, on purpose:
@@ -70,7 +70,7 @@ class Trajectory:
     back-propagation check (None when off) and ``backprop_ok`` (N,) whether it met the threshold.
     """
 
-    VARIABLES = VARIABLES  # the recorder's datasets, in its order (one tuple: avid_warp.recorder.VARIABLES)
+    VARIABLES = VARIABLES  # the per-row datasets of a run file, in its order (one tuple: run_file.VARIABLES)
 
     def __init__(self, frame, names):
         self.frame = frame
