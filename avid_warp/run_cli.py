@@ -24,7 +24,9 @@ full disk stops the run at the row that does not fit, keeping the rows before it
 
 Exit codes:
     0    done: the run is complete and the files are in place
-    1    run failed (an object's integration failed): the partial file is kept
+    1    run failed (an object's integration failed, or an error stopped the run after its output
+         opened, e.g. fragments spawned into a third body under overlap = "reject"): the partial
+         file is kept
     2    bad input (scenario, arguments, paths, memory or file-size estimate): nothing written
     3    output write failed (disk full, file-size limit, I/O error): the complete rows are kept
     130  interrupted (Ctrl-C): before the run started nothing is written, after it the rows so far are kept
@@ -195,6 +197,8 @@ def _setup(args):
     from .recorder import format_bytes
     from .scenario import ScenarioError
 
+    if not args.progress_every >= 0.0:  # NaN included; checked before the (possibly long) preparation
+        return _fail(f"--progress-every must be >= 0 s (0: never split), got {args.progress_every!r}")
     print(f"avid-warp run: preparing {args.scenario}", file=sys.stderr, flush=True)
     try:
         scenario, device, sinks, estimate = _prepare(args)
@@ -225,8 +229,6 @@ def _run(args, scenario, sim, sinks):
     progress = ProgressLine(scenario.duration, events=lambda: _event_count(sim), show=not args.no_progress)
     wall = time.perf_counter()
     try:
-        if not args.progress_every >= 0.0:  # NaN included
-            return _fail(f"--progress-every must be >= 0 s (0: never split), got {args.progress_every!r}")
         piece = args.progress_every if args.progress_every > 0.0 else None
         traj = sim.run(sinks=sinks + [progress], store=False, progress_every=piece, **scenario.run_kwargs())
     except KeyboardInterrupt:
@@ -244,7 +246,9 @@ def _run(args, scenario, sim, sinks):
     except (ValueError, TypeError) as exc:
         if sinks[0].work_path is None:  # refused by Simulation.run before it opened any output
             return _fail(f"{args.scenario}: {exc}")
-        raise
+        return _failed_mid_run(sim, sinks, progress, wall, exc)
+    except Exception as exc:  # noqa: BLE001 - whatever stops a run that has output gets the same report
+        return _failed_mid_run(sim, sinks, progress, wall, exc)
     try:
         print(summary(sim, traj, scenario.duration, time.perf_counter() - wall, sinks))
         for sink in sinks:
@@ -254,6 +258,15 @@ def _run(args, scenario, sim, sinks):
         print("\navid-warp run: interrupted after the run completed; the output files are complete", file=sys.stderr)
         return EXIT_INTERRUPTED
     return EXIT_OK
+
+
+def _failed_mid_run(sim, sinks, progress, wall, exc):
+    """A run stopped by an error after its outputs opened (e.g. fragments of a break-up spawned into a
+    third body under overlap = "reject", or a population outgrowing memory): the message, the rows kept,
+    exit 1 (run failure), never a bare traceback."""
+    print(f"\navid-warp run: {type(exc).__name__}: {exc}", file=sys.stderr)
+    _report_stop(sim, sinks, progress.t, time.perf_counter() - wall, "failed")
+    return EXIT_FAILED
 
 
 def _report_stop(sim, sinks, t_saved, wall, why):

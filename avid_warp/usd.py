@@ -385,7 +385,12 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
     writer.set_objects(objects["name"], objects["shape_id"], objects["shape_params"])
     for t, position, quaternion, active in rows:
         writer.add(t, position, quaternion, active)
-    writer.save(complete=True)
+    try:
+        writer.save(complete=True)
+    except (OSError, RuntimeError) as exc:  # pxr raises RuntimeError (Tf.ErrorException) on a full disk
+        writer.stage = None
+        _remove_stale(work)  # a stage cut mid-save is of no use; an earlier stage at out_path stays
+        raise OutputError(*_os_error(exc), work, what="the USD stage") from exc
     writer.stage = None  # release the layer before its file is renamed
     if work != full:
         os.replace(work, full)
@@ -499,12 +504,15 @@ def add_usd_arguments(subparser):
 
 
 def usd_main(args):
-    """Run ``avid-warp usd`` from parsed ``args``; returns the exit code (0 written, 2 bad input)."""
+    """Run ``avid-warp usd`` from parsed ``args``; returns the exit code: 0 written, 2 bad input
+    (missing or foreign run file, bad suffix, an existing stage without --force), 3 the stage could not
+    be written, 130 interrupted (nothing is left but an earlier stage)."""
     named = args.named
     if named is not None:
         named = int(named) if named.strip().isdigit() else [s for s in named.split(",") if s]
     out = args.output or os.path.splitext(args.run)[0] + ".usdc"
     what = "output stage (-o / --output)"
+    existed = os.path.lexists(out)
     try:
         open_run_file(args.run).close()  # clear messages before anything is created
         if os.path.splitext(out)[1].lower() not in _EXTENSIONS:
@@ -512,12 +520,21 @@ def usd_main(args):
         check_output_path(out, what=what, overwrite=args.force, force="--force")
         path = export_usd(args.run, out, stage_origin=args.origin, named=named,
                           time_codes_per_second=args.time_codes_per_second, overwrite=args.force)
+    except OutputError as exc:
+        print(f"avid-warp usd: output write failed: {exc}", file=sys.stderr)
+        return 3
     except OSError as exc:  # FileExistsError: the message is in strerror
         print(f"avid-warp usd: error: {exc.strerror or exc}", file=sys.stderr)
         return 2
     except (ValueError, TypeError) as exc:
         print(f"avid-warp usd: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # export_usd wrote to the partial file beside an earlier stage, or to out itself when there was none
+        _remove_stale(partial_path(out) if existed else out)
+        print("\navid-warp usd: interrupted; no stage written" + (" (the earlier one is kept)" if existed else ""),
+              file=sys.stderr)
+        return 130
     print(f"wrote {path}")
     return 0
 

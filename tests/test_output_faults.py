@@ -645,3 +645,59 @@ def test_cli_writes_a_site_system_given_in_the_scenario(tmp_path):
     x, y, z = (ecf["position"][-1, :, k] for k in range(3))
     ref = np.stack(pymap3d.ecef2enu(x, y, z, *site), axis=-1)
     np.testing.assert_allclose(enu["position"][-1], ref, rtol=0, atol=1e-6)
+
+
+def test_an_error_after_the_output_opened_is_exit_1_with_the_rows_kept(tmp_path, monkeypatch, capsys):
+    """An error that stops the run once its file exists (here injected into the third launch, standing in
+    for an overlap refused after a break-up or a population outgrowing memory) is reported like an
+    integration failure: message, rows kept, exit 1 — never a traceback."""
+    from avid_warp.sim import Simulation
+
+    calls = {"n": 0}
+    advance = Simulation._advance
+
+    def failing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise ValueError("refused mid-run for a test")
+        return advance(self, *args, **kwargs)
+
+    monkeypatch.setattr(Simulation, "_advance", failing)
+    out = tmp_path / "mid.h5"
+    rc = run_cli_main([SCENARIO, "--device", "cpu", "--out", str(out), "--no-progress",
+                       *overrides(SMALL + ["duration=600"])])
+    err = capsys.readouterr().err
+    assert rc == EXIT_FAILED, err
+    assert "ValueError: refused mid-run for a test" in err and "row(s) saved" in err and "Traceback" not in err
+    data = read_run(out)
+    assert data.meta["complete"] is False and data.meta["complete_rows"] == 3  # t = 0, 60, 120
+    assert_rows_equal_reference(data)
+
+
+def test_usd_command_write_failure_is_exit_3_and_keeps_the_earlier_stage(tmp_path, monkeypatch, capsys):
+    """`avid-warp usd` whose save fails (pxr's RuntimeError on a full disk): exit 3 naming the stage, no
+    traceback, the earlier stage kept untouched and no partial stage left; Ctrl-C is exit 130."""
+    from avid_warp.cli import main as cli_main
+    from avid_warp.usd import _StageWriter
+
+    out, usd = tmp_path / "r.h5", tmp_path / "r.usdc"
+    assert run_cli_main(_small(tmp_path, "--out", str(out))) == EXIT_OK
+    assert cli_main(["usd", str(out), "-o", str(usd)]) == 0
+    before = usd.read_bytes()
+
+    def full(self, complete=True):
+        raise RuntimeError("Error in 'ArFilesystemWritableAsset::Write': 'No space left on device'")
+
+    monkeypatch.setattr(_StageWriter, "save", full)
+    assert cli_main(["usd", str(out), "-o", str(usd), "--force"]) == EXIT_OUTPUT
+    err = capsys.readouterr().err
+    assert "output write failed" in err and "No space left on device" in err and "Traceback" not in err
+    assert usd.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["r.h5", "r.usdc"]
+
+    def interrupted(self, complete=True):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(_StageWriter, "save", interrupted)
+    fresh = tmp_path / "fresh.usdc"
+    assert cli_main(["usd", str(out), "-o", str(fresh)]) == EXIT_INTERRUPTED
+    assert not fresh.exists() and "interrupted; no stage written" in capsys.readouterr().err
