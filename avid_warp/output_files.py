@@ -86,6 +86,16 @@ def check_output_path(path, *, what="path", overwrite=False, force="overwrite=Tr
     return full
 
 
+def same_file(a, b):
+    """Whether paths ``a`` and ``b`` name one file (symbolic and hard links included)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def remove_stale(path):
     """Unlink a leftover of an earlier run (a reader holding it keeps its copy); never truncate it."""
     if os.path.lexists(path):
@@ -149,4 +159,4 @@ def never_release(objects):
 
 
 __all__ = ["OutputError", "check_output_path", "check_free_space", "format_bytes", "partial_path", "os_error",
-           "remove_stale", "reserve_space", "never_release", "require_h5py"]
+           "remove_stale", "reserve_space", "same_file", "never_release", "require_h5py"]

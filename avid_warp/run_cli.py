@@ -37,6 +37,8 @@ import os
 import sys
 import time
 
+from .output_files import same_file
+
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_OUTPUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_PROGRESS_EVERY = 3600.0
 """Longest piece [s] of simulated time between progress updates (one extra step per object per piece)."""
@@ -129,29 +131,19 @@ def _fail(message):
     return EXIT_INVALID
 
 
-def _same_file(a, b):
-    """Whether paths ``a`` and ``b`` name one file (links and hard links included)."""
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
-
-
 def _check_targets(args, out, usd):
     """The output paths checked before anything is written (ValueError / FileExistsError)."""
     from .recorder import check_output_path
 
     for path, what in ((out, _OUT), (usd, _USD)):
-        if path is not None and _same_file(path, args.scenario):
+        if path is not None and same_file(path, args.scenario):
             raise ValueError(f"{what} is the scenario file {path!r}: choose another name (the scenario is "
                              f"never overwritten, even with --force)")
     if usd is not None:
         if os.path.splitext(usd)[1].lower() not in _USD_SUFFIXES:
             raise ValueError(f"{_USD} must end in {', '.join(_USD_SUFFIXES)} (.usdc/.usd binary, .usda text), "
                              f"got {usd!r}")
-        if _same_file(usd, out):
+        if same_file(usd, out):
             raise ValueError(f"the USD stage and the HDF5 file must differ, both are {out!r}")
     check_output_path(out, what=_OUT, overwrite=args.force, force="--force")
     if usd is not None:

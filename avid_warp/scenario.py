@@ -79,6 +79,7 @@ import tomllib
 
 from .constants import EGM2008_GM
 from .frames import FRAMES, Earth
+from .output_files import same_file
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
 from .scenario_schema import (ScenarioError, ScenarioTypeError, _Context, _Table, _toml_text, apply_overrides,
                               parse_override)
@@ -211,10 +212,12 @@ def timing_overrides(duration=None, record_every=None):
 
 def recorder_sinks(scenario, out, *, overwrite=False):
     """[Recorder(out, ...)] with the scenario's output settings (``OutputSpec.recorder``: frame, chunk_times,
-    compression, system_options) and its
-    text as metadata; [] for no ``out``. An existing ``out`` is refused unless ``overwrite``."""
+    compression, system_options) and its text as metadata; [] for no ``out``. An existing ``out`` is
+    refused unless ``overwrite``; the scenario's own file never (ValueError, even with ``overwrite``)."""
     if not out:
         return []
+    if os.path.isfile(scenario.source) and same_file(out, scenario.source):
+        raise ValueError(f"out {os.fspath(out)!r} is the scenario file: the output must go elsewhere")
     return [scenario.output.recorder(out, scenario_text=scenario.recorded_text, overwrite=overwrite)]
 
 

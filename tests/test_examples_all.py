@@ -121,3 +121,18 @@ def test_shipped_scenario_runs_through_the_cli(name, tmp_path):
     assert np.all(np.linalg.norm(data["position"], axis=-1) > WGS84_A - 22e3)
     # nothing but the named output was written next to the run
     assert sorted(os.listdir(tmp_path)) == [out.name]
+
+
+def test_readme_first_simulation_block_runs_and_keeps_its_orbit():
+    """The README's "A first simulation" code (its first ```python block), run as written on the CPU
+    (Warp's default device here): 91 rows over 5400 s on a near-circular orbit, finite outputs."""
+    with open(os.path.join(ROOT, "README.md"), encoding="utf-8") as f:
+        text = f.read()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    scope = {}
+    exec(compile(code, "README.md", "exec"), scope)  # noqa: S102 - the project's own README
+    traj = scope["traj"]
+    assert traj.position.shape == (91, 1, 3) and traj.euler_321.shape == (91, 1, 3)
+    radius = np.linalg.norm(traj.position[:, 0], axis=1)
+    assert np.all(np.abs(radius - 7.0e6) < 30e3)  # a near-circular LEO orbit, J2 wobble only
+    assert np.all(np.isfinite(traj.angular_acceleration))

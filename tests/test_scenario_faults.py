@@ -258,3 +258,19 @@ def test_overlap_treatment_is_a_scenario_key():
 
     with pytest.raises(OverlapError, match="'sat' \\(index 0\\) and 'twin' \\(index 1\\)"):
         loads_scenario(scenario_text(rest=TWIN.format(overlap=""))).run(device="cpu", store=False)
+
+
+def test_an_example_never_writes_over_its_scenario(tmp_path):
+    """recorder_sinks (what the examples use for --out) refuses the scenario's own file, even with
+    overwrite=True, and leaves it untouched."""
+    from avid_warp.scenario import load_scenario, recorder_sinks
+
+    path = tmp_path / "s.toml"
+    path.write_text(scenario_text())
+    before = path.read_bytes()
+    scenario = load_scenario(str(path))
+    for overwrite in (False, True):
+        with pytest.raises(ValueError, match="is the scenario file"):
+            recorder_sinks(scenario, str(path), overwrite=overwrite)
+    assert path.read_bytes() == before
+    assert len(recorder_sinks(scenario, str(tmp_path / "out.h5"))) == 1
