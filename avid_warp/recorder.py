@@ -543,7 +543,9 @@ class Recorder:
             "attitude_frame": self.attitude_frame, "sim_frame": sim.frame,
             "system_options": json.dumps({k: repr(v) for k, v in self.system_options.items()}),
             "complete_until": math.nan, "complete_rows": 0, "complete": False,
-            "chunk_times": self.chunk_times_used, "compression": self.compression,
+            # the filter the data has: "none" while the run writes (rows are compressed only at the end)
+            "chunk_times": self.chunk_times_used, "compression": "none",
+            "compression_pending": self.compression,
             "t_start": float(meta.get("t_start", sim.t)), "duration": float(meta.get("duration", math.nan)),
             "record_every": float(meta.get("record_every", math.nan)),
             "integrator": str(getattr(integ, "name", integ)),
@@ -675,6 +677,8 @@ def _repack(src_path, dst_path, kwargs, label, h5py):
             for key, value in src.attrs.items():
                 dst.attrs[key] = value
             dst.attrs["compression"] = label
+            if "compression_pending" in dst.attrs:
+                del dst.attrs["compression_pending"]
             for name, obj in src.items():
                 if name == "t" or name in VARIABLES:
                     shape = (min(rows, obj.shape[0]),) + obj.shape[1:]
@@ -689,6 +693,7 @@ def _repack(src_path, dst_path, kwargs, label, h5py):
             size = dst.id.get_filesize()
             if os.fstat(fd).st_size > size:
                 os.ftruncate(fd, size)
+            os.fsync(fd)  # on disk before os.replace puts it in the uncompressed file's place
         except BaseException:
             try:
                 dst.close()

@@ -135,7 +135,8 @@ def test_sigkill_keeps_every_complete_row_with_every_compression(tmp_path, compr
     assert data.meta["complete_until"] == data["t"][-1] == EVERY * (data.meta["complete_rows"] - 1)
     assert_rows_equal_reference(data)
     with h5py.File(out, "r") as f:  # rows are written uncompressed while the run goes
-        assert f["position"].compression is None and f.attrs["compression"] == compression
+        assert f["position"].compression is None and f.attrs["compression"] == "none"  # what the data has
+        assert f.attrs["compression_pending"] == compression
 
 
 @pytest.mark.parametrize("compression, level", [("lzf", None), ("gzip", 4)])
@@ -150,6 +151,7 @@ def test_compression_is_applied_when_the_run_ends(tmp_path, compression, level):
     with h5py.File(packed, "r") as f:
         assert f["position"].compression == compression and f["position"].compression_opts == level
         assert f.attrs["compression"] == compression and f.attrs["complete"]
+        assert "compression_pending" not in f.attrs
     assert os.path.getsize(packed) < os.path.getsize(plain)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["packed.h5", "plain.h5"]  # no temporary left
 
