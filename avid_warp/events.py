@@ -57,8 +57,13 @@ class EventLayer:
     def __init__(self, *, seed=0, reentry_altitude=None):
         if not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        if reentry_altitude is not None and not (math.isfinite(reentry_altitude) and reentry_altitude >= 0):
-            raise ValueError(f"reentry_altitude must be >= 0 m or None, got {reentry_altitude!r}")
+        if reentry_altitude is not None:
+            if isinstance(reentry_altitude, bool) or not isinstance(reentry_altitude, (int, float, np.integer,
+                                                                                       np.floating)):
+                raise TypeError(f"reentry_altitude must be a number [m] >= 0 or None, got {reentry_altitude!r}")
+            if not (math.isfinite(reentry_altitude) and reentry_altitude >= 0):
+                raise ValueError(f"reentry_altitude must be >= 0 m or None, got {reentry_altitude!r}")
+            reentry_altitude = float(reentry_altitude)
         self.seed = int(seed)
         self.reentry_altitude = reentry_altitude
         self._queue = []

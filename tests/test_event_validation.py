@@ -210,3 +210,13 @@ def test_separation_parameters_are_checked_when_scheduled():
         events.schedule(1.0, "separation", [0], children=children, names=["a", "b"])
     events.schedule(1.0, "separation", [0], children=children, impulses=[Impulse(0, 1, [0, 0, 0], [0, 0, 1.0])])
     assert len(events.pending()) == 1
+
+
+def test_reentry_altitude_is_a_number_named_in_the_message():
+    for bad in ("x", True, [100e3]):
+        with pytest.raises(TypeError, match="reentry_altitude must be a number"):
+            EventLayer(reentry_altitude=bad)
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="reentry_altitude must be >= 0 m"):
+            EventLayer(reentry_altitude=bad)
+    assert EventLayer(reentry_altitude=100000).reentry_altitude == 100e3
