@@ -22,7 +22,7 @@ from avid_warp.scenario import load_scenario
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 EXAMPLE_TESTS = {
-    "cascade": "tests/test_fragmentation_events.py::test_cascade_example_spawns_generations_and_keeps_mass",
+    "fragmentation_cascade": "tests/test_fragmentation_events.py::test_cascade_example_spawns_generations_and_keeps_mass",
     "debris_field": "tests/test_examples.py::test_debris_field_small",
     "launch_ecf": "tests/test_examples.py::test_launch_without_rotation_is_the_parabola",
     "leo_debris": "tests/test_examples.py::test_leo_debris_keeps_the_zonal_invariants",
@@ -34,7 +34,7 @@ EXAMPLE_TESTS = {
 """Example (file stem) -> the test that checks the physics of its ``run(...)`` result."""
 
 EXAMPLE_MAIN_ARGS = {
-    "cascade": ["--n", "20", "--hours", "0.05", "--margin", "1000", "--device", "cpu"],
+    "fragmentation_cascade": ["--n", "20", "--hours", "0.05", "--margin", "1000", "--device", "cpu"],
     "debris_field": ["--n", "10", "--duration", "240", "--device", "cpu"],
     "launch_ecf": ["--n", "3", "--duration", "10", "--device", "cpu"],
     "leo_debris": ["--n", "10", "--hours", "0.05", "--device", "cpu"],

@@ -85,7 +85,7 @@ def test_missile_separation_example_conserves_momenta_and_tumbles(device):
 
 
 def test_cascade_example_spawns_generations_and_keeps_mass(device):
-    import cascade
+    import fragmentation_cascade as cascade  # named so as not to shadow ESA's cascade package
 
     sim, _, mass0 = cascade.run(100, 1.0, margin=30e3, device=device)
     pop = sim.population

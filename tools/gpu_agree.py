@@ -29,7 +29,7 @@ for method in ("dop853", "rk4"):
         print(f"{method:>7} {name:>13}: max |cpu - cuda| / max |cpu| = {rel:.2e}", flush=True)
     print(f"{method:>7} steps equal: {np.array_equal(a.steps, b.steps)}", flush=True)
 
-import cascade  # noqa: E402
+import fragmentation_cascade as cascade  # noqa: E402
 
 out = {}
 for device in ("cpu", "cuda:0"):

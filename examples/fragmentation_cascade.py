@@ -4,7 +4,7 @@ Every object's bounding sphere is inflated by the collision margin (as cascade s
 statistics from a small population); collisions above the NASA model's 40 J/g become break-ups whose
 fragments collide again later. Prints the generations and the invariants.
 
-    python examples/cascade.py [--n 10000] [--hours 6] [--margin 500] [--device cpu]
+    python examples/fragmentation_cascade.py [--n 10000] [--hours 6] [--margin 500] [--device cpu]
 """
 
 import argparse
