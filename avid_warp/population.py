@@ -26,7 +26,7 @@ _FIELDS = {
     "obj_nocollide_until": ("float64", (), -np.inf,
                             "Members of one birth group ignore each other's collisions until this time [s]."),
     "obj_h": ("float64", (), 0.0, "Adaptive integrator's next step size [s] (0 = not started), float64."),
-    "obj_status": ("int32", (), 0, "Integrator status of the last interval (kernels.ids STATUS_*, text in STATUS_TEXT)."),
+    "obj_status": ("int32", (), 0, "Integrator status of the last interval (kernels.ids STATUS_*)."),
     "obj_steps_accepted": ("int32", (), 0, "Accepted integrator steps in the last interval, int32."),
     "obj_steps_rejected": ("int32", (), 0, "Rejected integrator steps in the last interval, int32."),
 }
