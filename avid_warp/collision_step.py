@@ -109,10 +109,12 @@ class CollisionStepper:
             if self.config.mode == "conjunction":
                 self.conjunctions.append(records)
                 t = c_b
+                sim._tell_progress(t < t_b)  # the progress line moves stretch by stretch
                 continue
             impacts = self._relevant(records[records["impact"]])
             if impacts.size == 0:
                 t = c_b
+                sim._tell_progress(t < t_b)
                 continue
             self._restore(saved)
             # a pair inside its contact distance and approaching at the stretch start (bodies given or

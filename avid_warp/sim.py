@@ -12,7 +12,7 @@ from . import attitude as att
 from . import surface
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
-from .constants import WGS84_A, WGS84_F
+from .constants import WGS84_A, WGS84_B, WGS84_F
 from .device import init_warp, pick_device
 from .events import EventLayer
 from .forces import ForceTerm, kernels_for
@@ -175,6 +175,9 @@ class Simulation:
         self.rotation_substep = positive(rotation_substep, "rotation_substep")
         self.min_altitude = None if min_altitude is None else float(as_float_array(min_altitude, "min_altitude",
                                                                                      shape=()))
+        if self.min_altitude is not None and self.min_altitude < -WGS84_B:
+            raise ValueError(f"min_altitude must be >= -{WGS84_B:.0f} m (the Earth's centre) or None, got "
+                             f"{self.min_altitude!r}")
         self._sinks = ()
         self.collider = None
         if collisions is not None:
@@ -345,7 +348,9 @@ class Simulation:
         from .kernels.kepler import flag_surface_arcs  # lazy: Warp (see the module imports)
 
         pop = self.population
-        self._launch(flag_surface_arcs, [float(self.gravity.mu), float(dt), float(self.min_altitude), WGS84_A, WGS84_F],
+        # with a re-entry altitude, an arc dipping below it is a re-entry even when both ends are above
+        floor = max(self.min_altitude, self.events.reentry_altitude or -math.inf)
+        self._launch(flag_surface_arcs, [float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F],
                      [pop.obj_active, state[0], state[1], pop.obj_status])
 
     def _check_status(self, t, traj, t_end=None):
@@ -513,6 +518,7 @@ class Simulation:
         self._piece = piece
         self._progress = progress
         self._last_recorded = None
+        self._settled_t = None
         opened = []
         try:
             for sink in sinks:
@@ -553,7 +559,8 @@ class Simulation:
         """After a Ctrl-C inside an output interval: the state at the last finished piece as a final row.
         Not with collisions: the collision stepper may be between its save and restore (rows up to the
         last output time are kept)."""
-        if self._last_recorded is None or self.t == self._last_recorded or self.collider is not None:
+        if (self._last_recorded is None or self.t == self._last_recorded or self.collider is not None
+                or self.t != self._settled_t):  # an output time whose events and re-entries did not run yet
             return
         try:
             self._record(traj, sinks)
@@ -589,7 +596,9 @@ class Simulation:
             steps = self._advance_with_events(integ, t_a, t_b, report, steps)
             if worst is not None:
                 worst = np.maximum(worst, self._backprop_errors(integ, t_a, t_b, start, report))
-            self._detect_reentries()
+            with deferred_interrupt():
+                self._detect_reentries()
+                self._settled_t = self.t
             self._record(traj, sinks)
             if progress:
                 self._print_progress(k + 1, n_intervals, wall)
@@ -623,9 +632,16 @@ class Simulation:
                             steps = steps + pop.numpy("obj_steps_accepted")[: steps.size]
                         else:
                             steps = steps + int(round(abs(c_b - c_a) / integ.dt))
-                    self._tell_progress(c_b != t_next)
+                        if c_b != t_next:
+                            self._check_underground(report)
+                            self._settled_t = c_b  # a whole state: a Ctrl-C may write it as the last row
+                    self._tell_progress(c_b != t_b)
             self.t = t_next
-            self.events.apply_due(self, t_next)
+            with deferred_interrupt():  # events and the ground check of one instant apply together
+                self._check_underground(report)
+                self.events.apply_due(self, t_next)
+                if t_next != t_b:
+                    self._settled_t = t_next
             if pop.obj_count > steps.size:
                 steps = np.concatenate([steps, np.zeros(pop.obj_count - steps.size, dtype=np.int64)])
             if t_next == t_b:
@@ -663,9 +679,36 @@ class Simulation:
     def _detect_reentries(self):
         """Remove objects below the event layer's re-entry altitude (checked at output times)."""
         altitude = self.events.reentry_altitude
-        pop = self.population
-        if altitude is None or pop.obj_count == 0:
+        if altitude is None:
             return
+        for i in self._objects_below(altitude):
+            self.events.detected(self, self.t, "reentry", [int(i)])
+
+    def _check_underground(self, report):
+        """After an integrated stretch: objects below ``min_altitude`` (a sub-orbital body that hit the
+        ground; the integrator would carry it on through the Earth) are re-entries when the event layer
+        has a re-entry altitude, else a SimulationError naming them. Off for a uniform field (a local
+        flat-Earth model) and with ``min_altitude=None``."""
+        if self.min_altitude is None or self.gravity.kind == "uniform":
+            return
+        low = self._objects_below(self.min_altitude)
+        if low.size == 0:
+            return
+        if self.events.reentry_altitude is not None:
+            for i in low:
+                self.events.detected(self, self.t, "reentry", [int(i)])
+            return
+        names = ", ".join(self.population.name(int(i)) for i in low[:5])
+        raise SimulationError(f"at t = {self.t:.6g} s {low.size} object(s) ({names}{'...' if low.size > 5 else ''}) "
+                              f"went below min_altitude = {self.min_altitude:g} m: they hit the Earth (set a re-entry "
+                              f"altitude on the event layer to remove such objects instead)", partial=report,
+                              objects=low)
+
+    def _objects_below(self, altitude):
+        """Sorted indices of the active objects whose height over the spheroid is below ``altitude`` [m]."""
+        pop = self.population
+        if pop.obj_count == 0:
+            return np.zeros(0, dtype=np.int64)
         from .kernels.population import detect_reentry  # lazy: Warp (see the module imports)
 
         wp = self.wp
@@ -676,10 +719,7 @@ class Simulation:
                   inputs=[float(altitude), WGS84_A, WGS84_F, pop.obj_count, pop.obj_active, pop.obj_r,
                           count, found, overflow], device=self.device)
         n = int(count.numpy()[0])
-        if n:
-            ids = np.sort(found.numpy()[:n])  # atomic order is arbitrary: sort for reproducibility
-            for i in ids:
-                self.events.detected(self, self.t, "reentry", [int(i)])
+        return np.sort(found.numpy()[:n]).astype(np.int64)  # atomic order is arbitrary: sort for reproducibility
 
     def advance_dense(self, duration, dense_dt, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
         """Advance the state by ``duration`` [s] with DOP853 and return its dense output on device.

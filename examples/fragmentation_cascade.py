@@ -18,6 +18,17 @@ from avid_warp.collisions import CollisionConfig
 from avid_warp.generators import leo_shell
 
 
+REENTRY_ALTITUDE = 100e3
+"""Height [m] below which an object counts as re-entered and is removed."""
+
+
+def reentered_mass(sim):
+    """Mass [kg] of the objects removed by re-entry events."""
+    mass = sim.population.numpy("obj_mass")
+    return float(sum(mass[list(outcome.removed)].sum() for event, outcome in sim.events.applied
+                     if event.kind == "reentry"))
+
+
 def generations(sim, n_initial):
     """Generation of every object: 0 for the initial population, 1 + the parents' highest for fragments."""
     gen = np.zeros(sim.population.obj_count, dtype=int)
@@ -40,7 +51,9 @@ def run(n=10000, hours=6.0, *, margin=500.0, device=None, seed=21, lc_min=0.5, r
     config = CollisionConfig(interval=10.0, margin=margin, overlap="contact")
     sim = avid_warp.Simulation("ECI", gravity, device=device, attitude=False, capacity=4 * n, collisions=config,
                                cascade=Cascade(lc_min=lc_min, no_collide_s=3600.0, sphere_contact=True),
-                               events=avid_warp.EventLayer(seed=seed))
+                               # fragments flung towards the Earth re-enter: removed below 100 km (they
+                               # used to be integrated on through the ground)
+                               events=avid_warp.EventLayer(seed=seed, reentry_altitude=REENTRY_ALTITUDE))
     r, v = leo_shell(n, seed=seed, alt_min=700e3, alt_max=800e3)
     sim.add_many(avid_warp.Body("sat", 500.0, shape=avid_warp.Box(1.5, 1.5, 1.5)), r=r, v=v)
     mass0 = float(sim.population.numpy("obj_mass").sum())
@@ -61,11 +74,13 @@ def main(argv=None):
     pop = sim.population
     active = pop.numpy("obj_active").astype(bool)
     gen = generations(sim, args.n)
-    print(f"{sim.collision_count} collisions, {len(sim.events.applied)} break-ups, {pop.obj_count} objects "
-          f"({active.sum()} live) in {wall:.1f} s")
+    kinds = [event.kind for event, _ in sim.events.applied]
+    print(f"{sim.collision_count} collisions, {kinds.count('collision_breakup')} break-ups, "
+          f"{kinds.count('reentry')} re-entries, {pop.obj_count} objects ({active.sum()} live) in {wall:.1f} s")
     for g in range(gen.max() + 1):
         print(f"generation {g}: {np.sum(gen == g)} objects, {np.sum((gen == g) & active)} live")
-    print(f"live mass {pop.numpy('obj_mass')[active].sum():.6f} kg of {mass0:.6f} kg")
+    print(f"live mass {pop.numpy('obj_mass')[active].sum():.6f} kg + re-entered {reentered_mass(sim):.6f} kg "
+          f"of {mass0:.6f} kg")
     return data
 
 

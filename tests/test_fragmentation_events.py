@@ -92,10 +92,13 @@ def test_cascade_example_spawns_generations_and_keeps_mass(device):
     gen = cascade.generations(sim, 100)
     assert sim.collision_count >= 2 and gen.max() >= 2  # fragments of fragments
     active = pop.numpy("obj_active").astype(bool)
-    assert np.isclose(pop.numpy("obj_mass")[active].sum(), mass0, rtol=1e-12)
-    # every break-up removed its two parents and recorded the lineage of each fragment
+    # the mass is kept: what is alive plus what re-entered (fragments flung towards the Earth)
+    assert np.isclose(pop.numpy("obj_mass")[active].sum() + cascade.reentered_mass(sim), mass0, rtol=1e-12)
+    # every break-up removed its two parents and recorded the lineage of each fragment; every re-entry
+    # removed one object that was below the re-entry altitude or the ground
     for event, outcome in sim.events.applied:
-        assert event.kind == "collision_breakup" and len(outcome.removed) == 2
+        assert event.kind in ("collision_breakup", "reentry")
+        assert len(outcome.removed) == (2 if event.kind == "collision_breakup" else 1)
         assert not active[list(outcome.removed)].any()
     assert len(sim.events.lineage["child"]) == pop.obj_count - 100
     # no pair of siblings collided inside its no-collide window
@@ -103,4 +106,6 @@ def test_cascade_example_spawns_generations_and_keeps_mass(device):
     group, until = pop.numpy("obj_group"), pop.numpy("obj_nocollide_until")
     a, b = log["id_a"], log["id_b"]
     assert not np.any((group[a] >= 0) & (group[a] == group[b]) & (log["time"] < until[a]))
-    assert np.all(np.isfinite(pop.numpy("obj_r")[active]))
+    r = pop.numpy("obj_r")[active]
+    assert np.all(np.isfinite(r))
+    assert np.all(np.linalg.norm(r, axis=1) > 6356752.0 + cascade.REENTRY_ALTITUDE)  # nothing live underground

@@ -213,3 +213,66 @@ def test_rk4_step_too_long_for_a_tumbler_is_refused(device):
     with pytest.raises(ValueError, match=r"RK4 dt = 1 s turns 'box' \(3.2 rad/s\) by 3.2 rad per step"):
         sim.run(60.0, integrator="rk4", dt=1.0)
     sim.run(1.0, integrator="rk4", dt=0.25)  # 0.8 rad a step: accepted
+
+
+# ---------------------------------------------------------------------------------------------
+# the numerical path meets the ground; re-entry on the exact path; rows after a Ctrl-C
+
+
+def suborbital_faller(device, events=None):
+    """zonal(2) (the integrator, not the exact path): a satellite and a body near its apoapsis whose orbit
+    dives into the Earth within ~1000 s."""
+    sim = Simulation("ECI", GravityModel.zonal(2), device=device, attitude=False, events=events)
+    sim.add(BALL, r=[R_CIRC, 0, 0], v=[0, V_CIRC, 0])
+    sim.add(Body("faller", 1.0, shape=Sphere(0.1)), r=[0, R_CIRC, 0], v=[-3e3, 0, 0], suborbital=True)
+    return sim
+
+
+def test_numerical_path_does_not_carry_a_body_through_the_ground(device):
+    with pytest.raises(SimulationError, match=r"faller\) went below min_altitude = 0 m: they hit the Earth") as info:
+        suborbital_faller(device).run(1200.0, record_every=100.0)
+    assert list(info.value.objects) == [1]
+    # with a re-entry altitude the body is removed (even between output times) and the run goes on
+    sim = suborbital_faller(device, EventLayer(reentry_altitude=100e3))
+    traj = sim.run(1200.0, record_every=600.0)
+    assert [event.kind for event, _ in sim.events.applied] == ["reentry"]
+    assert not traj.active[-1, 1] and np.all(np.isnan(traj.position[-1, 1])) and traj.active[-1, 0]
+
+
+def test_exact_arc_dipping_below_the_reentry_altitude_is_a_reentry(device):
+    # periapsis 80 km up (above the ground, below the 100 km re-entry altitude), both ends of the one
+    # interval far above: only the arc's inside tells
+    r_p, r_a = WGS84_A + 80e3, 7000e3
+    r, v = elements_to_state(0.5 * (r_p + r_a), (r_a - r_p) / (r_a + r_p), 0.0, 0.0, 0.0, np.pi, mu=MU)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False,
+                     events=EventLayer(reentry_altitude=100e3))
+    sim.add(BALL, r=r, v=v)
+    traj = sim.run(3000.0)  # apoapsis -> periapsis (~2600 s) -> back up
+    assert traj.propagator[0] == "kepler"
+    assert [event.kind for event, _ in sim.events.applied] == ["reentry"] and not traj.active[-1, 0]
+    with pytest.raises(ValueError, match=r"min_altitude must be >= -6356752 m"):
+        Simulation(device=device, min_altitude=-1e12)
+
+
+def test_ctrl_c_at_an_output_time_never_writes_a_row_without_its_events(device):
+    """A Ctrl-C while the events of an output time apply: the row of that time is not written half-way
+    (its events not applied); the rows before it are kept."""
+    events = EventLayer()
+
+    def interrupted(sim, event, rng):
+        raise KeyboardInterrupt
+
+    events.register("boom", interrupted)
+    events.schedule(600.0, "boom", [])
+    sink = Rows()
+    sim = leo_sim(device, exact="off", events=events)
+    with pytest.raises(KeyboardInterrupt):
+        sim.run(1200.0, record_every=600.0, sinks=[sink])
+    assert [t for t, _ in sink.rows] == [0.0] and sink.closed is False
+
+
+def test_progress_moves_with_collisions_on(device):
+    sink = Rows()
+    sim = leo_sim(device, collisions=CollisionConfig(interval=10.0))
+    sim.run(600.0, progress_every=600.0, sinks=[sink])  # one output interval, stretches of 16 x 10 s
+    assert sink.progress_t == pytest.approx([160.0, 320.0, 480.0])
