@@ -146,6 +146,14 @@ class CollisionStepper:
             self._dense = [wp.empty(shape, dtype=wp.vec3d, device=self.sim.device) for _ in range(3)]
         return self._dense
 
+    def memory_bytes(self, capacity):
+        """Bytes the stepper allocates for ``capacity`` object slots: the dense-output buffers (r, v, a at
+        up to ``max_samples`` + 1 nodes, vec3d) and the saved state of a stretch (r, v, q, omega, h); the
+        screener's candidate buffers come on top (they grow with the pairs found)."""
+        dense = 3 * capacity * (self.max_samples + 1) * 24
+        saved = capacity * (24 + 24 + 32 + 24 + 8)
+        return dense + saved
+
     def _save(self):
         pop = self.sim.population
         return {f: self.sim.wp.clone(getattr(pop, f)) for f in ("obj_r", "obj_v", "obj_q", "obj_w", "obj_h")}

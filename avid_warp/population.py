@@ -52,7 +52,7 @@ def _count(value, field, *, lo):
     return int(value)
 
 
-def _available_memory(device):
+def available_memory(device):
     """(device bytes free, host bytes available) on this machine; None where it cannot be read."""
     host = None
     try:
@@ -84,7 +84,7 @@ def memory_estimate(n_objects, *, n_user=0, device=None):
     return {"device": dev, "host": host, "per_object": per, "capacity": capacity}
 
 
-def _gib(b):
+def gib_text(b):
     return f"{b / 2**30:.3g} GiB"
 
 
@@ -92,14 +92,14 @@ def check_memory(n_objects, *, n_user=0, device=None, what="population"):
     """ValueError, with the numbers, when ``n_objects`` slots will not fit the free device memory or
     the available host memory (checked before anything is allocated). ``what`` names the field."""
     need = memory_estimate(n_objects, n_user=n_user, device=device)
-    free_dev, free_host = _available_memory(device)
+    free_dev, free_host = available_memory(device)
     if free_dev is not None and need["device"] > free_dev:
-        raise ValueError(f"{what}: {n_objects} objects need {_gib(need['device'])} of device memory on {device} "
-                         f"({need['per_object']} B per object, capacity {need['capacity']}); {_gib(free_dev)} "
+        raise ValueError(f"{what}: {n_objects} objects need {gib_text(need['device'])} of device memory on {device} "
+                         f"({need['per_object']} B per object, capacity {need['capacity']}); {gib_text(free_dev)} "
                          f"is free")
     if free_host is not None and need["host"] > free_host:
-        raise ValueError(f"{what}: {n_objects} objects need about {_gib(need['host'])} of host memory "
-                         f"({need['per_object']} B per object and its staging copies); {_gib(free_host)} is "
+        raise ValueError(f"{what}: {n_objects} objects need about {gib_text(need['host'])} of host memory "
+                         f"({need['per_object']} B per object and its staging copies); {gib_text(free_host)} is "
                          f"available")
     return need
 

@@ -548,11 +548,26 @@ class Simulation:
                              f"{rate[worst] * dt:.3g} rad per step; a stable step needs <= {RK4_MAX_TURN} rad: use dt <= "
                              f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
 
+    def _check_collision_memory(self):
+        """ValueError, with the numbers, when the collision stepper's buffers will not fit (checked
+        before they are allocated, so before any output exists)."""
+        from .population import available_memory, gib_text
+
+        need = self.collider.memory_bytes(self.population.obj_capacity)
+        free_dev, free_host = available_memory(self.device)
+        free = free_dev if self.device.is_cuda else free_host
+        if free is not None and need > free:
+            where = f"device memory on {self.device}" if self.device.is_cuda else "host memory"
+            raise ValueError(f"collisions: the screening buffers of {self.population.obj_capacity} object slots need "
+                             f"{gib_text(need)} of {where}; {gib_text(free)} is available (fewer objects, or a GPU "
+                             f"with more memory)")
+
     def _check_before_run(self, duration):
         """Checks of the events and the initial overlaps that need the whole population (before any
         sink opens, so that a refusal leaves no file)."""
         self.events.validate(self, duration=duration)
         if self.collider is not None:
+            self._check_collision_memory()
             self.collider.check_overlaps()
 
     def _record_partial(self, traj, sinks):

@@ -276,3 +276,16 @@ def test_progress_moves_with_collisions_on(device):
     sim = leo_sim(device, collisions=CollisionConfig(interval=10.0))
     sim.run(600.0, progress_every=600.0, sinks=[sink])  # one output interval, stretches of 16 x 10 s
     assert sink.progress_t == pytest.approx([160.0, 320.0, 480.0])
+
+
+def test_collision_buffers_that_will_not_fit_are_refused_before_any_sink(device, monkeypatch):
+    from avid_warp import population
+
+    sim = leo_sim(device, collisions=CollisionConfig(interval=10.0))
+    need = sim.collider.memory_bytes(sim.population.obj_capacity)
+    assert need >= sim.population.obj_capacity * 3 * 17 * 24  # the dense r, v, a buffers at 17 nodes
+    monkeypatch.setattr(population, "available_memory", lambda dev: (need // 2, need // 2))
+    sink = Rows()
+    with pytest.raises(ValueError, match=r"collisions: the screening buffers of \d+ object slots need .* is available"):
+        sim.run(60.0, sinks=[sink])
+    assert not sink.opened
