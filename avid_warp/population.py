@@ -32,7 +32,51 @@ _FIELDS = {
 }
 
 STATE_FIELDS = ("obj_r", "obj_v", "obj_q", "obj_w")
-"""The dynamic state; everything else is the per-object model."""
+"""The integrated state (what a step advances)."""
+
+FIELD_GROUPS = {
+    "model": ("obj_mass", "obj_inertia", "obj_shape_id", "obj_shape_params", "obj_radius", "obj_user"),
+    "state": STATE_FIELDS + ("obj_active",),
+    "scratch": ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected"),
+    "collision": ("obj_group", "obj_nocollide_until"),
+}
+"""The four kinds of per-object arrays, as Newton separates Model and State: the model (what a body
+is), the state (where it is and whether it is live), the integrator's scratch (step size, status,
+counters) and the collision bookkeeping (birth groups and their no-collide windows). Every field of
+``_FIELDS`` (and ``obj_user``) is in exactly one group."""
+
+_USER_DOC = "Per-object parameters of user force terms, shape (obj_capacity, n_user), float64."
+
+
+class FieldGroup:
+    """A named view of one group of a Population's arrays (``pop.model``, ``pop.state``, ``pop.scratch``,
+    ``pop.collision``): attribute access resolves through the Population, so the view stays valid when
+    the arrays are reallocated on growth. ``fields`` names them; ``describe()`` gives each one's frame,
+    unit, shape and dtype."""
+
+    def __init__(self, population, name):
+        self._population = population
+        self.name = name
+        self.fields = FIELD_GROUPS[name]
+
+    def __getattr__(self, field):
+        if field.startswith("_") or field not in self.fields:
+            raise AttributeError(f"{self.name} has no field {field!r}; its fields are {list(self.fields)}")
+        return getattr(self._population, field)
+
+    def __dir__(self):
+        return list(self.fields) + ["name", "fields", "describe", "numpy"]
+
+    def numpy(self):
+        """Host copies of the group's arrays over the live objects, as a dict."""
+        return {f: self._population.numpy(f) for f in self.fields}
+
+    def describe(self):
+        """{field: its docstring line (frame, unit, shape, dtype)}."""
+        return {f: (_FIELDS[f][3] if f in _FIELDS else _USER_DOC) for f in self.fields}
+
+    def __repr__(self):
+        return f"<{self.name} of {self._population.obj_count} objects: {', '.join(self.fields)}>"
 
 _BYTES = {"vec3d": 24, "quatd": 32, "float64": 8, "int32": 4}
 _HOST_STAGING = 3  # host copies made while appending or growing (values, staging array, old buffer)
@@ -108,7 +152,8 @@ class Population:
     """Device arrays of all objects (see ``_FIELDS`` for each array's frame, unit and dtype).
 
     Attributes ``obj_r``, ``obj_v``, ... are Warp arrays of length ``obj_capacity``; ``obj_user`` is a
-    (obj_capacity, n_user) float64 array of per-object parameters for user force terms.
+    (obj_capacity, n_user) float64 array of per-object parameters for user force terms. The same arrays
+    grouped by role: ``model``, ``state``, ``scratch``, ``collision`` (``FIELD_GROUPS``).
     """
 
     def __init__(self, device, *, capacity=1024, n_user=0):
@@ -123,6 +168,27 @@ class Population:
         capacity = _count(capacity, "capacity", lo=1)
         check_memory(capacity, n_user=self.n_user, device=device, what="capacity")
         self._allocate(capacity)
+
+    # -- the four groups of arrays (views; see FIELD_GROUPS) -------------------------------------
+    @property
+    def model(self):
+        """What each body is: mass, inertia, shape, bounding radius, user parameters."""
+        return FieldGroup(self, "model")
+
+    @property
+    def state(self):
+        """Where each body is: position, velocity, attitude, body rates, and whether it is live."""
+        return FieldGroup(self, "state")
+
+    @property
+    def scratch(self):
+        """The integrator's per-object scratch: next step size, status, step counters."""
+        return FieldGroup(self, "scratch")
+
+    @property
+    def collision(self):
+        """Collision bookkeeping: birth groups and their no-collide windows."""
+        return FieldGroup(self, "collision")
 
     # -- storage ---------------------------------------------------------------------------------
     def _empty(self, field, capacity):

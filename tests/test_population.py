@@ -87,3 +87,21 @@ def test_update_rows_and_deactivate_touch_only_the_named_objects(device):
     assert not np.array_equal(traj.position[-1, 0], r[0])
     with pytest.raises(IndexError, match="rows"):
         pop.update_rows("obj_mass", [3], [1.0])
+
+
+def test_field_groups_cover_every_array_once_and_follow_reallocation(device):
+    from avid_warp.population import _FIELDS, FIELD_GROUPS
+
+    grouped = [f for fields in FIELD_GROUPS.values() for f in fields]
+    assert sorted(grouped) == sorted(list(_FIELDS) + ["obj_user"])  # each array in exactly one group
+    sim = Simulation(device=device, attitude=False, capacity=2)
+    pop = sim.population
+    state = pop.state
+    assert state.obj_r is pop.obj_r and pop.model.obj_mass is pop.obj_mass and pop.scratch.obj_h is pop.obj_h
+    r = np.array([[7e6, 0, 0], [0, 7e6, 0], [0, 0, 7e6]], dtype=float)
+    sim.add_many(Body("b", 2.0, shape=Sphere(0.3)), r=r, v=[[0, 7.6e3, 0], [-7.6e3, 0, 0], [7.6e3, 0, 0]])
+    assert pop.obj_capacity >= 3 and state.obj_r is pop.obj_r  # the view follows the reallocated array
+    np.testing.assert_array_equal(state.numpy()["obj_r"], r)
+    assert "[m]" in pop.state.describe()["obj_r"] and "[kg]" in pop.model.describe()["obj_mass"]
+    with pytest.raises(AttributeError, match="state has no field 'obj_mass'"):
+        pop.state.obj_mass
