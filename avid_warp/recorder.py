@@ -454,6 +454,13 @@ class Recorder:
                               intact=False) from exc
         finally:
             self._held, self._ds = [], {}
+        if self.rows == 0 and not complete and self._failure is None:
+            # nothing was recorded (another sink failed to open, or the run was refused before its first
+            # row): leave no empty file behind, so a rerun needs no --force
+            _remove_stale(self.work_path)
+            self.final_path = None
+            self.complete = False
+            return
         if self._compression and self._failure is None:
             self._compress()
         self._place(complete)

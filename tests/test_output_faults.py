@@ -703,3 +703,30 @@ def test_usd_command_write_failure_is_exit_3_and_keeps_the_earlier_stage(tmp_pat
     fresh = tmp_path / "fresh.usdc"
     assert cli_main(["usd", str(out), "-o", str(fresh)]) == EXIT_INTERRUPTED
     assert not fresh.exists() and "interrupted; no stage written" in capsys.readouterr().err
+
+
+def test_a_sink_failing_to_open_leaves_no_empty_file(tmp_path):
+    """The recorder opened, the next sink's open failed: no header-only file stays behind (a rerun then
+    needs no --force), and an earlier complete file is untouched."""
+    from avid_warp.scenario import load_scenario
+
+    class Broken:
+        def open(self, sim, meta):
+            raise OSError(28, "No space left on device", "stage.usdc")
+
+        def write(self, t, sample):
+            pass
+
+        def close(self, complete):
+            pass
+
+    scenario = load_scenario(SCENARIO, overrides=SMALL + ["duration=120"])
+    out = tmp_path / "r.h5"
+    with pytest.raises(OSError, match="No space left"):
+        scenario.run(device="cpu", sinks=[Recorder(out), Broken()], store=False)
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    scenario.run(device="cpu", sinks=[Recorder(out)], store=False)  # no --force needed
+    before = out.read_bytes()
+    with pytest.raises(OSError, match="No space left"):
+        scenario.run(device="cpu", sinks=[Recorder(out, overwrite=True), Broken()], store=False)
+    assert out.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["r.h5"]
