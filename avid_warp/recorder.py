@@ -555,6 +555,8 @@ class Recorder:
             "compression_pending": self.compression,
             "t_start": float(meta.get("t_start", sim.t)), "duration": float(meta.get("duration", math.nan)),
             "record_every": float(meta.get("record_every", math.nan)),
+            # pieces change the integrator's step sequence: the value makes the numbers reproducible (0: none)
+            "progress_every": float(meta.get("progress_every") or 0.0),
             "integrator": str(getattr(integ, "name", integ)),
             "earth_omega": float(sim.earth.omega), "earth_theta_epoch": float(sim.earth.theta_epoch),
             "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),

@@ -513,7 +513,7 @@ class Simulation:
         pop = self.population
         traj = Trajectory(self.frame, [pop.name(i) for i in range(min(pop.obj_count, 100_000))])
         meta = {"frame": self.frame, "duration": duration, "record_every": interval, "integrator": integ,
-                "t_start": self.t}
+                "t_start": self.t, "progress_every": piece}
         self._sinks = tuple(sinks)
         self._piece = piece
         self._progress = progress

@@ -614,6 +614,7 @@ def test_ctrl_c_in_one_long_interval_keeps_the_finished_part(tmp_path):
     data = read_run(out)
     t = data["t"]
     assert data.meta["complete"] is False and len(t) == 2 and t[0] == 0.0
+    assert data.meta["progress_every"] == 600.0  # recorded: it changes the step sequence
     assert 1200.0 <= t[1] < span and t[1] % 600.0 == 0.0  # the state at the last finished piece
     assert np.all(np.isfinite(data["position"][1])) and data["active"][1].all()
     # the piece's state is where an uninterrupted run is at that time, within the integration error (the
