@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import inspect
 import math
 import numbers
+import re
 
 import numpy as np
 
@@ -169,7 +170,14 @@ class EventLayer:
                                      f"event; a {event.kind} needs a live object")
             if event.kind == "explosion" and event.ids[0] < n and self._handlers["explosion"] is _apply_explosion:
                 _check_explosion_count(sim, event, where)
+                _check_fragment_names(pop, f"{pop.name(event.ids[0])}_frag", where)
             spawned_before = spawned_before or event.kind in SPAWNING_KINDS or event.kind not in _BUILTIN_HANDLERS
+
+        if sim.collider is not None and getattr(sim.collider, "cascade", None) is not None:
+            # collision break-ups name their fragments ev<event id>_frag_k: no user name may look like one
+            for name in pop.names_like(_BREAKUP_NAME):
+                raise ValueError(f"object name {name!r} is the form collision break-up fragments are named "
+                                 f"(ev<event id>_frag_<k>): rename it, or the run would stop at a break-up")
 
     def pending(self):
         """Scheduled events not yet applied, in the order they will be applied."""
@@ -477,6 +485,17 @@ def _check_separation(params, ids, where):
 _PARAM_CHECKS = {"removal": _check_no_params, "reentry": _check_no_params, "mass_change": _check_mass_change,
                  "spawn": _check_spawn, "explosion": _check_explosion,
                  "collision_breakup": _check_collision_breakup, "separation": _check_separation}
+
+
+_BREAKUP_NAME = re.compile(r"ev\d+_frag(_\d+)?")
+
+
+def _check_fragment_names(pop, prefix, where):
+    """ValueError naming the event when the fragments' names prefix_0, prefix_1, ... are taken."""
+    taken = pop.names_like(re.compile(re.escape(prefix) + r"(_\d+)?"))
+    if taken:
+        raise ValueError(f"{where}: its fragments are named {prefix}_<k>, but {taken[0]!r} is already the name of "
+                         f"an object: rename it")
 
 
 def _check_explosion_count(sim, event, where):

@@ -301,6 +301,15 @@ class Population:
             if int(tail) < count:
                 raise ValueError(f"name {name!r} is already used by object {start + int(tail)}: names must be unique")
 
+    def names_like(self, pattern):
+        """Names in use that a compiled regular expression ``pattern`` matches whole (a block of numbered
+        names counts by its prefix and by its first name), in the order they were added."""
+        found = []
+        for start, count, name, numbered in self._names:
+            if pattern.fullmatch(name) or (numbered and pattern.fullmatch(f"{name}_0")):
+                found.append(f"{name}_0" if numbered and not pattern.fullmatch(name) else name)
+        return found
+
     def index_of(self, name):
         """Index of the object called ``name`` (KeyError naming it when there is none)."""
         if name in self._single_names:

@@ -220,3 +220,25 @@ def test_reentry_altitude_is_a_number_named_in_the_message():
         with pytest.raises(ValueError, match="reentry_altitude must be >= 0 m"):
             EventLayer(reentry_altitude=bad)
     assert EventLayer(reentry_altitude=100000).reentry_altitude == 100e3
+
+
+def test_fragment_names_that_are_taken_are_refused_before_the_run():
+    """An explosion names its fragments <parent>_frag_<k>, a collision break-up ev<id>_frag_<k>: a user
+    object already called so is refused before any output (it would stop the run at the break-up)."""
+    from avid_warp.collision_step import Cascade
+    from avid_warp.collisions import CollisionConfig
+
+    events = EventLayer()
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device="cpu", attitude=False, events=events)
+    r, v = elements_to_state(7.0e6, 0.001, 0.5, 0.0, 0.0, 0.0)
+    sim.add(Body("sat", 100.0, shape=Sphere(1.0)), r=r, v=v)
+    r2, v2 = elements_to_state(7.0e6, 0.001, 0.5, 0.0, 0.0, 1.0)
+    sim.add(Body("sat_frag_3", 1.0, shape=Sphere(0.1)), r=r2, v=v2)
+    events.schedule(10.0, "explosion", [0])
+    with pytest.raises(ValueError, match=r"fragments are named sat_frag_<k>, but 'sat_frag_3' is already"):
+        sim.run(60.0)
+    sim2 = Simulation("ECI", GravityModel.zonal(2), device="cpu", attitude=False,
+                      collisions=CollisionConfig(interval=10.0), cascade=Cascade())
+    sim2.add(Body("ev7_frag_0", 1.0, shape=Sphere(0.1)), r=r2, v=v2)
+    with pytest.raises(ValueError, match=r"'ev7_frag_0' is the form collision break-up fragments are named"):
+        sim2.run(60.0)
