@@ -65,7 +65,7 @@ for the output frame). Any other system of ``avid_warp.coords.SYSTEMS`` ("LLA", 
 converts the position rows (position, velocity, acceleration become the system's coordinates and
 their rates) through ``avid_warp.coords.convert``; attitudes are then given in ECI for the *_ECI
 systems and in ECF for the others (``attitude_frame``), since a chart has no attitude of its own.
-Body rates (``omega_body``, inertial, body axes) and ``angular_acceleration`` (body axes) do not depend
+Body rates (``omega``, inertial, body axes) and ``angular_acceleration`` (body axes) do not depend
 on the frame and are stored as simulated.
 """
 
@@ -83,16 +83,17 @@ from .frames import FRAMES, ecf_from_eci, eci_from_ecf
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
                            require_h5py as _require_h5py, never_release as _never_release,
                            os_error as _os_error, remove_stale as _remove_stale, reserve_space as _reserve_space)
-from .run_file import FORMAT, FORMAT_VERSION, VARIABLES, RunData, open_run_file, read_run
+from ._deprecated import renamed_kwargs
+from .run_file import FORMAT, FORMAT_VERSION, RENAMED_VARIABLES, VARIABLES, RunData, open_run_file, read_run
 
 
 
-_WIDTH = {"quaternion": 4, "active": 0}  # trailing size; 0 = none; others 3
+_WIDTH = {"q": 4, "active": 0}  # trailing size; 0 = none; others 3
 _CARTESIAN_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2", "euler_321": "rad",
-                    "euler_rates": "rad/s", "angular_acceleration": "rad/s^2", "quaternion": "1",
-                    "omega_body": "rad/s", "active": "1"}
-_COMPONENTS = {"euler_321": "roll, pitch, yaw", "euler_rates": "roll, pitch, yaw", "quaternion": "x, y, z, w",
-               "omega_body": "body x, y, z", "angular_acceleration": "body x, y, z"}
+                    "euler_rates": "rad/s", "angular_acceleration": "rad/s^2", "q": "1",
+                    "omega": "rad/s", "active": "1"}
+_COMPONENTS = {"euler_321": "roll, pitch, yaw", "euler_rates": "roll, pitch, yaw", "q": "x, y, z, w",
+               "omega": "body x, y, z", "angular_acceleration": "body x, y, z"}
 # curvilinear systems: (component names, unit of each component)
 _CHARTS = {"SPH": ("r, lon, lat", ("m", "rad", "rad")), "CYL": ("rho, phi, z", ("m", "rad", "m")),
            "RAE": ("range, az, el", ("m", "rad", "rad")), "LLA": ("lat, lon, h", ("rad", "rad", "m")),
@@ -143,13 +144,13 @@ def convert_sample(sample, t, *, src, dst, earth, system_options=None):
     if system == src:
         return sample
     r, v, a = sample["position"], sample["velocity"], sample["acceleration"]
-    q = sample["quaternion"]
+    q = sample["q"]
     out = dict(sample)
     if att_frame != src:
         theta = float(earth.rotation_angle(t))
         q = att.qmul(att.qaxis(theta if src == "ECF" else -theta, 2), q)  # a turn of the frame about z
-        out["quaternion"] = q
-        out["euler_321"], out["euler_rates"] = _attitude_in(att_frame, q, sample["omega_body"], earth)
+        out["q"] = q
+        out["euler_321"], out["euler_rates"] = _attitude_in(att_frame, q, sample["omega"], earth)
     if system in FRAMES:
         move = eci_from_ecf if src == "ECF" else ecf_from_eci
         out["position"], out["velocity"], out["acceleration"] = move(earth, t, r, v, a)
@@ -260,8 +261,8 @@ class Recorder:
     """``Simulation.run`` sink streaming every output sample into a chunked, resizable HDF5 file.
 
     path:           output file (see the module docstring for the crash guarantee).
-    frame:          output system: "ECI", "ECF", or any ``avid_warp.coords.SYSTEMS`` name (positions
-                    only, see the module docstring).
+    system:         output coordinate system: "ECI", "ECF", or any ``avid_warp.coords.SYSTEMS`` name
+                    (positions only, see the module docstring). ``frame=`` is its deprecated old name.
     chunk_times:    output rows per chunk along time (>= 1); lowered for large populations so that one
                     dataset's open block of rows stays within 8 MiB (the value used is the root
                     attribute ``chunk_times``), since every flush rewrites that block.
@@ -280,12 +281,13 @@ class Recorder:
     ``estimated_bytes`` (the size estimated at open). A failed write raises ``OutputError``.
     """
 
-    def __init__(self, path, *, frame="ECI", chunk_times=64, scenario_text=None, compression=None,
+    @renamed_kwargs(frame="system")
+    def __init__(self, path, *, system="ECI", chunk_times=64, scenario_text=None, compression=None,
                  system_options=None, overwrite=False):
         if not isinstance(path, (str, os.PathLike)):
             raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
         self.path = os.fspath(path)
-        self.system, self.attitude_frame = _system_of(frame)
+        self.system, self.attitude_frame = _system_of(system)
         if isinstance(chunk_times, bool) or not isinstance(chunk_times, numbers.Integral) or chunk_times < 1:
             raise ValueError(f"chunk_times must be an int >= 1, got {chunk_times!r}")
         self.chunk_times = int(chunk_times)
@@ -546,7 +548,8 @@ class Recorder:
         versions = _versions()
         integ = meta.get("integrator")
         attrs = {
-            "format": FORMAT, "format_version": FORMAT_VERSION, "frame": self.system,
+            "format": FORMAT, "format_version": FORMAT_VERSION, "system": self.system,
+            "frame": self.system,  # the version-1 name of "system", kept one release
             "attitude_frame": self.attitude_frame, "sim_frame": sim.frame,
             "system_options": json.dumps({k: repr(v) for k, v in self.system_options.items()}),
             "complete_until": math.nan, "complete_rows": 0, "complete": False,
@@ -599,10 +602,11 @@ class Recorder:
             else:
                 ds.attrs["units"] = _CARTESIAN_UNITS[name]
                 ds.attrs["components"] = _COMPONENTS.get(name, "")
-                ds.attrs["frame"] = "body" if name in ("omega_body", "angular_acceleration") else self.attitude_frame
-        f["quaternion"].attrs["meaning"] = "attitude body -> attitude_frame, scalar last"
+                ds.attrs["frame"] = "body" if name in ("omega", "angular_acceleration") else self.attitude_frame
+        f["q"].attrs["meaning"] = "attitude body -> attitude_frame, scalar last"
         f["euler_321"].attrs["meaning"] = "3-2-1 (yaw, pitch, roll) angles of body -> attitude_frame"
-        f["omega_body"].attrs["meaning"] = "angular velocity w.r.t. inertial space, body axes"
+        f["omega"].attrs["meaning"] = "angular velocity w.r.t. inertial space, body axes"
+        _link_old_names(f, self._h5py)
         f["active"].attrs["meaning"] = "object propagated at this time (False before it exists)"
 
     def _create_objects(self):
@@ -674,6 +678,12 @@ def _copy_time_rows(src, dst, rows):
         dst[start:stop] = src[start:stop]
 
 
+def _link_old_names(f, h5py):
+    """Soft links from the version-1 dataset names to the renamed datasets (one release)."""
+    for old, new in RENAMED_VARIABLES.items():
+        f[old] = h5py.SoftLink("/" + new)
+
+
 def _repack(src_path, dst_path, kwargs, label, h5py):
     """Write ``dst_path`` (new) as a copy of the recorder file ``src_path`` whose time-row datasets use
     the h5py compression ``kwargs``; the rest (objects, collisions, scenario) is copied as it is."""
@@ -688,7 +698,10 @@ def _repack(src_path, dst_path, kwargs, label, h5py):
             dst.attrs["compression"] = label
             if "compression_pending" in dst.attrs:
                 del dst.attrs["compression_pending"]
-            for name, obj in src.items():
+            for name in src:
+                if name in RENAMED_VARIABLES:  # soft links, made again below
+                    continue
+                obj = src[name]
                 if name == "t" or name in VARIABLES:
                     shape = (min(rows, obj.shape[0]),) + obj.shape[1:]
                     ds = dst.create_dataset(name, shape=shape, maxshape=obj.maxshape, dtype=obj.dtype,
@@ -698,6 +711,7 @@ def _repack(src_path, dst_path, kwargs, label, h5py):
                     _copy_time_rows(obj, ds, shape[0])
                 else:
                     src.copy(obj, dst, name=name)
+            _link_old_names(dst, h5py)
             dst.flush()
             size = dst.id.get_filesize()
             if os.fstat(fd).st_size > size:

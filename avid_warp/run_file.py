@@ -10,24 +10,34 @@ import os
 
 import numpy as np
 
+from ._deprecated import AliasDict
 from .collisions import COLLISION_FIELDS
 from .output_files import require_h5py
 
 FORMAT = "avid_warp.run"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: ``quaternion`` -> ``q`` and ``omega_body`` -> ``omega`` (the one noun of each quantity, issue 12);
+the old names stay in the file as HDF5 soft links for one release. ``read_run`` reads versions 1 and 2."""
 
 VARIABLES = ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration",
-             "quaternion", "omega_body", "active")
+             "q", "omega", "active")
 """Datasets of one output row per object (the Trajectory variables, in its order)."""
+
+RENAMED_VARIABLES = {"quaternion": "q", "omega_body": "omega"}
+"""Version-1 dataset names -> version-2 names (soft links in a version-2 file, deprecated keys of a
+``RunData`` and attributes of a ``Trajectory``)."""
 
 # ---------------------------------------------------------------------------------------------
 # reading
 
 
-class RunData(dict):
+class RunData(AliasDict):
     """A recorded run: a dict of numpy arrays (``t``, the ``VARIABLES``, ``name``, ``id``,
     ``shape_id``, ``shape_params``, ``mass``, ``first_row``, ``collisions`` (a dict)) with the file's
-    metadata in ``meta`` (attributes, ``scenario``, ``units`` per dataset)."""
+    metadata in ``meta`` (attributes, ``scenario``, ``units`` per dataset). The version-1 keys
+    (``RENAMED_VARIABLES``) still read, with a deprecation warning."""
+
+    ALIASES = RENAMED_VARIABLES
 
     @property
     def meta(self):
@@ -77,9 +87,12 @@ def read_run(path, *, rows=None):
             n_rows = int(rows)
         out = RunData(t=f["t"][:n_rows])
         units = {"t": "s"}
+        old_names = {new: old for old, new in RENAMED_VARIABLES.items()}
         for name in VARIABLES:
-            out[name] = f[name][:n_rows]
-            units[name] = _decode(f[name].attrs["units"])
+            ds = f[name] if name in f else f[old_names[name]]  # a version-1 file has the old names
+            out[name] = ds[:n_rows]
+            units[name] = _decode(ds.attrs["units"])
+        meta.setdefault("system", meta.get("frame"))  # version 1 named the output system "frame"
         g = f["objects"]
         for name in g:
             out[name] = g[name].asstr()[:] if name == "name" else g[name][:]
@@ -92,4 +105,4 @@ def read_run(path, *, rows=None):
 
 
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "VARIABLES", "RunData", "open_run_file", "read_run"]
+__all__ = ["FORMAT", "FORMAT_VERSION", "VARIABLES", "RENAMED_VARIABLES", "RunData", "open_run_file", "read_run"]

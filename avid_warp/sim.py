@@ -10,6 +10,7 @@ import numpy as np
 
 from . import attitude as att
 from . import surface
+from ._deprecated import warn_renamed
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
 from .constants import WGS84_A, WGS84_B, WGS84_F
@@ -21,7 +22,7 @@ from .gravity import GravityModel
 from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
 from .kernels import ids
 from .population import STATE_FIELDS, Population
-from .run_file import VARIABLES
+from .run_file import RENAMED_VARIABLES, VARIABLES
 from .validation import as_float_array, positive
 
 # Two kinds of import stay in the functions that need them, on purpose:
@@ -62,8 +63,9 @@ class Trajectory:
     t: (T,) [s] since the epoch. For N objects, in the simulation frame (``frame``):
     position (T, N, 3) [m], velocity (T, N, 3) [m/s], acceleration (T, N, 3) [m/s^2],
     euler_321 (T, N, 3) (roll, pitch, yaw) [rad] of body -> frame, euler_rates (T, N, 3) [rad/s],
-    angular_acceleration (T, N, 3) [rad/s^2] in body axes, quaternion (T, N, 4) body -> frame
-    (x, y, z, w), omega_body (T, N, 3) [rad/s] inertial rate in body axes, active (T, N) bool.
+    angular_acceleration (T, N, 3) [rad/s^2] in body axes, q (T, N, 4) body -> frame
+    (x, y, z, w), omega (T, N, 3) [rad/s] inertial rate in body axes, active (T, N) bool.
+    The version-1 names ``quaternion`` and ``omega_body`` still read, with a deprecation warning.
     The first 18 variables (position .. angular_acceleration) are the ground truth of the issue's
     "18-variable state". ``propagator`` (N,) names the method each object used; ``steps`` (N,)
     counts accepted steps; ``backprop_error`` (N, 2) the worst |dr| [m], |dv| [m/s] of the
@@ -88,6 +90,9 @@ class Trajectory:
 
     def __getattr__(self, name):
         rows = self.__dict__.get("_rows", {})
+        if name in RENAMED_VARIABLES:
+            warn_renamed(f"Trajectory.{name}", f"Trajectory.{RENAMED_VARIABLES[name]}")
+            name = RENAMED_VARIABLES[name]
         if name not in rows:
             raise AttributeError(name)
         if name == "t":
@@ -411,7 +416,7 @@ class Simulation:
         sample = {"position": pop.numpy("obj_r"), "velocity": pop.numpy("obj_v"),
                   "acceleration": acc.numpy()[:n].copy(), "euler_321": euler,
                   "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": w_dot.numpy()[:n].copy(),
-                  "quaternion": q, "omega_body": w, "active": pop.numpy("obj_active").astype(bool)}
+                  "q": q, "omega": w, "active": pop.numpy("obj_active").astype(bool)}
         gone = ~sample["active"]
         if gone.any():  # removed objects keep their last state on the device: never report it as current
             for name, values in sample.items():

@@ -36,6 +36,7 @@ import sys
 
 import numpy as np
 
+from ._deprecated import warn_renamed
 from .output_files import OutputError, check_output_path, partial_path
 from .output_files import os_error as _os_error, remove_stale as _remove_stale
 from .recorder import convert_sample
@@ -316,13 +317,13 @@ def _rows_from_file(path):
     f = open_run_file(path)
     objects = {"name": f["objects/name"].asstr()[:], "shape_id": f["objects/shape_id"][:],
                "shape_params": f["objects/shape_params"][:]}
-    frame = str(f.attrs["frame"])
+    frame = str(f.attrs["system"] if "system" in f.attrs else f.attrs["frame"])  # "frame": version 1
     rows = int(f.attrs["complete_rows"])
 
     def rows_iter():
         try:
             for k in range(rows):
-                yield float(f["t"][k]), f["position"][k], f["quaternion"][k], f["active"][k]
+                yield float(f["t"][k]), f["position"][k], f["q"][k] if "q" in f else f["quaternion"][k], f["active"][k]
         finally:
             f.close()
 
@@ -331,20 +332,24 @@ def _rows_from_file(path):
 
 def _rows_from_dict(data):
     if hasattr(data, "VARIABLES") and hasattr(data, "names"):  # an in-memory sim.Trajectory
-        data = {"t": data.t, "position": data.position, "quaternion": data.quaternion, "active": data.active,
+        data = {"t": data.t, "position": data.position, "q": data.q, "active": data.active,
                 "name": data.names, "frame": data.frame}
-    for key in ("t", "position", "quaternion"):
+    if "q" not in data and "quaternion" in data:  # a version-1 dict
+        warn_renamed("run dict key 'quaternion'", "'q'")
+        data = {**data, "q": data["quaternion"]}
+    for key in ("t", "position", "q"):
         if key not in data:
             raise ValueError(f"run dict must hold {key!r} (see export_usd)")
     n = np.asarray(data["position"]).shape[1]
-    frame = str(data.get("meta", {}).get("frame", data.get("frame", "ECI")))
+    meta = data.get("meta", {})
+    frame = str(meta.get("system", meta.get("frame", data.get("frame", "ECI"))))
     get = lambda key, default: data[key] if key in data else default  # noqa: E731
     objects = {"name": np.asarray(get("name", [f"obj_{i}" for i in range(n)]), dtype=object),
                "shape_id": np.asarray(get("shape_id", np.zeros(n, dtype=np.int32))),
                "shape_params": np.asarray(get("shape_params", np.tile([1.0, 0.0, 0.0], (n, 1))))}
     t = np.asarray(data["t"], dtype=np.float64)
     active = np.asarray(get("active", np.ones((len(t), n), dtype=bool)))
-    rows = ((float(t[k]), data["position"][k], data["quaternion"][k], active[k]) for k in range(len(t)))
+    rows = ((float(t[k]), data["position"][k], data["q"][k], active[k]) for k in range(len(t)))
     return objects, frame, rows
 
 
@@ -353,7 +358,7 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
     """Write a USD stage of a recorded run; returns the path written.
 
     run_path_or_dict:      a recorder file (streamed row by row) or a dict with t (T,), position (T, N, 3) [m],
-                           quaternion (T, N, 4) and optionally active, name, shape_id, shape_params, meta
+                           q (T, N, 4) body -> frame and optionally active, name, shape_id, shape_params, meta
                            (e.g. ``read_run``'s result).
     out_path:              .usdc or .usd (binary) or .usda (text).
     stage_origin:          (3,) [m] subtracted from every position (default: mean of the first sample).
@@ -450,7 +455,7 @@ class UsdSink:
         n = out["position"].shape[0]
         if n != self._writer.n:
             self._refresh(n)
-        self._writer.add(t, out["position"], out["quaternion"], out["active"])
+        self._writer.add(t, out["position"], out["q"], out["active"])
 
     def close(self, complete):
         writer, self._writer = self._writer, None

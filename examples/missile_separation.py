@@ -50,7 +50,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     sim, traj = data = run(args.duration, device=args.device)
     for i in range(1, sim.population.obj_count):
-        w = traj.omega_body[-1, i]
+        w = traj.omega[-1, i]
         print(f"{sim.population.name(i):>14}: |omega| = {np.linalg.norm(w):.4f} rad/s, "
               f"distance from the other part {np.linalg.norm(traj.position[-1, 1] - traj.position[-1, 2]):.1f} m")
     return data

@@ -44,9 +44,9 @@ def run(n=1, duration=None, *, record_every=None, gradient_torque=True, device=N
     sinks = recorder_sinks(scenario, out, overwrite=force)
     sim, traj = scenario.run(device=device, sinks=sinks)
     inertia = sim.population.numpy("obj_inertia")
-    h_body = inertia * traj.omega_body
-    h_eci = np.einsum("tnij,tnj->tni", att.quat_to_matrix(traj.quaternion), h_body)
-    rot_energy = 0.5 * np.sum(inertia * traj.omega_body**2, axis=-1)
+    h_body = inertia * traj.omega
+    h_eci = np.einsum("tnij,tnj->tni", att.quat_to_matrix(traj.q), h_body)
+    rot_energy = 0.5 * np.sum(inertia * traj.omega**2, axis=-1)
     return {"scenario": scenario, "sim": sim, "traj": traj, "inertia": inertia, "h_eci": h_eci,
             "rot_energy": rot_energy}
 
@@ -62,7 +62,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     data = run(args.n, args.duration, gradient_torque=not args.no_torque, device=args.device, out=args.out, force=args.force)
     h, e = data["h_eci"][:, 0], data["rot_energy"][:, 0]
-    rates = np.degrees(np.linalg.norm(data["traj"].omega_body[:, 0], axis=-1))
+    rates = np.degrees(np.linalg.norm(data["traj"].omega[:, 0], axis=-1))
     print(f"rocket body over {data['traj'].t[-1]:.0f} s: |omega| {rates[0]:.3f} -> {rates[-1]:.3f} deg/s, "
           f"rotational energy {e[0]:.6g} -> {e[-1]:.6g} J, |dH| = {np.linalg.norm(h[-1] - h[0]):.4g} kg m^2/s "
           f"(|H| = {np.linalg.norm(h[0]):.6g})")

@@ -85,17 +85,17 @@ def gradient_torque_body(r_eci, q, inertia):
 def test_rocket_body_without_torque_keeps_energy_and_momentum():
     data = example("tumbling_rocket_body").run(duration=600.0, record_every=60.0, gradient_torque=False, device="cpu")
     h, e = data["h_eci"][:, 0], data["rot_energy"][:, 0]
-    np.testing.assert_allclose(data["traj"].omega_body[0, 0], np.radians([10.0, 0.5, 2.0]), rtol=1e-15)
+    np.testing.assert_allclose(data["traj"].omega[0, 0], np.radians([10.0, 0.5, 2.0]), rtol=1e-15)
     assert np.max(np.abs(e - e[0])) < 1e-11 * e[0]
     assert np.max(np.linalg.norm(h - h[0], axis=1)) < 1e-11 * np.linalg.norm(h[0])
     # the body really tumbles: its axes turn through many revolutions
-    assert len(np.unique(np.round(data["traj"].quaternion[:, 0, 3], 3))) > 5
+    assert len(np.unique(np.round(data["traj"].q[:, 0, 3], 3))) > 5
 
 
 def test_rocket_body_momentum_changes_by_the_torque_integral():
     data = example("tumbling_rocket_body").run(duration=120.0, record_every=1.0, device="cpu")
     traj, inertia = data["traj"], data["inertia"][0]
-    q, w = traj.quaternion[:, 0], traj.omega_body[:, 0]
+    q, w = traj.q[:, 0], traj.omega[:, 0]
     tau_b = gradient_torque_body(traj.position[:, 0], q, inertia)
     assert np.max(np.linalg.norm(tau_b, axis=1)) > 0.01  # [N m]: a real torque
     # Euler's equations at every sample: I w_dot + w x I w = tau
@@ -148,8 +148,8 @@ def test_debris_field_small():
     h_z = np.cross(traj.position, traj.velocity)[..., 2]
     np.testing.assert_allclose(h_z, np.broadcast_to(h_z[0], h_z.shape), rtol=1e-10)
     # debris tumble (omega_sigma 3 deg/s) and random attitudes
-    assert np.degrees(traj.omega_body[0, 1:]).std() == pytest.approx(3.0, rel=0.15)
-    assert abs(traj.quaternion[0, 1:, 3].mean()) < 0.2
+    assert np.degrees(traj.omega[0, 1:]).std() == pytest.approx(3.0, rel=0.15)
+    assert abs(traj.q[0, 1:, 3].mean()) < 0.2
 
 
 # ---------------------------------------------------------------------------------------------
@@ -171,7 +171,7 @@ def test_leo_debris_keeps_the_zonal_invariants():
     h_z = np.cross(traj.position, traj.velocity)[..., 2]
     np.testing.assert_allclose(h_z, np.broadcast_to(h_z[0], h_z.shape), rtol=1e-10)
     # no torque: spheres and the box spinning about a principal axis keep their body rates
-    np.testing.assert_allclose(traj.omega_body, np.broadcast_to(traj.omega_body[0], traj.omega_body.shape),
+    np.testing.assert_allclose(traj.omega, np.broadcast_to(traj.omega[0], traj.omega.shape),
                                rtol=0, atol=1e-13)
-    np.testing.assert_allclose(traj.omega_body[0, 0], [0.0, 0.0, 0.001], rtol=0, atol=0)
-    assert np.std(traj.omega_body[0, 1:]) == pytest.approx(0.05, rel=0.3)
+    np.testing.assert_allclose(traj.omega[0, 0], [0.0, 0.0, 0.001], rtol=0, atol=0)
+    assert np.std(traj.omega[0, 1:]) == pytest.approx(0.05, rel=0.3)

@@ -52,7 +52,7 @@ def test_user_force_and_torque_give_closed_form_motion(device):
         assert np.allclose(traj.acceleration[k], acc, rtol=1e-12, atol=1e-12)
     alpha = torque / 0.2
     assert np.allclose(traj.angular_acceleration[-1][:, 2], alpha, rtol=1e-12)
-    assert np.allclose(traj.omega_body[-1][:, 2], 0.1 + alpha * span, rtol=1e-12)
+    assert np.allclose(traj.omega[-1][:, 2], 0.1 + alpha * span, rtol=1e-12)
     yaw = 0.1 * span + 0.5 * alpha * span**2
     expected_yaw = np.angle(np.exp(1j * yaw))
     assert np.allclose(traj.euler_321[-1][:, 2], expected_yaw, atol=1e-9)

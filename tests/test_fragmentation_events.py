@@ -66,12 +66,12 @@ def test_missile_separation_example_conserves_momenta_and_tumbles(device):
     inertia = sim.population.numpy("obj_inertia")
 
     def sample(j):
-        return {"r": traj.position[j], "v": traj.velocity[j], "q": traj.quaternion[j], "omega": traj.omega_body[j],
+        return {"r": traj.position[j], "v": traj.velocity[j], "q": traj.q[j], "omega": traj.omega[j],
                 "active": traj.active[j]}
 
     # the same flight without the split, at the separation instant: the parent alone
     ref_sim, ref = missile_separation.run(60.0, t_sep=1e9, device=device)
-    sample_ref = {"r": ref.position[-1], "v": ref.velocity[-1], "q": ref.quaternion[-1], "omega": ref.omega_body[-1],
+    sample_ref = {"r": ref.position[-1], "v": ref.velocity[-1], "q": ref.q[-1], "omega": ref.omega[-1],
                   "active": ref.active[-1]}
     p_b, l_b = momenta(sample_ref, ref_sim.population.numpy("obj_mass"), ref_sim.population.numpy("obj_inertia"))
     p_a, l_a = momenta(sample(k), mass, inertia)
@@ -79,7 +79,7 @@ def test_missile_separation_example_conserves_momenta_and_tumbles(device):
     assert np.linalg.norm(l_a - l_b) <= 1e-12 * np.linalg.norm(l_b)
     assert sample_ref["active"][0]
     # both parts tumble after the split and fly apart
-    assert np.all(np.linalg.norm(traj.omega_body[-1, 1:], axis=1) > 1e-3)
+    assert np.all(np.linalg.norm(traj.omega[-1, 1:], axis=1) > 1e-3)
     assert np.linalg.norm(traj.position[-1, 1] - traj.position[-1, 2]) > np.linalg.norm(
         traj.position[k, 1] - traj.position[k, 2]) + 10.0
 

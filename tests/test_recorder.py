@@ -93,7 +93,7 @@ def close_rel(a, b, rel, floor=0.0):
 def test_round_trip_is_bit_exact_in_the_simulation_frame(device, tmp_path, frame, compression):
     sim = build(device, frame)
     path = tmp_path / "run.h5"
-    rec = Recorder(path, frame=frame, chunk_times=4, compression=compression, scenario_text="name = 'x'\n")
+    rec = Recorder(path, system=frame, chunk_times=4, compression=compression, scenario_text="name = 'x'\n")
     traj = sim.run(1200.0, record_every=120.0, sinks=[rec], store=True)
     run = read_run(path)
     assert len(run["t"]) == len(traj) == 11
@@ -113,7 +113,7 @@ def test_round_trip_is_bit_exact_in_the_simulation_frame(device, tmp_path, frame
     with h5py.File(path, "r") as f:
         ds = f["position"]
         assert ds.shape == (11, 5, 3) and ds.maxshape == (None, None, 3) and ds.chunks[0] == 4
-        assert f["quaternion"].shape == (11, 5, 4) and f["active"].dtype == np.bool_
+        assert f["q"].shape == (11, 5, 4) and f["active"].dtype == np.bool_
         assert (ds.compression == "gzip") == (compression == "gzip")
         assert f["collisions/time"].shape == (0,) and f["collisions/time"].maxshape == (None,)
 
@@ -122,25 +122,25 @@ def test_ecf_output_equals_independent_transform_of_eci(device, tmp_path):
     sim = build(device, "ECI")
     omega_e = sim.earth.omega
     paths = {f: tmp_path / f"{f}.h5" for f in ("ECI", "ECF")}
-    traj = sim.run(1800.0, record_every=300.0, sinks=[Recorder(p, frame=f) for f, p in paths.items()])
+    traj = sim.run(1800.0, record_every=300.0, sinks=[Recorder(p, system=f) for f, p in paths.items()])
     eci, ecf = read_run(paths["ECI"]), read_run(paths["ECF"])
     assert ecf.meta["frame"] == "ECF" and ecf.meta["sim_frame"] == "ECI"
     for k, t in enumerate(traj.t):
         r, v, a, att, euler, w_rel = eci_to_ecf_reference(t, eci["position"][k], eci["velocity"][k],
-                                                          eci["acceleration"][k], eci["quaternion"][k],
-                                                          eci["omega_body"][k], omega_e)
+                                                          eci["acceleration"][k], eci["q"][k],
+                                                          eci["omega"][k], omega_e)
         close_rel(ecf["position"][k], r, 1e-12)
         close_rel(ecf["velocity"][k], v, 1e-11)
         close_rel(ecf["acceleration"][k], a, 1e-11)
-        got = Rotation.from_quat(ecf["quaternion"][k])
+        got = Rotation.from_quat(ecf["q"][k])
         assert np.max(np.abs(got.as_matrix() - att.as_matrix())) < 1e-12
-        assert np.allclose(np.abs(np.einsum("ij,ij->i", ecf["quaternion"][k], att.as_quat())), 1.0, atol=1e-12)
+        assert np.allclose(np.abs(np.einsum("ij,ij->i", ecf["q"][k], att.as_quat())), 1.0, atol=1e-12)
         assert np.max(np.abs(ecf["euler_321"][k] - euler)) < 1e-10
         # Euler rates in ECF map back to the body rate relative to the ECF frame
         back = body_rates_from_euler_rates(ecf["euler_321"][k], ecf["euler_rates"][k])
         close_rel(back, w_rel, 1e-9)
         # body-axis quantities do not depend on the frame
-        np.testing.assert_array_equal(ecf["omega_body"][k], eci["omega_body"][k])
+        np.testing.assert_array_equal(ecf["omega"][k], eci["omega"][k])
         np.testing.assert_array_equal(ecf["angular_acceleration"][k], eci["angular_acceleration"][k])
     # the ECF rates are not the ECI ones: the Earth's spin is taken out
     assert np.max(np.abs(ecf["euler_rates"] - eci["euler_rates"])) > 1e-5
@@ -158,7 +158,7 @@ def test_ecf_simulation_recorded_in_eci_matches_the_eci_simulation(device, tmp_p
     close_rel(from_ecf["position"], eci["position"], 1e-9)
     close_rel(from_ecf["velocity"], eci["velocity"], 1e-9)
     close_rel(from_ecf["acceleration"], eci["acceleration"], 1e-9)  # gravity only: the fictitious terms cancel
-    dq = np.abs(np.einsum("tni,tni->tn", from_ecf["quaternion"], eci["quaternion"]))
+    dq = np.abs(np.einsum("tni,tni->tn", from_ecf["q"], eci["q"]))
     assert np.all(np.abs(dq - 1.0) < 1e-9)
     assert np.max(np.abs(from_ecf["euler_rates"] - eci["euler_rates"])) < 1e-8
 
@@ -166,8 +166,8 @@ def test_ecf_simulation_recorded_in_eci_matches_the_eci_simulation(device, tmp_p
 def test_geodetic_output_agrees_with_pymap3d(device, tmp_path):
     pymap3d = pytest.importorskip("pymap3d")
     sim = build(device, "ECI", n=3)
-    sim.run(600.0, record_every=300.0, sinks=[Recorder(tmp_path / "lla.h5", frame="LLA"),
-                                              Recorder(tmp_path / "ecf.h5", frame="ECF")])
+    sim.run(600.0, record_every=300.0, sinks=[Recorder(tmp_path / "lla.h5", system="LLA"),
+                                              Recorder(tmp_path / "ecf.h5", system="ECF")])
     lla, ecf = read_run(tmp_path / "lla.h5"), read_run(tmp_path / "ecf.h5")
     assert lla.meta["attitude_frame"] == "ECF" and lla.meta["units"]["position"] == "rad, rad, m"
     x, y, z = np.moveaxis(ecf["position"], -1, 0)
@@ -176,7 +176,7 @@ def test_geodetic_output_agrees_with_pymap3d(device, tmp_path):
     assert np.max(np.abs(lla["position"][..., 0] - lat)) < 2e-9
     assert np.max(np.abs(np.angle(np.exp(1j * (lla["position"][..., 1] - lon))))) < 1e-12
     assert np.max(np.abs(lla["position"][..., 2] - h)) < 1e-2
-    np.testing.assert_array_equal(lla["quaternion"], ecf["quaternion"])
+    np.testing.assert_array_equal(lla["q"], ecf["q"])
 
 
 KILLED = r'''
@@ -280,7 +280,7 @@ def test_population_growing_between_writes(device, tmp_path):
             np.testing.assert_array_equal(run[name][k, :n], sample[name], err_msg=name)
         # objects that did not exist yet: inactive, NaN state
         assert not run["active"][k, n:].any()
-        assert np.isnan(run["position"][k, n:]).all() and np.isnan(run["quaternion"][k, n:]).all()
+        assert np.isnan(run["position"][k, n:]).all() and np.isnan(run["q"][k, n:]).all()
     assert [s["position"].shape[0] for _, s in spawn.samples] == [3, 3, 4, 4, 5, 5, 5]
 
 
@@ -312,7 +312,7 @@ def test_collision_log_and_input_checks(device, tmp_path):
     with pytest.raises(RuntimeError, match="open run"):
         rec.log_collisions({})
     with pytest.raises(ValueError, match="frame"):
-        Recorder(tmp_path / "x.h5", frame="GALACTIC")
+        Recorder(tmp_path / "x.h5", system="GALACTIC")
     with pytest.raises(ValueError, match="chunk_times"):
         Recorder(tmp_path / "x.h5", chunk_times=0)
     with pytest.raises(ValueError, match="compression"):

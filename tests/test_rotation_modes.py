@@ -108,8 +108,8 @@ def test_coupled_tumbling_box_in_one_long_interval_stays_finite_and_exact():
     sim.add(BOX, r=R0, v=V0, omega=[3.0, 1.0, 0.5])
     traj = sim.run(60.0)
     q_ref, w_ref = tf.propagate([0.0, 0.0, 0.0, 1.0], [3.0, 1.0, 0.5], INERTIA, 60.0)
-    assert _qdist(traj.quaternion[-1, 0], q_ref) < 1e-6
-    assert np.linalg.norm(traj.omega_body[-1, 0] - w_ref) < 1e-6
+    assert _qdist(traj.q[-1, 0], q_ref) < 1e-6
+    assert np.linalg.norm(traj.omega[-1, 0] - w_ref) < 1e-6
     # the first step is sized for the rotation, not the orbit: (almost) no rejected steps
     assert sim.population.obj_steps_rejected.numpy()[0] <= 2
 
@@ -130,8 +130,8 @@ def test_coupled_spin_up_after_long_steps_is_rejected_not_accepted():
     traj = sim.run(60.0)
     assert pop.obj_steps_rejected.numpy()[0] >= 3  # the long step and its first cuts
     q_ref, w_ref = tf.propagate(q0, [3.0, 1.0, 0.5], INERTIA, 60.0)
-    assert _qdist(traj.quaternion[-1, 0], q_ref) < 2e-6
-    assert np.linalg.norm(traj.omega_body[-1, 0] - w_ref) < 2e-6
+    assert _qdist(traj.q[-1, 0], q_ref) < 2e-6
+    assert np.linalg.norm(traj.omega[-1, 0] - w_ref) < 2e-6
 
 
 # ---------------------------------------------------------------- every rotation mode
@@ -142,14 +142,14 @@ def test_adaptive_modes_match_closed_form_and_conserve_h_and_energy(rotation, fr
     sim = Simulation(frame, GravityModel.zonal(2), rotation=rotation, device="cpu")
     _tumblers(sim)
     traj = sim.run(60.0, record_every=5.0)
-    q = traj.quaternion
+    q = traj.q
     if frame == "ECF":  # body -> ECI = Rz(theta(t)) (body -> ECF)
         theta = sim.earth.theta_epoch + sim.earth.omega * traj.t
         turn = Rotation.from_rotvec(np.outer(theta, [0.0, 0.0, 1.0]))
         q = np.stack([(turn[k] * Rotation.from_quat(q[k])).as_quat() for k in range(len(theta))])
     tol_he, tol_q, tol_w = TOL[rotation]
-    _assert_invariants(q, traj.omega_body, tol_he)
-    _assert_closed_form(traj.t, q, traj.omega_body, q_tol=tol_q, w_tol=tol_w)
+    _assert_invariants(q, traj.omega, tol_he)
+    _assert_closed_form(traj.t, q, traj.omega, q_tol=tol_q, w_tol=tol_w)
 
 
 def test_exact_path_matches_closed_form_at_any_interval():
@@ -158,9 +158,9 @@ def test_exact_path_matches_closed_form_at_any_interval():
     _tumblers(sim)
     traj = sim.run(600.0, record_every=60.0)
     assert set(traj.propagator) == {"kepler+torque_free"}
-    _assert_invariants(traj.quaternion, traj.omega_body, 1e-12)
+    _assert_invariants(traj.q, traj.omega, 1e-12)
     # ten composed closed-form steps against one: rounding, amplified near the separatrix (~4e-11 rel.)
-    _assert_closed_form(traj.t, traj.quaternion, traj.omega_body, q_tol=1e-10, w_tol=1e-9)
+    _assert_closed_form(traj.t, traj.q, traj.omega, q_tol=1e-10, w_tol=1e-9)
 
 
 # ---------------------------------------------------------------- user force terms select "coupled"
@@ -188,8 +188,8 @@ def test_user_force_term_tumblers(rotation):
     # forced "split" composes ~3,000 kicked sub-steps of the exact flow per object (measured 2e-12,
     # 1e-10, 8.5e-10)
     tol_he, tol_q, tol_w = TOL["coupled"] if rotation == "auto" else (1e-11, 1e-9, 1e-8)
-    _assert_invariants(traj.quaternion, traj.omega_body, tol_he)
-    _assert_closed_form(traj.t, traj.quaternion, traj.omega_body, q_tol=tol_q, w_tol=tol_w)
+    _assert_invariants(traj.q, traj.omega, tol_he)
+    _assert_closed_form(traj.t, traj.q, traj.omega, q_tol=tol_q, w_tol=tol_w)
     # the push acts as in a 3DOF run of the same term, and adds ~F t / m = 0.3 m/s of speed
     ref = Simulation("ECI", GravityModel.zonal(2), terms=[PUSH], attitude=False, device="cpu")
     _tumblers(ref)
@@ -231,8 +231,8 @@ def test_three_dof_freezes_attitude_and_keeps_orbital_steps(gravity, rotation):
         _tumblers(sim)
         runs.append(sim.run(60.0))
     three, six = runs
-    np.testing.assert_array_equal(three.omega_body[-1], W0)
-    np.testing.assert_array_equal(three.quaternion[-1], np.tile(Q0, (len(NAMES), 1)))
+    np.testing.assert_array_equal(three.omega[-1], W0)
+    np.testing.assert_array_equal(three.q[-1], np.tile(Q0, (len(NAMES), 1)))
     if gravity == "point":
         assert set(three.propagator) == {"kepler"} and set(six.propagator) == {"kepler+torque_free"}
     assert np.all(three.steps <= 10)
@@ -249,9 +249,9 @@ def test_rk4_tumbler_converges_at_fourth_order_to_closed_form():
         traj = sim.run(10.0, integrator="rk4", dt=dt)
         assert set(traj.propagator) == {"rk4"}
         q_ref, w_ref = _closed_form(traj.t[-1:])
-        errors.append(np.linalg.norm(traj.omega_body[-1] - w_ref[0], axis=-1))
+        errors.append(np.linalg.norm(traj.omega[-1] - w_ref[0], axis=-1))
         # measured: 1.7e-6 and 1.0e-7 (the 8 rad/s spin turns 0.16 and 0.08 rad per step)
-        _assert_invariants(traj.quaternion, traj.omega_body, 1e-5 if dt == 0.02 else 1e-6)
+        _assert_invariants(traj.q, traj.omega, 1e-5 if dt == 0.02 else 1e-6)
     tumbling = slice(0, 4)  # the others are integrated exactly (rates constant)
     ratio = errors[0][tumbling] / errors[1][tumbling]
     assert np.all(errors[1] < 2e-5), errors[1]  # measured up to 5.6e-6 rad/s

@@ -116,7 +116,7 @@ generator = {{kind = "file", file = "pop.npz"}}
     assert data.meta["complete"] and data.meta["scenario"] == text
     assert list(data["name"])[:3] == ["sat", "ball", "panel"] and len(data["name"]) == 10
     np.testing.assert_array_equal(data["t"], [0.0, 120.0, 240.0, 360.0, 480.0, 600.0])
-    for name in ("position", "velocity", "quaternion", "omega_body", "acceleration"):
+    for name in ("position", "velocity", "q", "omega", "acceleration"):
         np.testing.assert_allclose(data[name], traj[name], rtol=1e-14, atol=0.0, err_msg=name)
     # the npz rows are the population's initial states (same frame)
     np.testing.assert_array_equal(traj.position[0, 7:], np.load(tmp_path / "pop.npz")["position"])

@@ -77,7 +77,7 @@ def test_j2_secular_rates_of_node_and_perigee(device, inc_deg):
 
 
 def inertial_angular_momentum(traj, inertia):
-    q, w = traj.quaternion[:, 0], traj.omega_body[:, 0]
+    q, w = traj.q[:, 0], traj.omega[:, 0]
     return np.einsum("tij,tj->ti", quat_to_matrix(q), inertia * w)
 
 
@@ -91,12 +91,12 @@ def test_torque_free_body_keeps_energy_and_angular_momentum(device, rotation, ex
     sim.add(body, r=r, v=v, omega=w0)
     spin_period = 2 * np.pi / np.linalg.norm(w0)
     traj = sim.run(1000 * spin_period, rtol=1e-13, atol=1e-13, record_every=100 * spin_period)
-    w = traj.omega_body[:, 0]
+    w = traj.omega[:, 0]
     energy = 0.5 * np.sum(inertia * w * w, 1)
     h_vec = inertial_angular_momentum(traj, inertia)
     assert np.max(np.abs(energy / energy[0] - 1)) < 1e-10
     assert np.max(np.linalg.norm(h_vec - h_vec[0], axis=1)) / np.linalg.norm(h_vec[0]) < 1e-10
-    assert np.allclose(np.linalg.norm(traj.quaternion[:, 0], axis=1), 1.0, atol=1e-15)
+    assert np.allclose(np.linalg.norm(traj.q[:, 0], axis=1), 1.0, atol=1e-15)
     expected = {"coupled": "dop853", "split": "dop853+torque_free"}[rotation] if exact == "off" else "kepler+torque_free"
     assert traj.propagator[0] == expected
 
@@ -117,7 +117,7 @@ def test_intermediate_axis_flip_period_matches_scipy(device, rotation):
     traj = sim.run(span, rtol=1e-13, atol=1e-14, record_every=every)
     ref = solve_ivp(euler_rhs, (0, span), w0, method="DOP853", rtol=1e-12, atol=1e-14, args=(inertia,),
                     t_eval=traj.t, dense_output=True)
-    w = traj.omega_body[:, 0]
+    w = traj.omega[:, 0]
     assert np.max(np.abs(w - ref.y.T)) < 1e-7
 
     def flips(t, w2):
@@ -167,10 +167,10 @@ def test_eci_and_ecf_runs_agree(device):
         v_back = back @ (ecf.velocity[k, 0] + np.cross(omega, ecf.position[k, 0]))
         assert np.linalg.norm(r_back - eci.position[k, 0]) < 1e-6 * np.linalg.norm(r_back)
         assert np.linalg.norm(v_back - eci.velocity[k, 0]) < 1e-6 * np.linalg.norm(v_back)
-        attitude_back = back @ quat_to_matrix(ecf.quaternion[k, 0])
-        assert np.max(np.abs(attitude_back - quat_to_matrix(eci.quaternion[k, 0]))) < 1e-6
-        w_eci = eci.omega_body[k, 0]
-        assert np.linalg.norm(ecf.omega_body[k, 0] - w_eci) < 1e-6 * np.linalg.norm(w_eci)
+        attitude_back = back @ quat_to_matrix(ecf.q[k, 0])
+        assert np.max(np.abs(attitude_back - quat_to_matrix(eci.q[k, 0]))) < 1e-6
+        w_eci = eci.omega[k, 0]
+        assert np.linalg.norm(ecf.omega[k, 0] - w_eci) < 1e-6 * np.linalg.norm(w_eci)
 
 
 def test_3dof_translation_equals_6dof_without_torque(device):
@@ -184,8 +184,8 @@ def test_3dof_translation_equals_6dof_without_torque(device):
     assert np.array_equal(out[False].position, out[True].position)
     assert np.array_equal(out[False].velocity, out[True].velocity)
     # 3DOF really holds the attitude; 6DOF really turns
-    assert np.array_equal(out[False].quaternion[0], out[False].quaternion[-1])
-    assert not np.allclose(out[True].quaternion[0], out[True].quaternion[-1])
+    assert np.array_equal(out[False].q[0], out[False].q[-1])
+    assert not np.allclose(out[True].q[0], out[True].q[-1])
 
 
 def test_exact_propagators_are_used_where_they_apply(device):
@@ -203,8 +203,8 @@ def test_exact_propagators_are_used_where_they_apply(device):
     r_ref, v_ref = kepler.propagate(r, v, span, mu=MU)
     q_ref, w_ref = torque_free.propagate(np.array([0.0, 0.0, 0.0, 1.0]), w0, inertia, span)
     assert np.linalg.norm(traj.position[-1, 0] - r_ref) < 1e-9 * np.linalg.norm(r_ref)
-    assert np.allclose(traj.omega_body[-1, 0], w_ref, rtol=1e-9, atol=1e-9)
-    assert min(np.linalg.norm(traj.quaternion[-1, 0] - q_ref), np.linalg.norm(traj.quaternion[-1, 0] + q_ref)) < 1e-8
+    assert np.allclose(traj.omega[-1, 0], w_ref, rtol=1e-9, atol=1e-9)
+    assert min(np.linalg.norm(traj.q[-1, 0] - q_ref), np.linalg.norm(traj.q[-1, 0] + q_ref)) < 1e-8
     # with J2 the orbit needs the integrator, but the tumbling no longer sets its steps
     steps = {}
     for w in (np.zeros(3), w0):
@@ -226,7 +226,7 @@ def test_split_rotation_with_gravity_gradient_converges_to_coupled(device):
         sim = Simulation("ECI", gravity, device=device, rotation=rotation)
         sim.add(body, r=r, v=v, omega=[0.0, 0.0, 0.002])
         out[rotation] = sim.run(4 * 5700.0, rtol=1e-12, atol=1e-12, dt=30.0, record_every=5700.0)
-    w_c, w_s = out["coupled"].omega_body[:, 0], out["split"].omega_body[:, 0]
+    w_c, w_s = out["coupled"].omega[:, 0], out["split"].omega[:, 0]
     # the gradient torque really acts (the rates change by far more than the splitting error)
     assert np.max(np.abs(w_c[-1] - w_c[0])) > 1e-4
     assert np.max(np.abs(w_s - w_c)) < 1e-3 * np.max(np.abs(w_c[-1] - w_c[0]))

@@ -99,7 +99,7 @@ def test_stage_from_recorder_file(recorded, tmp_path):
                 continue
             world = np.array(xform.ComputeLocalToWorldTransform(Usd.TimeCode(2.0 * t)))
             assert np.max(np.abs(world[3, :3] + origin - run["position"][k, i])) < 1e-6
-            ref = Rotation.from_quat(run["quaternion"][k, i]).as_matrix()
+            ref = Rotation.from_quat(run["q"][k, i]).as_matrix()
             assert np.max(np.abs(world[:3, :3].T - ref)) < 1e-12
     assert stage.GetPrimAtPath("/World/Bodies/d1/shape").GetAttribute("radius").Get() == 1.0  # unit, scaled
     # d1 was switched off after row 3: hidden from row 4 on
@@ -125,7 +125,7 @@ def test_stage_from_recorder_file(recorded, tmp_path):
         assert len(pos) == shown.sum()
         err = np.linalg.norm(pos + origin - run["position"][k, ids[shown]], axis=1)
         assert err.max() < 1e-3, err  # 1 mm at 7e6 m from float32 offsets
-        ref = Rotation.from_quat(run["quaternion"][k, ids[shown]]).as_matrix()
+        ref = Rotation.from_quat(run["q"][k, ids[shown]]).as_matrix()
         rot = rot / scales[shown][:, :, None]  # row-vector M = S R^T: unscale the rows
         assert np.max(np.abs(np.swapaxes(rot, 1, 2) - ref)) < 1e-6
     # float32 positions taken absolutely would not keep 1 mm: the test is sensitive to the origin

@@ -23,7 +23,7 @@ def run(device, method):
 
 for method in ("dop853", "rk4"):
     a, b = run("cpu", method), run("cuda:0", method)
-    for name in ("position", "velocity", "quaternion", "omega_body", "acceleration"):
+    for name in ("position", "velocity", "q", "omega", "acceleration"):
         x, y = getattr(a, name), getattr(b, name)
         rel = np.max(np.abs(x - y)) / np.max(np.abs(x))
         print(f"{method:>7} {name:>13}: max |cpu - cuda| / max |cpu| = {rel:.2e}", flush=True)
