@@ -7,6 +7,7 @@ so appending N objects one by one costs O(N) copies in total).
 
 import numpy as np
 
+from ._deprecated import alias_attr, renamed_kwargs, warn_renamed
 from .device import init_warp
 from .validation import as_float_array, unit_quaternions
 
@@ -15,35 +16,49 @@ _FIELDS = {
     "obj_r": ("vec3d", (3,), 0.0, "Position in the simulation frame [m], shape (obj_capacity,), vec3d."),
     "obj_v": ("vec3d", (3,), 0.0, "Velocity in the simulation frame [m/s], shape (obj_capacity,), vec3d."),
     "obj_q": ("quatd", (4,), (0.0, 0.0, 0.0, 1.0), "Attitude body -> simulation frame (x, y, z, w), quatd."),
-    "obj_w": ("vec3d", (3,), 0.0, "Angular velocity w.r.t. inertial space, body axes [rad/s], vec3d."),
+    "obj_omega": ("vec3d", (3,), 0.0, "Angular velocity w.r.t. inertial space, body axes [rad/s], vec3d."),
     "obj_mass": ("float64", (), 1.0, "Mass [kg], float64."),
     "obj_inertia": ("vec3d", (3,), 1.0, "Principal inertias, body axes [kg m^2], vec3d."),
     "obj_shape_id": ("int32", (), 0, "Shape id (avid_warp.shapes SHAPE_*), int32."),
     "obj_shape_params": ("vec3d", (3,), 0.0, "Shape parameters [m] (see avid_warp.shapes), vec3d."),
-    "obj_radius": ("float64", (), 0.0, "Bounding radius about the centre of mass [m], float64."),
+    "obj_bounding_radius": ("float64", (), 0.0, "Bounding radius about the centre of mass [m], float64."),
     "obj_active": ("int32", (), 0, "1 while the object is propagated, 0 for free or removed slots, int32."),
     "obj_group": ("int32", (), -1, "Birth group (fragments of one event; -1: none), int32."),
-    "obj_nocollide_until": ("float64", (), -np.inf,
-                            "Members of one birth group ignore each other's collisions until this time [s]."),
+    "obj_no_collide_until": ("float64", (), -np.inf,
+                             "Members of one birth group ignore each other's collisions until this time [s]."),
     "obj_h": ("float64", (), 0.0, "Adaptive integrator's next step size [s] (0 = not started), float64."),
     "obj_status": ("int32", (), 0, "Integrator status of the last interval (kernels.ids STATUS_*)."),
     "obj_steps_accepted": ("int32", (), 0, "Accepted integrator steps in the last interval, int32."),
     "obj_steps_rejected": ("int32", (), 0, "Rejected integrator steps in the last interval, int32."),
 }
 
-STATE_FIELDS = ("obj_r", "obj_v", "obj_q", "obj_w")
+STATE_FIELDS = ("obj_r", "obj_v", "obj_q", "obj_omega")
 """The integrated state (what a step advances)."""
 
 FIELD_GROUPS = {
-    "model": ("obj_mass", "obj_inertia", "obj_shape_id", "obj_shape_params", "obj_radius", "obj_user"),
+    "model": ("obj_mass", "obj_inertia", "obj_shape_id", "obj_shape_params", "obj_bounding_radius", "obj_user"),
     "state": STATE_FIELDS + ("obj_active",),
     "scratch": ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected"),
-    "collision": ("obj_group", "obj_nocollide_until"),
+    "collision": ("obj_group", "obj_no_collide_until"),
 }
 """The four kinds of per-object arrays, as Newton separates Model and State: the model (what a body
 is), the state (where it is and whether it is live), the integrator's scratch (step size, status,
 counters) and the collision bookkeeping (birth groups and their no-collide windows). Every field of
 ``_FIELDS`` (and ``obj_user``) is in exactly one group."""
+
+RENAMED_FIELDS = {"obj_w": "obj_omega", "obj_radius": "obj_bounding_radius",
+                  "obj_nocollide_until": "obj_no_collide_until"}
+"""Old device-array names (one release): attribute access and string field lookups warn and map."""
+
+
+def field_name(field, stacklevel=4):
+    """``field`` with an old name (``RENAMED_FIELDS``) mapped to its new one, with a warning."""
+    new = RENAMED_FIELDS.get(field)
+    if new is None:
+        return field
+    warn_renamed(f"Population field {field!r}", repr(new), stacklevel=stacklevel)
+    return new
+
 
 _USER_DOC = "Per-object parameters of user force terms, shape (obj_capacity, n_user), float64."
 
@@ -226,15 +241,17 @@ class Population:
             self._allocate(new)
 
     # -- appending -------------------------------------------------------------------------------
-    def append(self, *, r, v, q, w, mass, inertia, shape_id, shape_params, radius, user=None, name="obj",
-               group=-1, nocollide_until=-np.inf):
+    @renamed_kwargs(w="omega", radius="bounding_radius", nocollide_until="no_collide_until")
+    def append(self, *, r, v, q, omega, mass, inertia, shape_id, shape_params, bounding_radius, user=None,
+               name="obj", group=-1, no_collide_until=-np.inf):
         """Append N objects from arrays (bulk copies, no per-object Python loop); returns their slice.
 
-        r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; w: (N, 3) [rad/s] body
-        axes; mass: (N,) [kg]; inertia: (N, 3) [kg m^2]; shape_id: (N,); shape_params: (N, 3) [m];
-        radius: (N,) [m]; user: (N, n_user) or None; name: the name (N == 1) or a prefix (N > 1);
-        group: birth group id (fragments of one event); nocollide_until: time [s] before which members of
-        one group do not collide with each other (fragments born together overlap at birth).
+        r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; omega: (N, 3) [rad/s]
+        body axes; mass: (N,) [kg]; inertia: (N, 3) [kg m^2]; shape_id: (N,); shape_params: (N, 3) [m];
+        bounding_radius: (N,) [m]; user: (N, n_user) or None; name: the name (N == 1) or a prefix
+        (N > 1); group: birth group id (fragments of one event); no_collide_until: time [s] before which
+        members of one group do not collide with each other (fragments born together overlap at birth).
+        (``w=``, ``radius=``, ``nocollide_until=`` are the deprecated spellings.)
         """
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
@@ -242,15 +259,15 @@ class Population:
             "obj_r": r,
             "obj_v": as_float_array(v, "v", shape=(n, 3)),
             "obj_q": unit_quaternions(np.broadcast_to(q, (n, 4)), "q"),
-            "obj_w": as_float_array(np.broadcast_to(w, (n, 3)), "omega"),
+            "obj_omega": as_float_array(np.broadcast_to(omega, (n, 3)), "omega"),
             "obj_mass": as_float_array(np.broadcast_to(mass, (n,)), "mass"),
             "obj_inertia": as_float_array(np.broadcast_to(inertia, (n, 3)), "inertia"),
             "obj_shape_id": np.broadcast_to(np.asarray(shape_id, dtype=np.int32), (n,)),
             "obj_shape_params": as_float_array(np.broadcast_to(shape_params, (n, 3)), "shape_params"),
-            "obj_radius": as_float_array(np.broadcast_to(radius, (n,)), "radius"),
+            "obj_bounding_radius": as_float_array(np.broadcast_to(bounding_radius, (n,)), "bounding_radius"),
             "obj_active": np.ones(n, dtype=np.int32),
             "obj_group": np.broadcast_to(np.asarray(group, dtype=np.int32), (n,)),
-            "obj_nocollide_until": np.broadcast_to(np.asarray(nocollide_until, dtype=np.float64), (n,)),
+            "obj_no_collide_until": np.broadcast_to(np.asarray(no_collide_until, dtype=np.float64), (n,)),
         }
         if np.any(columns["obj_mass"] <= 0.0):
             bad = columns["obj_mass"][columns["obj_mass"] <= 0.0][0]
@@ -331,35 +348,44 @@ class Population:
 
     def numpy(self, field):
         """Host copy of ``field`` for the live objects [0, obj_count)."""
-        arr = getattr(self, field)
+        arr = getattr(self, field_name(field))
         # copy: on the CPU device .numpy() is a view of the live device buffer
         return np.array(arr.numpy()[: self.obj_count], copy=True)
 
-    def update_rows(self, field, rows, values):
-        """Overwrite ``field`` at object indices ``rows`` (host arrays) with ``values``, on the device."""
+    @renamed_kwargs(rows="ids")
+    def update_rows(self, field, ids, values):
+        """Overwrite ``field`` at object indices ``ids`` (host arrays) with ``values``, on the device."""
         wp = self.wp
         from .kernels.population import scatter_rows
 
-        rows = np.asarray(rows, dtype=np.int32).ravel()
-        if rows.size == 0:
+        field = field_name(field, stacklevel=5)  # called through renamed_kwargs
+        ids = np.asarray(ids, dtype=np.int32).ravel()
+        if ids.size == 0:
             return
-        if rows.min() < 0 or rows.max() >= self.obj_count:
-            raise IndexError(f"rows must be object indices in [0, {self.obj_count}), got {rows.min()}..{rows.max()}")
+        if ids.min() < 0 or ids.max() >= self.obj_count:
+            raise IndexError(f"ids must be object indices in [0, {self.obj_count}), got {ids.min()}..{ids.max()}")
         dtype_name = _FIELDS[field][0]
         vals = wp.array(np.ascontiguousarray(np.asarray(values, dtype=np.int32 if dtype_name == "int32" else np.float64)
-                                             .reshape((rows.size,) + _FIELDS[field][1])),
+                                             .reshape((ids.size,) + _FIELDS[field][1])),
                         dtype=getattr(wp, dtype_name), device=self.device)
-        wp.launch(scatter_rows, dim=rows.size, inputs=[wp.array(rows, dtype=wp.int32, device=self.device), vals,
-                                                        getattr(self, field)], device=self.device)
+        wp.launch(scatter_rows, dim=ids.size, inputs=[wp.array(ids, dtype=wp.int32, device=self.device), vals,
+                                                       getattr(self, field)], device=self.device)
 
-    def deactivate(self, rows):
+    @renamed_kwargs(rows="ids")
+    def deactivate(self, ids):
         """Flag objects as removed: no longer propagated; their slot (and id) is never reused."""
-        rows = np.asarray(rows, dtype=np.int32).ravel()
-        self.update_rows("obj_active", rows, np.zeros(rows.size, dtype=np.int32))
+        ids = np.asarray(ids, dtype=np.int32).ravel()
+        self.update_rows("obj_active", ids, np.zeros(ids.size, dtype=np.int32))
 
     def set_numpy(self, field, values):
         """Overwrite ``field`` for the live objects from a host array."""
         wp = self.wp
+        field = field_name(field)
         dtype_name = _FIELDS[field][0] if field in _FIELDS else "float64"
         src = wp.array(np.ascontiguousarray(values), dtype=getattr(wp, dtype_name), device=self.device)
         wp.copy(getattr(self, field), src, count=self.obj_count)
+
+    # -- old names (one release) -----------------------------------------------------------------
+    obj_w = alias_attr("obj_omega")
+    obj_radius = alias_attr("obj_bounding_radius")
+    obj_nocollide_until = alias_attr("obj_no_collide_until")

@@ -242,16 +242,16 @@ class Simulation:
                                  suborbital=bool(suborbital), names=lambda i: label if n == 1 else f"{label}_{i}")
         if isinstance(bodies, Body):
             model = {"mass": bodies.mass, "inertia": bodies.inertia, "shape_id": bodies.shape_id,
-                     "shape_params": bodies.shape_params, "radius": bodies.bounding_radius}
+                     "shape_params": bodies.shape_params, "bounding_radius": bodies.bounding_radius}
             label = name or bodies.name
         else:
             arrays = bodies_to_arrays(bodies)
             model = {"mass": arrays["mass"], "inertia": arrays["inertia"], "shape_id": arrays["shape_id"],
-                     "shape_params": arrays["shape_params"], "radius": arrays["bounding_radius"]}
+                     "shape_params": arrays["shape_params"], "bounding_radius": arrays["bounding_radius"]}
             label = name or "obj"
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
-        return self.population.append(r=r, v=v_checked, q=q, w=omega, user=user, name=label, **model)
+        return self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model)
 
     # -- device parameters and launches ----------------------------------------------------------
     def _dyn_params(self, split=False):
@@ -408,7 +408,7 @@ class Simulation:
         self._launch(rates, [self._dyn_params(), float(self.t)],
                      [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self._state_arrays() + [acc, w_dot])
         q = pop.numpy("obj_q")
-        w = pop.numpy("obj_w")
+        w = pop.numpy("obj_omega")
         euler = att.euler321_from_quat(q)
         w_rel = w
         if self.frame == "ECF":
@@ -458,7 +458,7 @@ class Simulation:
         q (N, 4) body -> frame, omega (N, 3) [rad/s] body axes, active (N,)."""
         pop = self.population
         return {"t": self.t, "r": pop.numpy("obj_r"), "v": pop.numpy("obj_v"), "q": pop.numpy("obj_q"),
-                "omega": pop.numpy("obj_w"), "active": pop.numpy("obj_active").astype(bool)}
+                "omega": pop.numpy("obj_omega"), "active": pop.numpy("obj_active").astype(bool)}
 
     # -- the run loop ----------------------------------------------------------------------------
     def run(self, duration, *, dt=None, integrator="dop853", rtol=None, atol=None, record_every=None,
@@ -546,7 +546,7 @@ class Simulation:
         pop = self.population
         if not self.attitude or pop.obj_count == 0:
             return
-        rate = np.linalg.norm(pop.numpy("obj_w"), axis=1) * (pop.numpy("obj_active") != 0)
+        rate = np.linalg.norm(pop.numpy("obj_omega"), axis=1) * (pop.numpy("obj_active") != 0)
         worst = int(np.argmax(rate))
         if rate[worst] * dt > RK4_MAX_TURN:
             raise ValueError(f"RK4 dt = {dt:g} s turns {pop.name(worst)!r} ({rate[worst]:.3g} rad/s) by "

@@ -14,13 +14,13 @@ def test_bulk_append_and_capacity_growth_keep_every_value(device):
     blocks = []
     for n in (3, 1, 9, 40):
         block = {"r": rng.normal(size=(n, 3)) * 7e6, "v": rng.normal(size=(n, 3)) * 7e3,
-                 "q": np.tile([0.0, 0.0, np.sin(0.2), np.cos(0.2)], (n, 1)), "w": rng.normal(size=(n, 3)),
+                 "q": np.tile([0.0, 0.0, np.sin(0.2), np.cos(0.2)], (n, 1)), "omega": rng.normal(size=(n, 3)),
                  "mass": rng.uniform(1, 10, n), "inertia": rng.uniform(1, 2, (n, 3)), "shape_id": 4,
-                 "shape_params": np.ones((n, 3)), "radius": np.full(n, 0.9), "user": rng.normal(size=(n, 2))}
+                 "shape_params": np.ones((n, 3)), "bounding_radius": np.full(n, 0.9), "user": rng.normal(size=(n, 2))}
         blocks.append(block)
         pop.append(name=f"b{n}", **block)
     assert pop.obj_count == 53 and pop.obj_capacity == 64
-    for field, key in (("obj_r", "r"), ("obj_v", "v"), ("obj_w", "w"), ("obj_mass", "mass"), ("obj_user", "user")):
+    for field, key in (("obj_r", "r"), ("obj_v", "v"), ("obj_omega", "omega"), ("obj_mass", "mass"), ("obj_user", "user")):
         expected = np.concatenate([b[key] for b in blocks])
         assert np.array_equal(pop.numpy(field), expected), field
     assert np.all(pop.numpy("obj_active") == 1)
@@ -41,7 +41,7 @@ def test_add_many_from_arrays_matches_single_adds(device):
     state = sim.state()
     assert np.array_equal(state["r"], r) and np.array_equal(state["v"], v)
     assert np.allclose(sim.population.numpy("obj_inertia"), body.inertia)
-    assert np.allclose(sim.population.numpy("obj_radius"), body.bounding_radius)
+    assert np.allclose(sim.population.numpy("obj_bounding_radius"), body.bounding_radius)
     assert sim.population.obj_capacity >= n
 
 
@@ -85,7 +85,7 @@ def test_update_rows_and_deactivate_touch_only_the_named_objects(device):
     assert np.array_equal(pop.numpy("obj_r")[1], r[1])  # and kept where it was on the device, not propagated
     assert not traj.active[-1, 1] and traj.active[-1, 0]
     assert not np.array_equal(traj.position[-1, 0], r[0])
-    with pytest.raises(IndexError, match="rows"):
+    with pytest.raises(IndexError, match="ids"):
         pop.update_rows("obj_mass", [3], [1.0])
 
 

@@ -124,9 +124,9 @@ def test_coupled_spin_up_after_long_steps_is_rejected_not_accepted():
     pop = sim.population
     assert pop.obj_h.numpy()[0] > 30.0  # a step sized for the orbit
     q0 = pop.obj_q.numpy()[0].copy()
-    w = pop.obj_w.numpy()
+    w = pop.obj_omega.numpy()
     w[0] = [3.0, 1.0, 0.5]
-    pop.obj_w.assign(w)
+    pop.obj_omega.assign(w)
     traj = sim.run(60.0)
     assert pop.obj_steps_rejected.numpy()[0] >= 3  # the long step and its first cuts
     q_ref, w_ref = tf.propagate(q0, [3.0, 1.0, 0.5], INERTIA, 60.0)
