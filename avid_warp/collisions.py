@@ -290,7 +290,7 @@ class Screener:
             self._buffers["stat_blocks"] = blocks
         stats = self._buffer("stats", n_stats, wp.float64)
         wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
-                  inputs=[centre, hull, radial, radius, n, total, block, blocks], device=self.device)
+                  inputs=[radius, centre, hull, radial, n, total, block, blocks], device=self.device)
         wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
         s = stats.numpy()[:n_stats]
         active = max(s[ids.STAT_ACTIVE], 1.0)

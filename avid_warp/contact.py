@@ -382,9 +382,10 @@ def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, 
         wp.full(n, np.nan, dtype=wp.float64, device=dev) for _ in range(3)]
     if n:
         wp.launch(ki.resolve_sequential_kernel, dim=1, device=dev, inputs=[
-            f64(mass), vec(inertia), vec(r), wp.array(q, dtype=wp.quatd, device=dev), v_dev, w_dev,
+            f64(mass), vec(inertia), vec(r), wp.array(q, dtype=wp.quatd, device=dev),
             wp.array(pa[order], dtype=wp.int32, device=dev), wp.array(pb[order], dtype=wp.int32, device=dev),
-            vec(point[order]), vec(normal[order]), f64(loss), f64(np.full(n, model.tangential_share)), *out,
+            vec(point[order]), vec(normal[order]), f64(loss), f64(np.full(n, model.tangential_share)),
+            v_dev, w_dev, *out,
         ])
     imp, vn0, vn1, lost = (a.numpy() for a in out)
     return v_dev.numpy(), w_dev.numpy(), CollisionResults(order, imp, vn0, vn1, lost, loss)

@@ -113,9 +113,9 @@ def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     if ids is not None:
         mark[:] = 0
         mark[np.asarray(ids, dtype=np.int64)] = 1
-    common = [wp.array(level, dtype=wp.int32, device=dev), population.obj_radius, population.obj_active,
-              population.obj_group, population.obj_nocollide_until, wp.array(mark, dtype=wp.int32, device=dev),
-              points]
+    common = [wp.array(level, dtype=wp.int32, device=dev), population.obj_radius, population.obj_group,
+              population.obj_nocollide_until, population.obj_active, points,
+              wp.array(mark, dtype=wp.int32, device=dev)]
     grids = [_level_grid(wp, dev, r - lo, radius, np.flatnonzero(level == k), margin) + (k,)
              for k in np.unique(level[live])]
     while True:

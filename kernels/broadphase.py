@@ -286,27 +286,27 @@ def swept_spheres(
     # params
     n: int,
     # out
-    sphere_centre: wp.array(dtype=wp.vec3d),
-    sphere_hull: wp.array(dtype=wp.float64),
-    radial: wp.array(dtype=wp.vec2d),
+    sphere_centre_out: wp.array(dtype=wp.vec3d),
+    sphere_hull_out: wp.array(dtype=wp.float64),
+    radial_out: wp.array(dtype=wp.vec2d),
 ):
     """Per (interval j, object i) -> point j n + i: centre [m] and control-point radius [m] of the swept
     path (radius -1 marks an inactive object), and its radial range [m]."""
     j, i = wp.tid()
     p = j * n + i
     if active[i] == 0:
-        sphere_centre[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-        sphere_hull[p] = wp.float64(-1.0)
-        radial[p] = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
+        sphere_centre_out[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+        sphere_hull_out[p] = wp.float64(-1.0)
+        radial_out[p] = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
         return
     h = times[j + 1] - times[j]
     cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
                         dense_a[i, j + 1], h)
     sph = control_points_sphere(cp)
     centre = wp.vec3d(sph[0], sph[1], sph[2])
-    sphere_centre[p] = centre
-    sphere_hull[p] = sph[3]
-    radial[p] = radial_range(cp, centre)
+    sphere_centre_out[p] = centre
+    sphere_hull_out[p] = sph[3]
+    radial_out[p] = radial_range(cp, centre)
 
 
 STAT_COUNT = ids.STAT_COUNT
@@ -326,17 +326,18 @@ STAT_LOG_WIDTH_SUM = wp.constant(ids.STAT_LOG_WIDTH_SUM)
 
 @wp.kernel
 def sphere_stats_blocks(
+    # model
+    radius: wp.array(dtype=wp.float64),
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
     radial: wp.array(dtype=wp.vec2d),
-    radius: wp.array(dtype=wp.float64),
     # params
     n: int,
     total: int,
     block: int,
     # out
-    stats: wp.array2d(dtype=wp.float64),
+    stats_out: wp.array2d(dtype=wp.float64),
 ):
     """Per block of points: the ``STAT_COUNT`` statistics (folded by ``sphere_stats_reduce``)."""
     b = wp.tid()
@@ -368,39 +369,46 @@ def sphere_stats_blocks(
             rad_hi = wp.max(rad_hi, rr[1])
             width_sum += wp.log(rr[1] - rr[0] + wp.float64(1.0e-3))
     for c in range(3):
-        stats[b, STAT_LO + c] = lo[c]
-        stats[b, STAT_HI + c] = hi[c]
-    stats[b, STAT_REACH_SUM] = s_sum
-    stats[b, STAT_HULL_MAX] = h_max
-    stats[b, STAT_RADIUS_MAX] = r_max
-    stats[b, STAT_ACTIVE] = cnt
-    stats[b, STAT_RADIAL_MIN] = rad_lo
-    stats[b, STAT_RADIAL_MAX] = rad_hi
-    stats[b, STAT_LOG_WIDTH_SUM] = width_sum
+        stats_out[b, STAT_LO + c] = lo[c]
+        stats_out[b, STAT_HI + c] = hi[c]
+    stats_out[b, STAT_REACH_SUM] = s_sum
+    stats_out[b, STAT_HULL_MAX] = h_max
+    stats_out[b, STAT_RADIUS_MAX] = r_max
+    stats_out[b, STAT_ACTIVE] = cnt
+    stats_out[b, STAT_RADIAL_MIN] = rad_lo
+    stats_out[b, STAT_RADIAL_MAX] = rad_hi
+    stats_out[b, STAT_LOG_WIDTH_SUM] = width_sum
 
 
 @wp.kernel
-def sphere_stats_reduce(blocks: wp.array2d(dtype=wp.float64), n_blocks: int, stats: wp.array(dtype=wp.float64)):
+def sphere_stats_reduce(
+    # state in
+    blocks: wp.array2d(dtype=wp.float64),
+    # params
+    n_blocks: int,
+    # out
+    stats_out: wp.array(dtype=wp.float64),
+):
     """One thread: fold the block statistics in a fixed order (bit-reproducible on every device)."""
     big = wp.float64(1.0e300)
     for c in range(STAT_COUNT):
-        stats[c] = wp.float64(0.0)
+        stats_out[c] = wp.float64(0.0)
     for c in range(3):
-        stats[STAT_LO + c] = big
-        stats[STAT_HI + c] = -big
-    stats[STAT_RADIAL_MIN] = big
-    stats[STAT_RADIAL_MAX] = -big
+        stats_out[STAT_LO + c] = big
+        stats_out[STAT_HI + c] = -big
+    stats_out[STAT_RADIAL_MIN] = big
+    stats_out[STAT_RADIAL_MAX] = -big
     for b in range(n_blocks):
         for c in range(3):
-            stats[STAT_LO + c] = wp.min(stats[STAT_LO + c], blocks[b, STAT_LO + c])
-            stats[STAT_HI + c] = wp.max(stats[STAT_HI + c], blocks[b, STAT_HI + c])
-        stats[STAT_REACH_SUM] = stats[STAT_REACH_SUM] + blocks[b, STAT_REACH_SUM]
-        stats[STAT_HULL_MAX] = wp.max(stats[STAT_HULL_MAX], blocks[b, STAT_HULL_MAX])
-        stats[STAT_RADIUS_MAX] = wp.max(stats[STAT_RADIUS_MAX], blocks[b, STAT_RADIUS_MAX])
-        stats[STAT_ACTIVE] = stats[STAT_ACTIVE] + blocks[b, STAT_ACTIVE]
-        stats[STAT_RADIAL_MIN] = wp.min(stats[STAT_RADIAL_MIN], blocks[b, STAT_RADIAL_MIN])
-        stats[STAT_RADIAL_MAX] = wp.max(stats[STAT_RADIAL_MAX], blocks[b, STAT_RADIAL_MAX])
-        stats[STAT_LOG_WIDTH_SUM] = stats[STAT_LOG_WIDTH_SUM] + blocks[b, STAT_LOG_WIDTH_SUM]
+            stats_out[STAT_LO + c] = wp.min(stats_out[STAT_LO + c], blocks[b, STAT_LO + c])
+            stats_out[STAT_HI + c] = wp.max(stats_out[STAT_HI + c], blocks[b, STAT_HI + c])
+        stats_out[STAT_REACH_SUM] = stats_out[STAT_REACH_SUM] + blocks[b, STAT_REACH_SUM]
+        stats_out[STAT_HULL_MAX] = wp.max(stats_out[STAT_HULL_MAX], blocks[b, STAT_HULL_MAX])
+        stats_out[STAT_RADIUS_MAX] = wp.max(stats_out[STAT_RADIUS_MAX], blocks[b, STAT_RADIUS_MAX])
+        stats_out[STAT_ACTIVE] = stats_out[STAT_ACTIVE] + blocks[b, STAT_ACTIVE]
+        stats_out[STAT_RADIAL_MIN] = wp.min(stats_out[STAT_RADIAL_MIN], blocks[b, STAT_RADIAL_MIN])
+        stats_out[STAT_RADIAL_MAX] = wp.max(stats_out[STAT_RADIAL_MAX], blocks[b, STAT_RADIAL_MAX])
+        stats_out[STAT_LOG_WIDTH_SUM] = stats_out[STAT_LOG_WIDTH_SUM] + blocks[b, STAT_LOG_WIDTH_SUM]
 
 
 @wp.struct
@@ -436,12 +444,12 @@ def grid_inputs(
     dim_x: wp.int64,
     dim_y: wp.int64,
     dim_z: wp.int64,
-    # out
-    points: wp.array(dtype=wp.vec3d),
-    groups: wp.array(dtype=wp.int32),
-    order_keys: wp.array(dtype=wp.int64),
-    order: wp.array(dtype=wp.int32),
-    wide_count: wp.array(dtype=wp.int32),
+    # out (wide_count_out: atomic counters the host zeroes)
+    points_out: wp.array(dtype=wp.vec3d),
+    groups_out: wp.array(dtype=wp.int32),
+    order_keys_out: wp.array(dtype=wp.int64),
+    order_out: wp.array(dtype=wp.int32),
+    wide_count_out: wp.array(dtype=wp.int32),
 ):
     """Everything the hash grid and its queries need, in one pass over the points:
     * the sphere centre relative to the local origin [m] (the grid's int32 cell index stays in range
@@ -452,7 +460,7 @@ def grid_inputs(
     * per interval, the number of points in the wide bin (queries skip an empty one)."""
     p = wp.tid()
     rel = sphere_centre[p] - origin
-    points[p] = rel
+    points_out[p] = rel
     g = int(-1)
     if sphere_hull[p] >= wp.float64(0.0):
         rr = radial[p]
@@ -460,28 +468,28 @@ def grid_inputs(
         if rr[1] - rr[0] <= bins.width:
             k = radial_bin(bins, rr[0])
         else:
-            wp.atomic_add(wide_count, p / n, 1)
+            wp.atomic_add(wide_count_out, p / n, 1)
         g = (p / n) * (bins.count + 1) + k
-    groups[p] = g
+    groups_out[p] = g
     c = rel / cell  # cell coordinates clamped as floats, then converted (no int64 overflow)
     cx = wp.int64(wp.clamp(wp.floor(c[0]), wp.float64(0.0), wp.float64(dim_x - wp.int64(1))))
     cy = wp.int64(wp.clamp(wp.floor(c[1]), wp.float64(0.0), wp.float64(dim_y - wp.int64(1))))
     cz = wp.int64(wp.clamp(wp.floor(c[2]), wp.float64(0.0), wp.float64(dim_z - wp.int64(1))))
-    order_keys[p] = (wp.int64(g) * dim_z + cz) * (dim_x * dim_y) + cy * dim_x + cx
-    order[p] = p
+    order_keys_out[p] = (wp.int64(g) * dim_z + cz) * (dim_x * dim_y) + cy * dim_x + cx
+    order_out[p] = p
 
 
 @wp.func
-def append_candidate(ia: int, ib: int, j: int, capacity: int, cand_count: wp.array(dtype=wp.int32),
-                     cand_a: wp.array(dtype=wp.int32), cand_b: wp.array(dtype=wp.int32),
-                     cand_j: wp.array(dtype=wp.int32)):
+def append_candidate(ia: int, ib: int, j: int, capacity: int, cand_count_out: wp.array(dtype=wp.int32),
+                     cand_a_out: wp.array(dtype=wp.int32), cand_b_out: wp.array(dtype=wp.int32),
+                     cand_j_out: wp.array(dtype=wp.int32)):
     """Take a slot with an atomic counter and write pair (ia, ib, interval j) only below capacity; the
     host sees count > capacity, grows the buffers and runs the step again (nothing is dropped)."""
-    slot = wp.atomic_add(cand_count, 0, 1)
+    slot = wp.atomic_add(cand_count_out, 0, 1)
     if slot < capacity:
-        cand_a[slot] = ia
-        cand_b[slot] = ib
-        cand_j[slot] = j
+        cand_a_out[slot] = ia
+        cand_b_out[slot] = ib
+        cand_j_out[slot] = j
 
 
 @wp.func
@@ -525,12 +533,12 @@ def query_pairs(
     threshold: wp.float64,
     mode: int,
     capacity: int,
-    # out
-    cand_count: wp.array(dtype=wp.int32),
-    cand_visits: wp.array(dtype=wp.int64),
-    cand_a: wp.array(dtype=wp.int32),
-    cand_b: wp.array(dtype=wp.int32),
-    cand_j: wp.array(dtype=wp.int32),
+    # out (cand_count_out and cand_visits_out: atomic counters the host zeroes)
+    cand_count_out: wp.array(dtype=wp.int32),
+    cand_visits_out: wp.array(dtype=wp.int64),
+    cand_a_out: wp.array(dtype=wp.int32),
+    cand_b_out: wp.array(dtype=wp.int32),
+    cand_j_out: wp.array(dtype=wp.int32),
 ):
     """Candidate pairs (a < b, interval j) whose swept spheres overlap and whose radial ranges are
     within reach: grid queries in every radial bin a partner can start in, and in the wide bin.
@@ -568,8 +576,8 @@ def query_pairs(
                 ib = pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull,
                                        radial, margin, threshold, mode)
                 if ib >= 0:
-                    append_candidate(ia, ib, j, capacity, cand_count, cand_a, cand_b, cand_j)
-    wp.atomic_add(cand_visits, 0, visits)
+                    append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_j_out)
+    wp.atomic_add(cand_visits_out, 0, visits)
 
 
 @wp.kernel
@@ -586,11 +594,11 @@ def all_pairs(
     threshold: wp.float64,
     mode: int,
     capacity: int,
-    # out
-    cand_count: wp.array(dtype=wp.int32),
-    cand_a: wp.array(dtype=wp.int32),
-    cand_b: wp.array(dtype=wp.int32),
-    cand_j: wp.array(dtype=wp.int32),
+    # out (cand_count_out: an atomic counter the host zeroes)
+    cand_count_out: wp.array(dtype=wp.int32),
+    cand_a_out: wp.array(dtype=wp.int32),
+    cand_b_out: wp.array(dtype=wp.int32),
+    cand_j_out: wp.array(dtype=wp.int32),
 ):
     """Brute-force broad phase (reference for benchmarks): thread (j, a) tests a against every b > a."""
     j, ia = wp.tid()
@@ -605,7 +613,7 @@ def all_pairs(
         q = j * n + ib
         if pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull, radial,
                              margin, threshold, mode) >= 0:
-            append_candidate(ia, ib, j, capacity, cand_count, cand_a, cand_b, cand_j)
+            append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_j_out)
 
 
 # -- closest approach of the candidates --------------------------------------------------------------
@@ -630,19 +638,19 @@ def screen_pairs(
     samples: int,
     refine: int,
     capacity: int,
-    # out
-    ev_count: wp.array(dtype=wp.int32),
-    ev_a: wp.array(dtype=wp.int32),
-    ev_b: wp.array(dtype=wp.int32),
-    ev_j: wp.array(dtype=wp.int32),
-    ev_flags: wp.array(dtype=wp.int32),
-    ev_time: wp.array(dtype=wp.float64),
-    ev_tca: wp.array(dtype=wp.float64),
-    ev_miss: wp.array(dtype=wp.float64),
-    ev_toi: wp.array(dtype=wp.float64),
-    ev_contact: wp.array(dtype=wp.float64),
-    ev_r_rel: wp.array(dtype=wp.vec3d),
-    ev_v_rel: wp.array(dtype=wp.vec3d),
+    # out (ev_count_out: an atomic counter the host zeroes)
+    ev_count_out: wp.array(dtype=wp.int32),
+    ev_a_out: wp.array(dtype=wp.int32),
+    ev_b_out: wp.array(dtype=wp.int32),
+    ev_j_out: wp.array(dtype=wp.int32),
+    ev_flags_out: wp.array(dtype=wp.int32),
+    ev_time_out: wp.array(dtype=wp.float64),
+    ev_tca_out: wp.array(dtype=wp.float64),
+    ev_miss_out: wp.array(dtype=wp.float64),
+    ev_toi_out: wp.array(dtype=wp.float64),
+    ev_contact_out: wp.array(dtype=wp.float64),
+    ev_r_rel_out: wp.array(dtype=wp.vec3d),
+    ev_v_rel_out: wp.array(dtype=wp.vec3d),
 ):
     """Closest approach / impact of each candidate; reported ones are appended below ``capacity``."""
     c = wp.tid()
@@ -670,20 +678,20 @@ def screen_pairs(
     s_at = res.s_min
     if impact:
         s_at = res.s_hit
-    slot = wp.atomic_add(ev_count, 0, 1)
+    slot = wp.atomic_add(ev_count_out, 0, 1)
     if slot >= capacity:
         return
-    ev_a[slot] = ia
-    ev_b[slot] = ib
-    ev_j[slot] = j
-    ev_flags[slot] = res.flags
-    ev_time[slot] = t0 + s_at * h
-    ev_tca[slot] = t0 + res.s_min * h
-    ev_miss[slot] = res.d_min
+    ev_a_out[slot] = ia
+    ev_b_out[slot] = ib
+    ev_j_out[slot] = j
+    ev_flags_out[slot] = res.flags
+    ev_time_out[slot] = t0 + s_at * h
+    ev_tca_out[slot] = t0 + res.s_min * h
+    ev_miss_out[slot] = res.d_min
     toi = wp.float64(wp.nan)
     if impact:
         toi = t0 + res.s_hit * h
-    ev_toi[slot] = toi
-    ev_contact[slot] = contact
-    ev_r_rel[slot] = quintic_pos(q, s_at)
-    ev_v_rel[slot] = quintic_rate(q, s_at) / h
+    ev_toi_out[slot] = toi
+    ev_contact_out[slot] = contact
+    ev_r_rel_out[slot] = quintic_pos(q, s_at)
+    ev_v_rel_out[slot] = quintic_rate(q, s_at) / h

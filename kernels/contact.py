@@ -609,9 +609,9 @@ def narrow_phase_kernel(
     pair_a: wp.array(dtype=wp.int32),
     pair_b: wp.array(dtype=wp.int32),
     # out
-    contact_distance: wp.array(dtype=wp.float64),
-    contact_normal: wp.array(dtype=wp.vec3d),
-    contact_point: wp.array(dtype=wp.vec3d),
+    contact_distance_out: wp.array(dtype=wp.float64),
+    contact_normal_out: wp.array(dtype=wp.vec3d),
+    contact_point_out: wp.array(dtype=wp.vec3d),
 ):
     """Per candidate pair: signed distance [m], unit normal A -> B, contact point (midpoint of the
     witness points, frame of obj_r) [m]. The witnesses are point -/+ distance/2 * normal."""
@@ -624,9 +624,9 @@ def narrow_phase_kernel(
     cb = make_convex(obj_shape_id[ib], obj_shape_params[ib], obj_r[ib] - origin, obj_q[ib],
                      obj_pt_offset[ib], obj_pt_count[ib])
     c = contact_convex(ca, cb, pt_body)
-    contact_distance[k] = c.distance
-    contact_normal[k] = c.normal
-    contact_point[k] = origin + HALF * (c.point_a + c.point_b)
+    contact_distance_out[k] = c.distance
+    contact_normal_out[k] = c.normal
+    contact_point_out[k] = origin + HALF * (c.point_a + c.point_b)
 
 
 # ---------------------------------------------------------------- time of impact
@@ -662,18 +662,18 @@ def time_of_impact_kernel(
     tolerance: wp.float64,
     max_iters: int,
     # out
-    toi_time: wp.array(dtype=wp.float64),
-    toi_status: wp.array(dtype=wp.int32),
-    contact_distance: wp.array(dtype=wp.float64),
-    contact_normal: wp.array(dtype=wp.vec3d),
-    contact_point: wp.array(dtype=wp.vec3d),
+    toi_time_out: wp.array(dtype=wp.float64),
+    toi_status_out: wp.array(dtype=wp.int32),
+    contact_distance_out: wp.array(dtype=wp.float64),
+    contact_normal_out: wp.array(dtype=wp.vec3d),
+    contact_point_out: wp.array(dtype=wp.vec3d),
 ):
     """First time in [t0, t1] [s] the distance of each pair falls to ``tolerance`` [m].
 
     Motion over the interval: r(t) = r + v tau + acc tau^2 / 2 (tau = t - t0, frame of obj_r),
     attitude turning at the constant body rate obj_w [rad/s]. obj_radius bounds the distance of
-    every surface point from the centre of mass [m]. Outputs: toi_time [s] (t1 when no hit),
-    toi_status (TOI_*), and the last contact evaluated, at toi_time unless TOI_NONE (distance
+    every surface point from the centre of mass [m]. Outputs: toi_time_out [s] (t1 when no hit),
+    toi_status_out (TOI_*), and the last contact evaluated, at toi_time_out unless TOI_NONE (distance
     [m], normal A -> B, point in the frame of obj_r at that time [m]).
     """
     k = wp.tid()
@@ -709,8 +709,8 @@ def time_of_impact_kernel(
     origin = obj_r[ia] + tau * obj_v[ia] + HALF * tau * tau * obj_acc[ia]
     if status == TOI_NONE:
         t = t1
-    toi_time[k] = t
-    toi_status[k] = status
-    contact_distance[k] = c.distance
-    contact_normal[k] = c.normal
-    contact_point[k] = origin + HALF * (c.point_a + c.point_b)
+    toi_time_out[k] = t
+    toi_status_out[k] = status
+    contact_distance_out[k] = c.distance
+    contact_normal_out[k] = c.normal
+    contact_point_out[k] = origin + HALF * (c.point_a + c.point_b)

@@ -126,9 +126,6 @@ def resolve_sequential_kernel(
     # state in
     obj_r: wp.array(dtype=wp.vec3d),
     obj_q: wp.array(dtype=wp.quatd),
-    # state in/out
-    obj_v: wp.array(dtype=wp.vec3d),
-    obj_w: wp.array(dtype=wp.vec3d),
     # params (one row per collision, already in resolution order)
     pair_a: wp.array(dtype=wp.int32),
     pair_b: wp.array(dtype=wp.int32),
@@ -137,10 +134,12 @@ def resolve_sequential_kernel(
     loss_fraction: wp.array(dtype=wp.float64),
     tangential_share: wp.array(dtype=wp.float64),
     # out
-    impulse: wp.array(dtype=wp.vec3d),
-    vn_before: wp.array(dtype=wp.float64),
-    vn_after: wp.array(dtype=wp.float64),
-    energy_lost: wp.array(dtype=wp.float64),
+    obj_v: wp.array(dtype=wp.vec3d),  # in/out
+    obj_w: wp.array(dtype=wp.vec3d),  # in/out
+    impulse_out: wp.array(dtype=wp.vec3d),
+    vn_before_out: wp.array(dtype=wp.float64),
+    vn_after_out: wp.array(dtype=wp.float64),
+    energy_lost_out: wp.array(dtype=wp.float64),
 ):
     """Apply the collisions one after another (launch with dim=1): each sees the velocities left by
     the previous ones, so an object in several pairs is handled in a fixed, documented order.
@@ -167,7 +166,7 @@ def resolve_sequential_kernel(
         obj_v[ib] = obj_v[ib] + j / obj_mass[ib]
         obj_w[ia] = obj_w[ia] - wp.cw_mul(inverse_moments(obj_inertia[ia]), wp.quat_rotate_inv(qa, wp.cross(arm_a, j)))
         obj_w[ib] = obj_w[ib] + wp.cw_mul(inverse_moments(obj_inertia[ib]), wp.quat_rotate_inv(qb, wp.cross(arm_b, j)))
-        impulse[k] = j
-        vn_before[k] = res.vn_before
-        vn_after[k] = res.vn_after
-        energy_lost[k] = res.energy_lost
+        impulse_out[k] = j
+        vn_before_out[k] = res.vn_before
+        vn_after_out[k] = res.vn_after
+        energy_lost_out[k] = res.energy_lost

@@ -16,22 +16,22 @@ def overlap_pairs(
     grid_obj: wp.array(dtype=wp.int32),
     obj_level: wp.array(dtype=wp.int32),
     obj_radius: wp.array(dtype=wp.float64),
-    obj_active: wp.array(dtype=wp.int32),
     obj_group: wp.array(dtype=wp.int32),
     obj_nocollide_until: wp.array(dtype=wp.float64),
-    obj_mark: wp.array(dtype=wp.int32),
     # state in
+    obj_active: wp.array(dtype=wp.int32),
     obj_points: wp.array(dtype=wp.vec3d),
     # params
+    obj_mark: wp.array(dtype=wp.int32),
     level: int,
     level_rmax: wp.float64,
     t: wp.float64,
     margin: wp.float64,
     capacity: int,
-    # out
-    pair_count: wp.array(dtype=wp.int32),
-    pair_a: wp.array(dtype=wp.int32),
-    pair_b: wp.array(dtype=wp.int32),
+    # out (pair_count_out: an atomic counter the host zeroes)
+    pair_count_out: wp.array(dtype=wp.int32),
+    pair_a_out: wp.array(dtype=wp.int32),
+    pair_b_out: wp.array(dtype=wp.int32),
 ):
     """Pairs (a < b) of active objects, at least one marked, whose bounding spheres plus ``margin`` [m]
     overlap at time ``t`` [s], with the larger one in size ``level``: the grid holds that level's
@@ -63,10 +63,10 @@ def overlap_pairs(
         contact = (ri + obj_radius[j] + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
         if wp.length(obj_points[j] - pi) > contact:
             continue
-        slot = wp.atomic_add(pair_count, 0, 1)
+        slot = wp.atomic_add(pair_count_out, 0, 1)
         if slot < capacity:
-            pair_a[slot] = wp.min(i, j)
-            pair_b[slot] = wp.max(i, j)
+            pair_a_out[slot] = wp.min(i, j)
+            pair_b_out[slot] = wp.max(i, j)
 
 
 # -- fragment placement on rays (serves ``breakup._place``) -------------------------------------------
@@ -114,12 +114,12 @@ def place_on_rays(
     mask: wp.int64,
     k_begin: int,
     k_end: int,
-    # state in/out (kept between launches)
-    level_count: wp.array(dtype=wp.int32),
-    head: wp.array(dtype=wp.int32),
-    next_in_cell: wp.array(dtype=wp.int32),
-    pos: wp.array(dtype=wp.vec3d),
-    work: wp.array(dtype=wp.int64),
+    # out (read and written, kept between launches)
+    level_count: wp.array(dtype=wp.int32),  # in/out
+    head: wp.array(dtype=wp.int32),  # in/out
+    next_in_cell: wp.array(dtype=wp.int32),  # in/out
+    pos: wp.array(dtype=wp.vec3d),  # in/out
+    work: wp.array(dtype=wp.int64),  # in/out
 ):
     """Sequential (launch with dim=1) placement of spheres k_begin..k_end-1: sphere k goes to the first
     rho >= rho0[k] along its unit ray dirs[k] from the origin where it overlaps no sphere placed before.
