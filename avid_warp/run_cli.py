@@ -36,6 +36,7 @@ import argparse
 import os
 import sys
 import time
+import warnings
 
 from .output_files import same_file
 
@@ -157,7 +158,7 @@ def _prepare(args):
     from .scenario import load_scenario
     from .usd import UsdSink
 
-    scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()), device=args.device)
+    scenario = _load_showing_renamed_keys(load_scenario, args)
     out = args.out or scenario.output.path
     usd = args.usd or scenario.output.usd
     _check_targets(args, out, usd)
@@ -170,6 +171,23 @@ def _prepare(args):
     if usd is not None:
         sinks.append(UsdSink(usd, overwrite=args.force))
     return scenario, device, sinks, estimate
+
+
+def _load_showing_renamed_keys(load_scenario, args):
+    """``load_scenario`` of the command's file; each deprecated key it uses (``ScenarioKeyDeprecationWarning``:
+    the file, the dotted key and the new spelling) is printed on stderr, which a DeprecationWarning is
+    not by default. Other warnings go on as they came."""
+    from .scenario import ScenarioKeyDeprecationWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ScenarioKeyDeprecationWarning)
+        scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()), device=args.device)
+    for item in caught:
+        if issubclass(item.category, ScenarioKeyDeprecationWarning):
+            print(f"avid-warp run: warning: {item.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(item.message, item.category, item.filename, item.lineno, source=item.source)
+    return scenario
 
 
 def run_main(args):

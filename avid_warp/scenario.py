@@ -1,7 +1,7 @@
 """Scenario files: a TOML document -> a frozen, validated ``Scenario`` in SI units -> a ``Simulation``.
 
 Units: SI everywhere (m, s, kg, rad). A key that holds an angle may instead be written with a
-``_deg`` suffix (``i_deg = 51.6``, ``position_deg = [28.5, -80.6, 3.0]`` for LLA, ``omega_body_deg``):
+``_deg`` suffix (``i_deg = 51.6``, ``position_deg = [28.5, -80.6, 3.0]`` for LLA, ``omega_deg``):
 then its angular components are in degrees (rates in deg/s) and its lengths still in metres. Giving
 both forms of one key is an error. Every key is checked: unknown keys, wrong types and values out of
 range raise ``ScenarioError`` naming the file, the dotted key (``bodies[2].shape.radius``) and the
@@ -38,15 +38,17 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  the margin default was 0 m and conjunction_threshold defaulted to 1000 m
     [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
                  (default: no re-entry check); event draws are seeded from ``seed``
-    [output]     path (.h5, relative to the working directory), record_every [s], frame (any
-                 ``avid_warp.coords.SYSTEMS`` name: ``OUTPUT_SYSTEMS``; the ENU-based ones need ``site``
-                 or ``site_deg`` = [lat, lon, h], the FACE-based ones ``face = {r_ecf, q_face_to_ecf}``,
-                 as in a state), usd (.usd/.usda/.usdc), chunk_times, compression
+    [output]     path (.h5, relative to the working directory), record_every [s], system (the output
+                 coordinate system: any ``avid_warp.coords.SYSTEMS`` name, ``OUTPUT_SYSTEMS``; default:
+                 the simulation frame; the ENU-based ones need ``site`` or ``site_deg`` = [lat, lon, h],
+                 the FACE-based ones ``face = {r_ecf, q_face_to_ecf}``, as in a state), usd
+                 (.usd/.usda/.usdc), chunk_times, compression
 
     [[bodies]]   name, mass [kg], shape = {kind = "sphere", radius = 1.0} (kinds and keys in
                  ``SHAPE_KEYS``; kind = "mesh" takes file = path relative to the scenario file),
                  inertia (3 principal moments or a 3x3 tensor [kg m^2]), surface_points [[x, y, z], ...],
-                 state = {...}, quaternion = [x, y, z, w] (body -> simulation frame), omega_body [rad/s],
+                 state = {...}, q = [x, y, z, w] (body -> simulation frame), omega [rad/s] (inertial,
+                 body axes; or omega_deg [deg/s]),
                  suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry)
 
     [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
@@ -61,9 +63,15 @@ States (``state``, ``generator.parent``): ``system`` is any ``avid_warp.coords.S
 ones), or "KEPLER" with a [m], e [0, 1), i, raan, argp, nu [rad] (or ``_deg``) and optional mu
 (default: the gravity model's GM), giving an inertial (ECI) state.
 
-Population files: .npz with arrays ``position`` and ``velocity`` (N, 3) and optional ``quaternion``
-(N, 4), ``omega_body`` (N, 3); or .csv with a header naming the columns x, y, z, vx, vy, vz and
-optionally qx, qy, qz, qw, wx, wy, wz. Values in SI in the generator's ``system``.
+Population files: .npz with arrays ``position`` and ``velocity`` (N, 3) and optional ``q`` (N, 4),
+``omega`` (N, 3); or .csv with a header naming the columns x, y, z, vx, vy, vz and optionally qx, qy,
+qz, qw, wx, wy, wz. Values in SI in the generator's ``system``.
+
+Renamed keys (issue 12, one noun per quantity; the old spelling is read for one release with a
+``ScenarioKeyDeprecationWarning`` naming the file and the dotted key, and giving both is an error):
+``bodies[].quaternion`` -> ``q``, ``bodies[].omega_body(_deg)`` -> ``omega(_deg)``, ``output.frame`` ->
+``output.system`` (the top-level ``frame`` is the simulation frame and stays), and the .npz arrays
+``quaternion`` -> ``q``, ``omega_body`` -> ``omega``.
 
 Checked before any array of a population is generated: that every object fits in memory
 (``avid_warp.population.check_memory``, on the device given to ``load_scenario``, else the default
@@ -81,17 +89,17 @@ from .constants import EGM2008_GM
 from .frames import FRAMES, Earth
 from .output_files import same_file
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
-from .scenario_schema import (ScenarioError, ScenarioTypeError, _Context, _Table, _toml_text, apply_overrides,
-                              parse_override)
+from .scenario_schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table,
+                              _toml_text, apply_overrides, parse_override)
 from .scenario_sections import (_body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output,
                                 _population)
 # the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
 from .scenario_specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec,
                              OutputSpec, PopulationSpec)
 
-__all__ = ["Scenario", "ScenarioError", "BodySpec", "PopulationSpec", "IntegratorSpec", "CollisionSpec",
-           "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario", "apply_overrides", "parse_override", "SHAPE_KEYS",
-           "OUTPUT_SYSTEMS"]
+__all__ = ["Scenario", "ScenarioError", "ScenarioKeyDeprecationWarning", "BodySpec", "PopulationSpec",
+           "IntegratorSpec", "CollisionSpec", "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario",
+           "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS"]
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
@@ -151,11 +159,11 @@ class Scenario:
                          events=self.events.event_layer(self.seed), **kwargs)
         for i, spec in enumerate(self.bodies):
             with self._naming(f"bodies[{i}]", spec.body.name):
-                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.quaternion, omega=spec.omega_body,
+                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega,
                         suborbital=spec.suborbital)
         for i, pop in enumerate(self.populations):
             with self._naming(f"populations[{i}]", pop.name):
-                sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.quaternion, omega=pop.omega_body, name=pop.name,
+                sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.q, omega=pop.omega, name=pop.name,
                              suborbital=pop.suborbital)
         return sim
 
@@ -211,7 +219,7 @@ def timing_overrides(duration=None, record_every=None):
 
 
 def recorder_sinks(scenario, out, *, overwrite=False):
-    """[Recorder(out, ...)] with the scenario's output settings (``OutputSpec.recorder``: frame, chunk_times,
+    """[Recorder(out, ...)] with the scenario's output settings (``OutputSpec.recorder``: system, chunk_times,
     compression, system_options) and its text as metadata; [] for no ``out``. An existing ``out`` is
     refused unless ``overwrite``; the scenario's own file never (ValueError, even with ``overwrite``)."""
     if not out:

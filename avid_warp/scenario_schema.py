@@ -11,9 +11,11 @@ import math
 import os
 import re
 import tomllib
+import warnings
 
 import numpy as np
 
+from ._deprecated import AvidWarpDeprecationWarning
 from .constants import EGM2008_GM
 from .frames import Earth
 
@@ -30,6 +32,17 @@ class ScenarioError(ValueError):
 
 class ScenarioTypeError(ScenarioError, TypeError):
     """A scenario value of the wrong type (also a ``TypeError``)."""
+
+
+class ScenarioKeyDeprecationWarning(AvidWarpDeprecationWarning):
+    """A scenario file uses a deprecated key (or population-file array) name; the message names the file,
+    the dotted key and its new spelling. ``avid-warp run`` prints these on stderr."""
+
+
+def warn_renamed_key(source, old, new):
+    """Warn that the key ``old`` (dotted path) of the scenario ``source`` is now spelt ``new``."""
+    warnings.warn(f"{source}: {old} is deprecated; use {new} (it will be removed in the next release)",
+                  ScenarioKeyDeprecationWarning, stacklevel=3)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -57,6 +70,23 @@ class _Table:
 
     def has(self, name):
         return name in self.data
+
+    def renamed(self, old, new, *, deg=False):
+        """The key to read for ``new``: ``old``, its deprecated spelling, when only that is given (it warns,
+        naming the file and the dotted key), else ``new``. Both given: ScenarioError naming both.
+        ``deg``: the ``_deg`` forms (``old_deg`` / ``new_deg``) count as the same key."""
+        olds = (old, old + "_deg") if deg else (old,)
+        news = (new, new + "_deg") if deg else (new,)
+        have_old = [k for k in olds if k in self.data]
+        have_new = [k for k in news if k in self.data]
+        if have_old and have_new:
+            self.fail(have_old[0], f"give either {self.key(have_new[0])} or its deprecated old name "
+                                   f"{self.key(have_old[0])}, not both")
+        if not have_old:
+            return new
+        for k in have_old:
+            warn_renamed_key(self.ctx.source, self.key(k), self.key(new + k[len(old):]))
+        return old
 
     def _absent(self, name, default, what):
         """Mark ``name`` read; True when it is absent and ``default`` applies (error if required)."""

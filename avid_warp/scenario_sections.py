@@ -18,7 +18,7 @@ from .constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
 from .contact import EnergyLoss
 from .frames import Earth, earth_rotation_angle
 from .integrators import DOP853, RK4
-from .scenario_schema import _REQUIRED, _range_text, config_from_table
+from .scenario_schema import _REQUIRED, _range_text, config_from_table, warn_renamed_key
 from .scenario_specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
                              IntegratorSpec, OutputSpec, PopulationSpec)
 from .sim import Simulation
@@ -210,15 +210,15 @@ def _output(table, duration, integ, ctx, name):
     dt = getattr(integ.integrator, "dt", None)
     if dt is not None and not _multiple(every, dt):
         table.fail("record_every", f"must be a whole multiple of the RK4 step integrator.dt ({dt} s), got {every} s")
-    frame = table.string("frame", ctx.frame, choices=OUTPUT_SYSTEMS, upper=True)
-    options = _system_options(table, frame) or None  # site / face of the ENU- and FACE-based systems
+    system = table.string(table.renamed("frame", "system"), ctx.frame, choices=OUTPUT_SYSTEMS, upper=True)
+    options = _system_options(table, system) or None  # site / face of the ENU- and FACE-based systems
     usd = table.string("usd", None)
     if usd is not None and os.path.splitext(usd)[1].lower() not in _USD_EXTENSIONS:
         table.fail("usd", f"must end in one of {list(_USD_EXTENSIONS)}, got {usd!r}")
     chunk = table.integer("chunk_times", 64, lo=1)
     compression = table.string("compression", "none", choices=("none", "gzip", "lzf"))
     table.finish()
-    return OutputSpec(path, every, frame, usd, chunk, None if compression == "none" else compression, options)
+    return OutputSpec(path, every, system, usd, chunk, None if compression == "none" else compression, options)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -264,12 +264,12 @@ def _body(table):
     name = table.string("name")
     body = _make_body(table, name)
     r, v, system = _state(table.table("state"))
-    q = _quaternion(table, "quaternion", (4,))
-    w = _rates(table, "omega_body", (3,))
+    q = _quaternion(table, table.renamed("quaternion", "q"), (4,))
+    omega = _rates(table, table.renamed("omega_body", "omega", deg=True), (3,))
     suborbital = table.boolean("suborbital", False)
     table.finish()
     _surface(table, "state", r[None], v[None], suborbital, lambda i: name)
-    return BodySpec(body, r, v, q, w, system, suborbital)
+    return BodySpec(body, r, v, q, omega, system, suborbital)
 
 
 def _quaternion(table, name, shape):
@@ -407,10 +407,10 @@ def _population(table, seed, index, before):
             gen.fail("file", f"cannot convert its {system} rows to {ctx.frame}: {exc}")
     gen.finish()
     n = r.shape[0]
-    q, w = _population_attitudes(table, n, extra, np.random.default_rng(entropy + [1]))
+    q, omega = _population_attitudes(table, n, extra, np.random.default_rng(entropy + [1]))
     table.finish()
     _surface(table, "generator", r, v, suborbital, lambda i: f"{name}_{i}" if n > 1 else name)
-    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(w), suborbital)
+    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(omega), suborbital)
 
 
 def _check_memory(table, key, n_total, before):
@@ -460,11 +460,15 @@ def _shell(gen, n, entropy):
 
 
 _CSV_COLUMNS = {"position": ("x", "y", "z"), "velocity": ("vx", "vy", "vz"),
-                "quaternion": ("qx", "qy", "qz", "qw"), "omega_body": ("wx", "wy", "wz")}
+                "q": ("qx", "qy", "qz", "qw"), "omega": ("wx", "wy", "wz")}
+"""Arrays of a population file (.npz names) and their .csv columns."""
+
+_RENAMED_ARRAYS = {"quaternion": "q", "omega_body": "omega"}
+"""Deprecated .npz array names (old -> new): read with a warning."""
 
 
 def _read_population_file(gen):
-    """(r, v, {quaternion, omega_body}, system) of a .npz or .csv population file."""
+    """(r, v, {q, omega}, system) of a .npz or .csv population file."""
     from .coords import SYSTEMS
 
     path = gen.path_to_file("file")
@@ -482,6 +486,7 @@ def _read_population_file(gen):
             gen.fail("file", f"must be a .npz or .csv file, got {os.path.basename(path)!r}")
     except (OSError, ValueError, KeyError) as exc:
         gen.fail("file", f"could not be read: {exc}")
+    _rename_arrays(gen, arrays, path)
     unknown = sorted(set(arrays) - set(_CSV_COLUMNS))
     if unknown:
         gen.fail("file", f"has unknown array(s) {unknown} (accepted: {list(_CSV_COLUMNS)})")
@@ -495,8 +500,21 @@ def _read_population_file(gen):
             gen.fail("file", f"array {key!r} must have shape {want} (N >= 1), got {arr.shape}")
         if not np.all(np.isfinite(arr)):
             gen.fail("file", f"array {key!r} holds non-finite values")
-    extra = {k: arrays[k] for k in ("quaternion", "omega_body") if k in arrays}
+    extra = {k: arrays[k] for k in ("q", "omega") if k in arrays}
     return arrays["position"], arrays["velocity"], extra, system
+
+
+def _rename_arrays(gen, arrays, path):
+    """Old .npz array names (``_RENAMED_ARRAYS``) read as the new ones, with a warning naming the file;
+    both spellings of one array: ScenarioError."""
+    for old, new in _RENAMED_ARRAYS.items():
+        if old not in arrays:
+            continue
+        what = f"{gen.key('file')} ({os.path.basename(path)})"
+        if new in arrays:
+            gen.fail("file", f"has both {new!r} and its deprecated old name {old!r}: keep only {new!r}")
+        warn_renamed_key(gen.ctx.source, f"array {old!r} of {what}", f"{new!r}")
+        arrays[new] = arrays.pop(old)
 
 
 def _read_csv(path):
@@ -523,23 +541,23 @@ def _population_attitudes(table, n, extra, rng):
     """Quaternions (n, 4) and body rates (n, 3) [rad/s]: from the file, or drawn (seeded)."""
     random_q = table.boolean("random_attitude", False)
     sigma = table.angle("omega_sigma", None, lo=0.0, per="/s")
-    if "quaternion" in extra:
+    if "q" in extra:
         if random_q:
-            table.fail("random_attitude", "conflicts with the file's quaternion array")
-        q = extra["quaternion"]
+            table.fail("random_attitude", "conflicts with the file's q array")
+        q = extra["q"]
         norm = np.linalg.norm(q, axis=1, keepdims=True)
         if np.any(np.abs(norm - 1.0) > 1e-6):
-            table.fail("generator.file", "quaternion rows must be unit quaternions (x, y, z, w)")
+            table.fail("generator.file", "q rows must be unit quaternions (x, y, z, w)")
         q = q / norm
     elif random_q:
         q = rng.standard_normal((n, 4))  # isotropic in R^4: uniform rotations once normalised
         q /= np.linalg.norm(q, axis=1, keepdims=True)
     else:
         q = np.tile([0.0, 0.0, 0.0, 1.0], (n, 1))
-    if "omega_body" in extra:
+    if "omega" in extra:
         if sigma is not None:
-            table.fail("omega_sigma", "conflicts with the file's omega_body array")
-        w = extra["omega_body"]
+            table.fail("omega_sigma", "conflicts with the file's omega array")
+        omega = extra["omega"]
     else:
-        w = (0.0 if sigma is None else sigma) * rng.standard_normal((n, 3))
-    return q, w
+        omega = (0.0 if sigma is None else sigma) * rng.standard_normal((n, 3))
+    return q, omega

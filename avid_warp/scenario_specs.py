@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._deprecated import alias_attr, renamed_kwargs
 from .collision_step import Cascade
 from .collisions import CollisionConfig
 from .contact import EnergyLoss
@@ -35,38 +36,50 @@ COLLISION_INTERVAL = 10.0
 class BodySpec:
     """A named body and its initial state in the simulation frame.
 
-    body: ``avid_warp.Body``; r [m], v [m/s] (3,); quaternion (4,) body -> frame (x, y, z, w);
-    omega_body (3,) [rad/s] body axes; system: the coordinate system the state was given in;
-    suborbital: its orbit may meet the Earth (``Simulation.add(suborbital=True)``).
+    body: ``avid_warp.Body``; r [m], v [m/s] (3,); q (4,) body -> frame (x, y, z, w); omega (3,)
+    [rad/s] inertial, body axes; system: the coordinate system the state was given in; suborbital: its
+    orbit may meet the Earth (``Simulation.add(suborbital=True)``). ``quaternion`` / ``omega_body``
+    (attributes and keywords) are the deprecated old names of ``q`` / ``omega``.
     """
 
     body: object
     r: np.ndarray
     v: np.ndarray
-    quaternion: np.ndarray
-    omega_body: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
     system: str
     suborbital: bool = False
+
+    quaternion = alias_attr("q")
+    omega_body = alias_attr("omega")
 
 
 @dataclass(frozen=True, eq=False)
 class PopulationSpec:
-    """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, quaternion (N, 4)
-    body -> frame, omega_body (N, 3) [rad/s]; generator: "cloud", "shell" or "file"; suborbital: orbits
-    may meet the Earth (``Simulation.add_many(suborbital=True)``)."""
+    """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, q (N, 4) body ->
+    frame, omega (N, 3) [rad/s] body axes; generator: "cloud", "shell" or "file"; suborbital: orbits may
+    meet the Earth (``Simulation.add_many(suborbital=True)``). ``quaternion`` / ``omega_body`` are the
+    deprecated old names of ``q`` / ``omega``."""
 
     name: str
     body: object
     generator: str
     r: np.ndarray
     v: np.ndarray
-    quaternion: np.ndarray
-    omega_body: np.ndarray
+    q: np.ndarray
+    omega: np.ndarray
     suborbital: bool = False
+
+    quaternion = alias_attr("q")
+    omega_body = alias_attr("omega")
 
     @property
     def count(self):
         return self.r.shape[0]
+
+
+BodySpec.__init__ = renamed_kwargs(quaternion="q", omega_body="omega")(BodySpec.__init__)
+PopulationSpec.__init__ = renamed_kwargs(quaternion="q", omega_body="omega")(PopulationSpec.__init__)
 
 
 @dataclass(frozen=True)
@@ -141,23 +154,29 @@ class EventsSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
-    """Outputs: HDF5 ``path``, ``record_every`` [s], recorder ``frame`` (system, one of
+    """Outputs: HDF5 ``path``, ``record_every`` [s], the recorder's output coordinate ``system`` (one of
     ``OUTPUT_SYSTEMS``), optional ``usd`` path, ``chunk_times`` and ``compression`` of the recorder, and
     ``system_options`` (``site`` / ``face`` of the ENU- and FACE-based systems, for
-    ``avid_warp.coords.convert``; None: none needed)."""
+    ``avid_warp.coords.convert``; None: none needed). ``frame`` (attribute and keyword) is the deprecated
+    old name of ``system``."""
 
     path: str
     record_every: float
-    frame: str
+    system: str
     usd: str = None
     chunk_times: int = 64
     compression: str = None
     system_options: dict = None
 
+    frame = alias_attr("system")
+
     def recorder(self, path=None, *, scenario_text=None, overwrite=False):
         """An ``avid_warp.recorder.Recorder`` at ``path`` (default: this spec's) with these settings."""
         from .recorder import Recorder  # lazy: the recorder needs h5py only when a file is written
 
-        return Recorder(self.path if path is None else path, frame=self.frame, scenario_text=scenario_text,
+        return Recorder(self.path if path is None else path, system=self.system, scenario_text=scenario_text,
                         chunk_times=self.chunk_times, compression=self.compression,
                         system_options=self.system_options, overwrite=overwrite)
+
+
+OutputSpec.__init__ = renamed_kwargs(frame="system")(OutputSpec.__init__)

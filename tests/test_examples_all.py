@@ -114,7 +114,7 @@ def test_shipped_scenario_runs_through_the_cli(name, tmp_path):
     for key in ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration"):
         assert np.all(np.isfinite(data[key])), key
     # the file starts at the scenario's initial state (output frame = simulation frame here) ...
-    assert scenario.output.frame == scenario.frame
+    assert scenario.output.system == scenario.frame
     r0 = np.concatenate([[b.r for b in scenario.bodies]] + [p.r for p in scenario.populations]).reshape(-1, 3)
     np.testing.assert_allclose(data["position"][0], r0, rtol=1e-14, atol=1e-6)
     # ... and every object stays above the ground (none of these scenarios reaches it)

@@ -639,7 +639,7 @@ def test_cli_writes_a_site_system_given_in_the_scenario(tmp_path):
     paths = {}
     for system in ("ECF", "ENU"):
         paths[system] = tmp_path / f"{system}.h5"
-        extra = [f"output.frame={system}"] + ([f"output.site_deg=[{site[0]}, {site[1]}, {site[2]}]"]
+        extra = [f"output.system={system}"] + ([f"output.site_deg=[{site[0]}, {site[1]}, {site[2]}]"]
                                                if system == "ENU" else [])
         assert run_cli_main([SCENARIO, "--device", "cpu", "--out", str(paths[system]), "--no-progress",
                              *overrides(SMALL + ["duration=120"] + extra)]) == EXIT_OK

@@ -46,7 +46,7 @@ name = "sat"
 mass = 500.0
 shape = {kind = "box", lx = 1.0, ly = 2.0, lz = 3.0}
 state = {system = "KEPLER", a = 7.0e6, e = 0.01, i_deg = 51.6, raan_deg = 20.0, argp_deg = 30.0, nu_deg = 40.0}
-omega_body_deg = [1.0, 2.0, 3.0]
+omega_deg = [1.0, 2.0, 3.0]
 
 [[bodies]]
 name = "ball"
@@ -94,7 +94,7 @@ name = "panel"
 mass = 20.0
 shape = {{kind = "mesh", file = "{mesh}"}}
 state = {{system = "ECI", position = [6.9e6, 1.0e5, 0.0], velocity = [0.0, 7600.0, 10.0]}}
-quaternion = [0.0, 0.0, 0.38268343236508984, 0.9238795325112867]
+q = [0.0, 0.0, 0.38268343236508984, 0.9238795325112867]
 
 [[populations]]
 name = "from_file"
@@ -174,7 +174,7 @@ BAD = [
     ({"collisions.mode": "bounce"}, "collisions.mode", "conjunction"),
     ({"bodies[1].name": "sat"}, "bodies[1].name", "unique"),
     ({"populations[0].generator.kind": "swarm"}, "populations[0].generator.kind", "cloud"),
-    ({"bodies[0].quaternion": [0.0, 0.0, 0.0, 2.0]}, "bodies[0].quaternion", "unit quaternion"),
+    ({"bodies[0].q": [0.0, 0.0, 0.0, 2.0]}, "bodies[0].q", "unit quaternion"),
     ({"bodies[1].shape": {"kind": "mesh", "file": "missing.stl"}}, "bodies[1].shape.file", "not found"),
     ({"epoch": "yesterday"}, "epoch", "ISO 8601"),
 ]
@@ -328,9 +328,9 @@ def test_populations_are_seeded(tmp_path):
     a, b = load_scenario(path).populations[0], load_scenario(path).populations[0]
     c = load_scenario(path, overrides={"seed": 4}).populations[0]
     np.testing.assert_array_equal(a.r, b.r)
-    np.testing.assert_array_equal(a.quaternion, b.quaternion)
+    np.testing.assert_array_equal(a.q, b.q)
     assert not np.allclose(a.r, c.r)
-    np.testing.assert_allclose(np.linalg.norm(a.quaternion, axis=1), 1.0, rtol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(a.q, axis=1), 1.0, rtol=1e-14)
     alt = np.linalg.norm(a.r, axis=1) - 6378137.0
     assert np.all((alt > 0.99 * 500e3 * (1 - 0.01) - 7e4) & (alt < 900e3 * 1.01 + 7e4))
 
@@ -412,7 +412,7 @@ def test_collision_keys_reach_every_api_field():
     ({"integrator.dt": -5.0}, "integrator.dt", "DOP853.h_max"),
     ({"integrator.max_steps": 0}, "integrator.max_steps", "DOP853.max_steps"),
     ({"integrator.method": "rk4", "integrator.rtol": None}, "integrator.dt", "is required"),
-    ({"output.frame": "ENU"}, "output.site", "is required"),
+    ({"output.system": "ENU"}, "output.site", "is required"),
 ])
 def test_api_messages_name_the_scenario_key(override, key, fragment):
     override = {k: v for k, v in override.items() if v is not None}
@@ -438,18 +438,18 @@ def test_every_recorder_system_is_an_output_system(tmp_path):
     from avid_warp.scenario import OUTPUT_SYSTEMS, recorder_sinks
 
     assert OUTPUT_SYSTEMS == tuple(coords.SYSTEMS)
-    enu = loads_scenario(BASE, overrides={"output.frame": "rae", "output.site_deg": [28.5, -80.6, 3.0]}).output
-    assert enu.frame == "RAE"
+    enu = loads_scenario(BASE, overrides={"output.system": "rae", "output.site_deg": [28.5, -80.6, 3.0]}).output
+    assert enu.system == "RAE"
     np.testing.assert_allclose(enu.system_options["site"], [math.radians(28.5), math.radians(-80.6), 3.0])
-    face = loads_scenario(BASE, overrides={"output.frame": "RUV", "output.face": {
+    face = loads_scenario(BASE, overrides={"output.system": "RUV", "output.face": {
         "r_ecf": [6378137.0, 0.0, 0.0], "q_face_to_ecf": [0.0, 0.7071067811865476, 0.0, 0.7071067811865476]}}).output
     r, q = face.system_options["face"]
     np.testing.assert_array_equal(r, [6378137.0, 0.0, 0.0])
     assert loads_scenario(BASE).output.system_options is None
     with pytest.raises(ScenarioError, match="output.site"):  # a site where the system takes none
-        loads_scenario(BASE, overrides={"output.frame": "LLA", "output.site": [0.0, 0.0, 0.0]})
+        loads_scenario(BASE, overrides={"output.system": "LLA", "output.site": [0.0, 0.0, 0.0]})
     site = [0.5, -1.4, 0.0]
-    scenario = loads_scenario(BASE, overrides={"output.frame": "ENU", "output.site": site, "duration": 240.0})
+    scenario = loads_scenario(BASE, overrides={"output.system": "ENU", "output.site": site, "duration": 240.0})
     (rec,) = recorder_sinks(scenario, str(tmp_path / "enu.h5"))
     np.testing.assert_array_equal(rec.system_options["site"], site)
     sim, traj = scenario.run(device="cpu", sinks=[rec])
