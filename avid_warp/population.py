@@ -5,46 +5,183 @@ so that events can append fragments without a reallocation each time (capacity d
 so appending N objects one by one costs O(N) copies in total).
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ._deprecated import alias_attr, renamed_kwargs, warn_renamed
 from .device import init_warp
 from .validation import as_float_array, unit_quaternions
 
-# name -> (warp dtype name, numpy trailing shape, value of an unused slot, docstring)
-_FIELDS = {
-    "obj_r": ("vec3d", (3,), 0.0, "Position in the simulation frame [m], shape (obj_capacity,), vec3d."),
-    "obj_v": ("vec3d", (3,), 0.0, "Velocity in the simulation frame [m/s], shape (obj_capacity,), vec3d."),
-    "obj_q": ("quatd", (4,), (0.0, 0.0, 0.0, 1.0), "Attitude body -> simulation frame (x, y, z, w), quatd."),
-    "obj_omega": ("vec3d", (3,), 0.0, "Angular velocity w.r.t. inertial space, body axes [rad/s], vec3d."),
-    "obj_mass": ("float64", (), 1.0, "Mass [kg], float64."),
-    "obj_inertia": ("vec3d", (3,), 1.0, "Principal inertias, body axes [kg m^2], vec3d."),
-    "obj_shape_id": ("int32", (), 0, "Shape id (avid_warp.shapes SHAPE_*), int32."),
-    "obj_shape_params": ("vec3d", (3,), 0.0, "Shape parameters [m] (see avid_warp.shapes), vec3d."),
-    "obj_bounding_radius": ("float64", (), 0.0, "Bounding radius about the centre of mass [m], float64."),
-    "obj_active": ("int32", (), 0, "1 while the object is propagated, 0 for free or removed slots, int32."),
-    "obj_group": ("int32", (), -1, "Birth group (fragments of one event; -1: none), int32."),
-    "obj_no_collide_until": ("float64", (), -np.inf,
-                             "Members of one birth group ignore each other's collisions until this time [s]."),
-    "obj_h": ("float64", (), 0.0, "Adaptive integrator's next step size [s] (0 = not started), float64."),
-    "obj_status": ("int32", (), 0, "Integrator status of the last interval (kernels.ids STATUS_*)."),
-    "obj_steps_accepted": ("int32", (), 0, "Accepted integrator steps in the last interval, int32."),
-    "obj_steps_rejected": ("int32", (), 0, "Rejected integrator steps in the last interval, int32."),
-}
+class FieldSpec(NamedTuple):
+    """One per-object device array: warp dtype name, numpy trailing shape, value of an unused slot,
+    unit, frame (or axes) and meaning."""
+
+    dtype: str
+    trailing: tuple
+    fill: object
+    unit: str
+    frame: str
+    doc: str
+
+    def describe(self, field):
+        shape = "(obj_capacity, n_user)" if field == "obj_user" else "(obj_capacity,)"
+        unit = f" [{self.unit}]" if self.unit else ""
+        frame = f"; {self.frame}" if self.frame else ""
+        return f"{self.doc}{unit}{frame}; shape {shape}, {self.dtype}."
+
+
+class ArrayGroup:
+    """Base of the four groups of a Population's per-object arrays. A group OWNS its arrays (attributes
+    named as in ``FIELDS``, each of length ``capacity``), reallocates them on growth keeping the live
+    slots [0, count), and documents them (``describe()``: frame, unit, shape and dtype per field)."""
+
+    name = ""
+    FIELDS = {}
+
+    def __init__(self, device, capacity, *, n_user=0):
+        self.device = device
+        self.n_user = int(n_user)
+        self.count = 0
+        self.capacity = 0
+        self._allocate(capacity)
+
+    @property
+    def fields(self):
+        return tuple(self.FIELDS)
+
+    def _empty(self, field, capacity):
+        wp = init_warp()
+        spec = self.FIELDS[field]
+        if field == "obj_user":
+            return wp.zeros((capacity, max(self.n_user, 1)), dtype=wp.float64, device=self.device)
+        host = np.empty((capacity,) + spec.trailing, dtype=np.int32 if spec.dtype == "int32" else np.float64)
+        host[...] = spec.fill
+        return wp.array(host, dtype=getattr(wp, spec.dtype), device=self.device)
+
+    def _allocate(self, capacity):
+        """(Re)allocate every array of the group at ``capacity`` slots, keeping the live ones."""
+        wp = init_warp()
+        for field in self.FIELDS:
+            old = self.__dict__.get(field)
+            arr = self._empty(field, capacity)
+            if old is not None and self.count:
+                if field == "obj_user":  # 2-d: copied through the host
+                    full = np.zeros((capacity, max(self.n_user, 1)))
+                    full[: self.count] = old.numpy()[: self.count]
+                    arr = wp.array(full, dtype=wp.float64, device=self.device)
+                else:
+                    wp.copy(arr, old, count=self.count)
+            self.__dict__[field] = arr
+        self.capacity = capacity
+
+    def __getattr__(self, field):  # only reached for names that are not attributes
+        if field.startswith("_"):
+            raise AttributeError(field)
+        raise AttributeError(f"{self.name} has no field {field!r}; its fields are {list(self.FIELDS)}")
+
+    def numpy(self):
+        """Host copies of the group's arrays over the live objects, as a dict."""
+        return {f: np.array(self.__dict__[f].numpy()[: self.count], copy=True) for f in self.FIELDS}
+
+    @classmethod
+    def describe(cls):
+        """{field: its meaning, unit, frame, shape and dtype}."""
+        return {f: spec.describe(f) for f, spec in cls.FIELDS.items()}
+
+    def __repr__(self):
+        return f"<{type(self).__name__} ({self.name}) of {self.count} objects: {', '.join(self.FIELDS)}>"
+
+
+def _document(cls):
+    """Append the per-field documentation to the class docstring (one source: ``FIELDS``)."""
+    lines = [f"    {f}: {text}" for f, text in cls.describe().items()]
+    cls.__doc__ = (cls.__doc__ or "") + "\n\n    Arrays:\n\n" + "\n".join(lines) + "\n"
+    return cls
+
+
+@_document
+class PopulationModel(ArrayGroup):
+    """What each body is (constant while it flies; events may change mass and inertia): mass, inertia,
+    shape, bounding radius and the parameters of user force terms."""
+
+    name = "model"
+    FIELDS = {
+        "obj_mass": FieldSpec("float64", (), 1.0, "kg", "", "Mass"),
+        "obj_inertia": FieldSpec("vec3d", (3,), 1.0, "kg m^2", "body axes", "Principal inertias"),
+        "obj_shape_id": FieldSpec("int32", (), 0, "", "", "Shape id (avid_warp.shapes SHAPE_*)"),
+        "obj_shape_params": FieldSpec("vec3d", (3,), 0.0, "m", "body axes",
+                                      "Shape parameters (see avid_warp.shapes)"),
+        "obj_bounding_radius": FieldSpec("float64", (), 0.0, "m", "", "Bounding radius about the centre of mass"),
+        "obj_user": FieldSpec("float64", (), 0.0, "", "", "Per-object parameters of user force terms"),
+    }
+    obj_radius = alias_attr("obj_bounding_radius")
+
+
+@_document
+class PopulationState(ArrayGroup):
+    """Where each body is (what the integrator advances) and whether it is live."""
+
+    name = "state"
+    FIELDS = {
+        "obj_r": FieldSpec("vec3d", (3,), 0.0, "m", "simulation frame", "Position"),
+        "obj_v": FieldSpec("vec3d", (3,), 0.0, "m/s", "simulation frame", "Velocity"),
+        "obj_q": FieldSpec("quatd", (4,), (0.0, 0.0, 0.0, 1.0), "", "body -> simulation frame",
+                           "Attitude quaternion (x, y, z, w)"),
+        "obj_omega": FieldSpec("vec3d", (3,), 0.0, "rad/s", "body axes",
+                               "Angular velocity w.r.t. inertial space"),
+        "obj_active": FieldSpec("int32", (), 0, "", "", "1 while the object is propagated, 0 for free or "
+                                                     "removed slots"),
+    }
+    obj_w = alias_attr("obj_omega")
+
+
+@_document
+class IntegratorScratch(ArrayGroup):
+    """The adaptive integrator's per-object scratch: next step size, status and step counters of the
+    last interval."""
+
+    name = "scratch"
+    FIELDS = {
+        "obj_h": FieldSpec("float64", (), 0.0, "s", "", "Adaptive integrator's next step size (0 = not started)"),
+        "obj_status": FieldSpec("int32", (), 0, "", "", "Integrator status of the last interval "
+                                                      "(kernels.ids STATUS_*)"),
+        "obj_steps_accepted": FieldSpec("int32", (), 0, "", "", "Accepted integrator steps in the last interval"),
+        "obj_steps_rejected": FieldSpec("int32", (), 0, "", "", "Rejected integrator steps in the last interval"),
+    }
+
+
+@_document
+class CollisionBookkeeping(ArrayGroup):
+    """Birth groups (fragments of one event) and their no-collide windows: members of one group ignore
+    each other's collisions until ``obj_no_collide_until``."""
+
+    name = "collision"
+    FIELDS = {
+        "obj_group": FieldSpec("int32", (), -1, "", "", "Birth group (fragments of one event; -1: none)"),
+        "obj_no_collide_until": FieldSpec("float64", (), -np.inf, "s", "",
+                                          "Members of one birth group ignore each other's collisions until "
+                                          "this time"),
+    }
+    obj_nocollide_until = alias_attr("obj_no_collide_until")
+
+
+GROUP_CLASSES = {"model": PopulationModel, "state": PopulationState, "scratch": IntegratorScratch,
+                 "collision": CollisionBookkeeping}
+"""The four kinds of per-object arrays, as Newton separates Model and State: the model (what a body
+is), the state (where it is and whether it is live), the integrator's scratch (step size, status,
+counters) and the collision bookkeeping (birth groups and their no-collide windows)."""
+
+FIELD_GROUPS = {name: tuple(cls.FIELDS) for name, cls in GROUP_CLASSES.items()}
+"""Group name -> its fields; every per-object array is in exactly one group."""
+
+_OWNER = {field: name for name, fields in FIELD_GROUPS.items() for field in fields}
+
+_FIELDS = {f: spec for cls in GROUP_CLASSES.values() for f, spec in cls.FIELDS.items() if f != "obj_user"}
+"""Every fixed-width per-object array (all but ``obj_user``) -> its FieldSpec."""
 
 STATE_FIELDS = ("obj_r", "obj_v", "obj_q", "obj_omega")
 """The integrated state (what a step advances)."""
-
-FIELD_GROUPS = {
-    "model": ("obj_mass", "obj_inertia", "obj_shape_id", "obj_shape_params", "obj_bounding_radius", "obj_user"),
-    "state": STATE_FIELDS + ("obj_active",),
-    "scratch": ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected"),
-    "collision": ("obj_group", "obj_no_collide_until"),
-}
-"""The four kinds of per-object arrays, as Newton separates Model and State: the model (what a body
-is), the state (where it is and whether it is live), the integrator's scratch (step size, status,
-counters) and the collision bookkeeping (birth groups and their no-collide windows). Every field of
-``_FIELDS`` (and ``obj_user``) is in exactly one group."""
 
 RENAMED_FIELDS = {"obj_w": "obj_omega", "obj_radius": "obj_bounding_radius",
                   "obj_nocollide_until": "obj_no_collide_until"}
@@ -59,39 +196,6 @@ def field_name(field, stacklevel=4):
     warn_renamed(f"Population field {field!r}", repr(new), stacklevel=stacklevel)
     return new
 
-
-_USER_DOC = "Per-object parameters of user force terms, shape (obj_capacity, n_user), float64."
-
-
-class FieldGroup:
-    """A named view of one group of a Population's arrays (``pop.model``, ``pop.state``, ``pop.scratch``,
-    ``pop.collision``): attribute access resolves through the Population, so the view stays valid when
-    the arrays are reallocated on growth. ``fields`` names them; ``describe()`` gives each one's frame,
-    unit, shape and dtype."""
-
-    def __init__(self, population, name):
-        self._population = population
-        self.name = name
-        self.fields = FIELD_GROUPS[name]
-
-    def __getattr__(self, field):
-        if field.startswith("_") or field not in self.fields:
-            raise AttributeError(f"{self.name} has no field {field!r}; its fields are {list(self.fields)}")
-        return getattr(self._population, field)
-
-    def __dir__(self):
-        return list(self.fields) + ["name", "fields", "describe", "numpy"]
-
-    def numpy(self):
-        """Host copies of the group's arrays over the live objects, as a dict."""
-        return {f: self._population.numpy(f) for f in self.fields}
-
-    def describe(self):
-        """{field: its docstring line (frame, unit, shape, dtype)}."""
-        return {f: (_FIELDS[f][3] if f in _FIELDS else _USER_DOC) for f in self.fields}
-
-    def __repr__(self):
-        return f"<{self.name} of {self._population.obj_count} objects: {', '.join(self.fields)}>"
 
 _BYTES = {"vec3d": 24, "quatd": 32, "float64": 8, "int32": 4}
 _HOST_STAGING = 3  # host copies made while appending or growing (values, staging array, old buffer)
@@ -164,71 +268,59 @@ def check_memory(n_objects, *, n_user=0, device=None, what="population"):
 
 
 class Population:
-    """Device arrays of all objects (see ``_FIELDS`` for each array's frame, unit and dtype).
+    """The container of every object's device arrays, in four groups that own them (``GROUP_CLASSES``):
+    ``model`` (PopulationModel), ``state`` (PopulationState), ``scratch`` (IntegratorScratch) and
+    ``collision`` (CollisionBookkeeping); each group's ``describe()`` gives its arrays' frame, unit,
+    shape and dtype.
 
-    Attributes ``obj_r``, ``obj_v``, ... are Warp arrays of length ``obj_capacity``; ``obj_user`` is a
-    (obj_capacity, n_user) float64 array of per-object parameters for user force terms. The same arrays
-    grouped by role: ``model``, ``state``, ``scratch``, ``collision`` (``FIELD_GROUPS``).
+    ``pop.obj_r``, ``pop.obj_mass``, ... are the flat view that kernels take: each resolves to the
+    array of the group that owns it (Warp arrays of length ``obj_capacity``; ``obj_user`` is a
+    (obj_capacity, n_user) float64 array of per-object parameters for user force terms). Growth
+    reallocates the arrays in every group; the group objects themselves stay the same.
     """
 
     def __init__(self, device, *, capacity=1024, n_user=0):
         self.wp = init_warp()
         self.device = device
         self.n_user = _count(n_user, "n_user", lo=0)
-        self.obj_count = 0
-        self.obj_capacity = 0
         self._names = []  # (start, count, name, numbered) blocks: no per-object Python strings
         self._single_names = {}  # name -> index of each object added under its own name
         self._prefixes = {}  # prefix -> (start, count) of each block named prefix_0 .. prefix_{count-1}
         capacity = _count(capacity, "capacity", lo=1)
         check_memory(capacity, n_user=self.n_user, device=device, what="capacity")
-        self._allocate(capacity)
-
-    # -- the four groups of arrays (views; see FIELD_GROUPS) -------------------------------------
-    @property
-    def model(self):
+        self.model = PopulationModel(device, capacity, n_user=self.n_user)
         """What each body is: mass, inertia, shape, bounding radius, user parameters."""
-        return FieldGroup(self, "model")
-
-    @property
-    def state(self):
+        self.state = PopulationState(device, capacity)
         """Where each body is: position, velocity, attitude, body rates, and whether it is live."""
-        return FieldGroup(self, "state")
-
-    @property
-    def scratch(self):
+        self.scratch = IntegratorScratch(device, capacity)
         """The integrator's per-object scratch: next step size, status, step counters."""
-        return FieldGroup(self, "scratch")
+        self.collision = CollisionBookkeeping(device, capacity)
+        """Collision bookkeeping: birth groups and their no-collide windows."""
 
     @property
-    def collision(self):
-        """Collision bookkeeping: birth groups and their no-collide windows."""
-        return FieldGroup(self, "collision")
+    def groups(self):
+        """{group name: group} in the order of ``GROUP_CLASSES``."""
+        return {name: getattr(self, name) for name in GROUP_CLASSES}
+
+    @property
+    def obj_count(self):
+        """Live objects: slots [0, obj_count)."""
+        return self.state.count
+
+    @obj_count.setter
+    def obj_count(self, n):
+        for group in self.groups.values():
+            group.count = int(n)
+
+    @property
+    def obj_capacity(self):
+        """Allocated slots of every array."""
+        return self.state.capacity
 
     # -- storage ---------------------------------------------------------------------------------
-    def _empty(self, field, capacity):
-        wp = self.wp
-        dtype_name, trailing, fill, _ = _FIELDS[field]
-        host = np.empty((capacity,) + trailing, dtype=np.int32 if dtype_name == "int32" else np.float64)
-        host[...] = fill
-        return wp.array(host, dtype=getattr(wp, dtype_name), device=self.device)
-
     def _allocate(self, capacity):
-        wp = self.wp
-        old = {name: getattr(self, name, None) for name in list(_FIELDS) + ["obj_user"]}
-        for field in _FIELDS:
-            arr = self._empty(field, capacity)
-            if old[field] is not None and self.obj_count:
-                wp.copy(arr, old[field], count=self.obj_count)
-            setattr(self, field, arr)
-        user = wp.zeros((capacity, max(self.n_user, 1)), dtype=wp.float64, device=self.device)
-        if old["obj_user"] is not None and self.obj_count:
-            user_host = old["obj_user"].numpy()[: self.obj_count]
-            user_host_full = np.zeros((capacity, max(self.n_user, 1)))
-            user_host_full[: self.obj_count] = user_host
-            user = wp.array(user_host_full, dtype=wp.float64, device=self.device)
-        self.obj_user = user
-        self.obj_capacity = capacity
+        for group in self.groups.values():
+            group._allocate(capacity)
 
     def reserve(self, capacity):
         """Make room for at least ``capacity`` objects (doubling, so appends stay amortised O(1));
@@ -389,3 +481,18 @@ class Population:
     obj_w = alias_attr("obj_omega")
     obj_radius = alias_attr("obj_bounding_radius")
     obj_nocollide_until = alias_attr("obj_no_collide_until")
+
+
+def _flat_view(field, group):
+    def get(self):
+        return getattr(getattr(self, group), field)
+
+    def put(self, value):
+        setattr(getattr(self, group), field, value)
+
+    return property(get, put, doc=f"``{group}.{field}``: {GROUP_CLASSES[group].FIELDS[field].describe(field)}")
+
+
+for _field, _group in _OWNER.items():
+    setattr(Population, _field, _flat_view(_field, _group))
+del _field, _group

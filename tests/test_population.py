@@ -100,8 +100,58 @@ def test_field_groups_cover_every_array_once_and_follow_reallocation(device):
     assert state.obj_r is pop.obj_r and pop.model.obj_mass is pop.obj_mass and pop.scratch.obj_h is pop.obj_h
     r = np.array([[7e6, 0, 0], [0, 7e6, 0], [0, 0, 7e6]], dtype=float)
     sim.add_many(Body("b", 2.0, shape=Sphere(0.3)), r=r, v=[[0, 7.6e3, 0], [-7.6e3, 0, 0], [7.6e3, 0, 0]])
-    assert pop.obj_capacity >= 3 and state.obj_r is pop.obj_r  # the view follows the reallocated array
+    assert pop.obj_capacity >= 3 and state is pop.state and state.obj_r is pop.obj_r  # same group, new array
     np.testing.assert_array_equal(state.numpy()["obj_r"], r)
     assert "[m]" in pop.state.describe()["obj_r"] and "[kg]" in pop.model.describe()["obj_mass"]
     with pytest.raises(AttributeError, match="state has no field 'obj_mass'"):
         pop.state.obj_mass
+
+
+def test_each_group_owns_exactly_its_arrays_and_keeps_them_through_growth(device):
+    from avid_warp.population import (FIELD_GROUPS, CollisionBookkeeping, IntegratorScratch, PopulationModel,
+                                      PopulationState)
+
+    pop = Population(device, capacity=2, n_user=2)
+    classes = {"model": PopulationModel, "state": PopulationState, "scratch": IntegratorScratch,
+               "collision": CollisionBookkeeping}
+    for name, cls in classes.items():
+        group = getattr(pop, name)
+        assert type(group) is cls and group.fields == FIELD_GROUPS[name]
+        owned = {k for k, v in vars(group).items() if hasattr(v, "dtype") and hasattr(v, "shape")}
+        assert owned == set(FIELD_GROUPS[name]), name  # the group holds exactly its arrays
+        assert all(getattr(pop, f) is getattr(group, f) for f in group.fields)  # the flat view delegates
+        assert "obj_r" not in vars(pop) and not any(f in vars(pop) for f in group.fields)  # nothing copied
+    groups_before = pop.groups
+    rng = np.random.default_rng(5)
+    n = 5  # more than the capacity: every group reallocates
+    omega, user = rng.normal(size=(n, 3)), rng.normal(size=(n, 2))
+    pop.append(r=rng.normal(size=(n, 3)) * 7e6, v=rng.normal(size=(n, 3)), q=(0, 0, 0, 1), omega=omega, mass=2.0,
+               inertia=(1, 2, 3), shape_id=1, shape_params=(0.5, 0, 0), bounding_radius=0.5, user=user, group=4,
+               no_collide_until=7.5)
+    pop.update_rows("obj_h", [1], [3.0])
+    pop.append(r=rng.normal(size=(n, 3)) * 7e6, v=rng.normal(size=(n, 3)), q=(0, 0, 0, 1), omega=omega, mass=1.0,
+               inertia=(1, 1, 1), shape_id=1, shape_params=(0.5, 0, 0), bounding_radius=0.5, name="more")
+    assert pop.obj_capacity == 16 and pop.groups == groups_before  # the same group objects
+    for name, group in pop.groups.items():
+        assert group.capacity == 16 and group.count == 10
+        assert all(getattr(group, f).shape[0] == 16 for f in group.fields), name
+    np.testing.assert_array_equal(pop.state.numpy()["obj_omega"][:n], omega)
+    np.testing.assert_array_equal(pop.model.numpy()["obj_user"][:n], user)
+    np.testing.assert_array_equal(pop.collision.numpy()["obj_no_collide_until"], [7.5] * n + [-np.inf] * n)
+    np.testing.assert_array_equal(pop.collision.numpy()["obj_group"], [4] * n + [-1] * n)
+    np.testing.assert_array_equal(pop.scratch.numpy()["obj_h"], [0, 3.0] + [0.0] * 8)
+
+
+def test_describe_gives_unit_frame_shape_and_dtype_of_every_field(device):
+    pop = Population(device, capacity=1)
+    for group in pop.groups.values():
+        text = group.describe()
+        assert set(text) == set(group.fields)
+        for field, line in text.items():
+            assert "shape (obj_capacity" in line and group.FIELDS[field].dtype in line, line
+            assert field in type(group).__doc__  # the class docstring lists its arrays
+    assert "[m]" in pop.state.describe()["obj_r"] and "simulation frame" in pop.state.describe()["obj_r"]
+    assert "[rad/s]" in pop.state.describe()["obj_omega"] and "body axes" in pop.state.describe()["obj_omega"]
+    assert "[kg m^2]" in pop.model.describe()["obj_inertia"] and "[s]" in pop.scratch.describe()["obj_h"]
+    assert "[s]" in pop.collision.describe()["obj_no_collide_until"]
+    assert "(obj_capacity, n_user)" in pop.model.describe()["obj_user"]
