@@ -541,11 +541,11 @@ def _group_velocities(g, o, d, rot):
     """
     st = g.state
     rot_p = quat_to_matrix(st.q)
-    h_parent = rot_p @ (g.body.inertia * st.w)
+    h_parent = rot_p @ (g.body.inertia * st.omega)
     mass = o["mass"]
     spin_t = _spin_tensors(rot, o["inertia"])
     everyone = np.ones(len(mass), dtype=bool)
-    omega = np.broadcast_to(rot_p @ st.w, d.shape).copy()
+    omega = np.broadcast_to(rot_p @ st.omega, d.shape).copy()
     u = np.cross(omega, d)
     u, omega = _rotate_set(mass, d, spin_t, u, omega, everyone, h_parent - _angular_momentum(mass, d, u, spin_t, omega))
     u = u + o["dv"][:, None] * o["e"]
@@ -599,11 +599,11 @@ def _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic, prog
         lc_cut[g.index] = cut
     n = len(mass)
     return Fragments(
-        mass=mass, r=r, v=v, q=np.concatenate([o["q"] for o in objs]), w=np.einsum("nji,nj->ni", rot, omega),
+        mass=mass, r=r, v=v, q=np.concatenate([o["q"] for o in objs]), omega=np.einsum("nji,nj->ni", rot, omega),
         inertia=inertia, shape_id=np.concatenate([o["shape_id"] for o in objs]),
         shape_params=np.concatenate([o["shape_params"] for o in objs]),
         bounding_radius=np.concatenate([o["radius"] for o in objs]),
-        group_id=np.full(n, int(event_id), dtype=np.int64), no_collide_s=no_collide_s,
+        group=np.full(n, int(event_id), dtype=np.int64), no_collide_s=no_collide_s,
         lc=np.concatenate([o["lc"] for o in objs]), area=np.concatenate([o["area"] for o in objs]),
         area_to_mass=np.concatenate([o["am"] for o in objs]), delta_v=v - v_parent[parent],
         parent=parent, is_remnant=np.concatenate([o["remnant"] for o in objs]), absorbs=absorbs,
@@ -643,7 +643,7 @@ def _close_system(groups, mass, r, v, omega, rot, inertia, absorbs):
     h_target = np.zeros(3)
     for g in groups:
         rot_p = quat_to_matrix(g.state.q)
-        h_target += g.body.mass * np.cross(g.state.r - r_cm, g.state.v - v_cm) + rot_p @ (g.body.inertia * g.state.w)
+        h_target += g.body.mass * np.cross(g.state.r - r_cm, g.state.v - v_cm) + rot_p @ (g.body.inertia * g.state.omega)
     u = v - v_cm
     u[absorbs] -= (mass @ u) / math.fsum(mass[absorbs])
     d = r - r_cm

@@ -18,6 +18,7 @@ import re
 
 import numpy as np
 
+from ._deprecated import warn_renamed
 from .kernels import ids
 
 KINDS = ids.EVENT_KINDS
@@ -116,7 +117,10 @@ class EventLayer:
         where = _where(seq, kind, time)
         ids = _checked_ids(ids, kind, where)
         params = dict(params)
-        check = _PARAM_CHECKS.get(kind) if self._handlers[kind] is _BUILTIN_HANDLERS.get(kind) else None
+        builtin = self._handlers[kind] is _BUILTIN_HANDLERS.get(kind)
+        if kind == "spawn" and builtin:
+            params = _renamed_params(params, RENAMED_SPAWN_PARAMS, where)
+        check = _PARAM_CHECKS.get(kind) if builtin else None
         if check is not None:
             check(params, ids, where)
         return time, kind, ids, params
@@ -290,14 +294,14 @@ def state_of(sim, index):
 
     pop = sim.population
     return RigidState(pop.obj_r.numpy()[index].copy(), pop.obj_v.numpy()[index].copy(),
-                      pop.obj_q.numpy()[index].copy(), pop.obj_w.numpy()[index].copy())
+                      pop.obj_q.numpy()[index].copy(), pop.obj_omega.numpy()[index].copy())
 
 
 def _spawn(sim, event, spawn_set, name):
     """Replace the event's parents by the objects of ``spawn_set`` (a Separation or Fragments)."""
     sim.population.deactivate(list(event.ids))
     sl = sim.population.append(**spawn_set.population_columns(), name=name, group=event.seq,
-                               nocollide_until=event.time + float(spawn_set.no_collide_s))
+                               no_collide_until=event.time + float(spawn_set.no_collide_s))
     return Outcome(removed=np.array(event.ids, dtype=np.int64), spawned=np.arange(sl.start, sl.stop))
 
 
@@ -334,7 +338,7 @@ def _apply_separation(sim, event, _rng):
     if random is not None:
         impulses += list(random_impulses(seed=sim.events.seed, event_id=event.seq, **random))
     sep = separate(body_of(sim, parent), state_of(sim, parent), children, impulses=impulses,
-                   group_id=event.seq, **params)
+                   group=event.seq, **params)
     return _spawn(sim, event, sep, f"{sim.population.name(parent)}_part")
 
 
@@ -418,13 +422,28 @@ def _check_mass_change(params, ids, where):
             raise ValueError(f"{where}: inertia must be >= 0 kg m^2, got {inertia.tolist()}")
 
 
-_SPAWN_REQUIRED = ("r", "v", "q", "w", "mass", "inertia", "shape_id", "shape_params", "radius")
+_SPAWN_REQUIRED = ("r", "v", "q", "omega", "mass", "inertia", "shape_id", "shape_params", "bounding_radius")
+
+RENAMED_SPAWN_PARAMS = {"w": "omega", "radius": "bounding_radius", "nocollide_until": "no_collide_until"}
+"""Old spawn-event parameter names (the old ``Population.append`` keywords) -> new; the old ones warn."""
+
+
+def _renamed_params(params, renamed, where):
+    """``params`` with each old name of ``renamed`` (old -> new) given as the new one, with a warning;
+    both names given: ValueError naming both."""
+    for old, new in renamed.items():
+        if old in params:
+            if new in params:
+                raise ValueError(f"{where}: got both {old!r} (deprecated) and {new!r}: give only {new!r}")
+            warn_renamed(f"spawn event parameter {old!r}", repr(new), stacklevel=5)
+            params[new] = params.pop(old)
+    return params
 
 
 def _check_spawn(params, ids, where):
     from .validation import as_float_array
 
-    _only(params, _SPAWN_REQUIRED + ("user", "name", "group", "nocollide_until"), where, required=_SPAWN_REQUIRED)
+    _only(params, _SPAWN_REQUIRED + ("user", "name", "group", "no_collide_until"), where, required=_SPAWN_REQUIRED)
     r = _wrapped(where, as_float_array, params["r"], "r [m]", shape=(-1, 3))
     n = r.shape[0]
     if n < 1:
@@ -433,9 +452,9 @@ def _check_spawn(params, ids, where):
     mass = _wrapped(where, as_float_array, params["mass"], "mass [kg]")
     if np.any(mass <= 0.0):
         raise ValueError(f"{where}: mass must be > 0 kg, got {float(mass[mass <= 0.0].ravel()[0])!r}")
-    radius = _wrapped(where, as_float_array, params["radius"], "radius [m]")
+    radius = _wrapped(where, as_float_array, params["bounding_radius"], "bounding_radius [m]")
     if np.any(radius < 0.0):
-        raise ValueError(f"{where}: radius must be >= 0 m, got {float(radius[radius < 0.0].ravel()[0])!r}")
+        raise ValueError(f"{where}: bounding_radius must be >= 0 m, got {float(radius[radius < 0.0].ravel()[0])!r}")
 
 
 def _keyword_options(function, exclude):

@@ -1,8 +1,10 @@
 """Separation of one rigid body into several children with internal forces only (host side, NumPy).
 
 State convention (shared with ``avid_warp.breakup``): ``r`` [m] and ``v`` [m/s] in the inertial
-simulation frame, ``q`` body -> frame (x, y, z, w), ``w`` the inertial angular velocity in body axes
-[rad/s]; body frame = centre of mass + principal axes (``avid_warp.bodies``).
+simulation frame, ``q`` body -> frame (x, y, z, w), ``omega`` the inertial angular velocity in body axes
+[rad/s] (``omega_frame``: the same in frame axes); body frame = centre of mass + principal axes
+(``avid_warp.bodies``). Issue 12 renamed ``w`` -> ``omega`` (RigidState, SpawnSet) and ``group_id`` ->
+``group`` (SpawnSet, ``separate``); the old names warn for one release.
 
 Three modes, composable in one call of ``separate``:
 
@@ -23,6 +25,7 @@ import numbers
 
 import numpy as np
 
+from ._deprecated import alias_attr, alias_dict, renamed_kwargs, warn_renamed
 from .attitude import matrix_to_quat, qmul, quat_to_matrix
 from .bodies import Body
 from .shapes import Sphere
@@ -65,15 +68,22 @@ def seeded_rng(seed, event_id, field="seed"):
 @dataclass(frozen=True)
 class RigidState:
     """State of one rigid body: r [m], v [m/s] in the inertial simulation frame, q body -> frame
-    (x, y, z, w), w inertial angular velocity in body axes [rad/s]."""
+    (x, y, z, w), omega inertial angular velocity in body axes [rad/s]; ``omega_frame`` is the same
+    in frame axes.
+
+    Changed in issue 12: the body-axes rate ``w`` is now ``omega`` (``w`` and the keyword ``w=`` warn),
+    and the frame-axes rate, which was the property ``omega``, is ``omega_frame``.
+    """
 
     r: np.ndarray
     v: np.ndarray
     q: np.ndarray = _IDENTITY_Q
-    w: np.ndarray = (0.0, 0.0, 0.0)
+    omega: np.ndarray = (0.0, 0.0, 0.0)
+
+    w = alias_attr("omega")
 
     def __post_init__(self):
-        for name in ("r", "v", "w"):
+        for name in ("r", "v", "omega"):
             object.__setattr__(self, name, as_float_array(getattr(self, name), f"RigidState.{name}", shape=(3,)))
         q = unit_quaternions(self.q, "RigidState.q")
         if q.shape != (4,):
@@ -81,23 +91,40 @@ class RigidState:
         object.__setattr__(self, "q", q)
 
     @property
-    def omega(self):
+    def omega_frame(self):
         """Inertial angular velocity in frame axes [rad/s], (3,)."""
-        return quat_to_matrix(self.q) @ self.w
+        return quat_to_matrix(self.q) @ self.omega
+
+
+RigidState.__init__ = renamed_kwargs(w="omega")(RigidState.__init__)
+
+_STATE_KEYS = ("r", "v", "q", "omega")
 
 
 def as_state(state, field):
-    """A ``RigidState`` from a RigidState, a mapping with keys r, v, q, w, or a tuple (r, v, q, w)."""
+    """A ``RigidState`` from a RigidState, a mapping with keys r, v, q, omega (the old key ``w`` warns),
+    or a tuple (r, v, q, omega)."""
     if isinstance(state, RigidState):
         return state
     if isinstance(state, dict):
-        unknown = set(state) - {"r", "v", "q", "w"}
+        state = dict(state)
+        if "w" in state:
+            if "omega" in state:
+                raise ValueError(f"{field} has both 'w' (deprecated) and 'omega': give only 'omega'")
+            warn_renamed(f"{field} key 'w'", "'omega'")
+            state["omega"] = state.pop("w")
+        unknown = set(state) - set(_STATE_KEYS)
         if unknown or not {"r", "v"} <= set(state):
-            raise ValueError(f"{field} must have keys r, v (and optionally q, w), got {sorted(state)}")
+            raise ValueError(f"{field} must have keys r, v (and optionally q, omega), got {sorted(state)}")
         return RigidState(**state)
     if isinstance(state, (tuple, list)) and len(state) in (2, 4):
         return RigidState(*state)
-    raise TypeError(f"{field} must be a RigidState, a dict with r, v, q, w or a tuple (r, v, q, w), got {state!r}")
+    raise TypeError(f"{field} must be a RigidState, a dict with r, v, q, omega or a tuple (r, v, q, omega), "
+                    f"got {state!r}")
+
+
+_RENAMED_COLUMNS = {"w": "omega", "radius": "bounding_radius"}
+"""Old keys of ``SpawnSet.population_columns`` (the old ``Population.append`` keywords) -> new."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,49 +132,56 @@ class SpawnSet:
     """Objects created by an event, as arrays of length N (row i = object i).
 
     mass (N,) [kg]; r (N, 3) [m], v (N, 3) [m/s] in the inertial simulation frame; q (N, 4) body ->
-    frame (x, y, z, w); w (N, 3) inertial angular velocity in body axes [rad/s]; inertia (N, 3)
+    frame (x, y, z, w); omega (N, 3) inertial angular velocity in body axes [rad/s]; inertia (N, 3)
     principal moments [kg m^2]; shape_id (N,) int32 and shape_params (N, 3) [m] (``avid_warp.shapes``);
-    bounding_radius (N,) [m]; group_id (N,) int64: objects born in one event share it, and the
-    collision pipeline should skip pairs of one group for ``no_collide_s`` [s] after the event.
+    bounding_radius (N,) [m]; group (N,) int64: objects born in one event share it, and the
+    collision pipeline skips pairs of one group for ``no_collide_s`` [s] after the event.
+    ``w`` / ``group_id`` are the deprecated old names of ``omega`` / ``group`` (attributes only: the
+    constructors of SpawnSet and its subclasses take the new names).
     """
 
     mass: np.ndarray
     r: np.ndarray
     v: np.ndarray
     q: np.ndarray
-    w: np.ndarray
+    omega: np.ndarray
     inertia: np.ndarray
     shape_id: np.ndarray
     shape_params: np.ndarray
     bounding_radius: np.ndarray
-    group_id: np.ndarray
+    group: np.ndarray
     no_collide_s: float
+
+    w = alias_attr("omega")
+    group_id = alias_attr("group")
 
     def __len__(self):
         return len(self.mass)
 
     def population_columns(self):
-        """Keyword arguments of ``Population.append`` (r, v, q, w, mass, inertia, shape_id, shape_params, radius)."""
-        return {"r": self.r, "v": self.v, "q": self.q, "w": self.w, "mass": self.mass, "inertia": self.inertia,
-                "shape_id": self.shape_id, "shape_params": self.shape_params, "radius": self.bounding_radius}
+        """Keyword arguments of ``Population.append`` (r, v, q, omega, mass, inertia, shape_id, shape_params,
+        bounding_radius); the old keys ``w`` / ``radius`` still read, with a warning."""
+        return alias_dict({"r": self.r, "v": self.v, "q": self.q, "omega": self.omega, "mass": self.mass,
+                           "inertia": self.inertia, "shape_id": self.shape_id, "shape_params": self.shape_params,
+                           "bounding_radius": self.bounding_radius}, _RENAMED_COLUMNS)
 
     def state(self, i):
         """``RigidState`` of object ``i``."""
-        return RigidState(self.r[i], self.v[i], self.q[i], self.w[i])
+        return RigidState(self.r[i], self.v[i], self.q[i], self.omega[i])
 
     def momentum(self):
         """Total linear momentum [kg m/s], (3,), inertial frame."""
         return self.mass @ self.v
 
     def angular_momentum(self, about=(0.0, 0.0, 0.0)):
-        """Total angular momentum about the fixed point ``about`` [kg m^2/s], (3,): sum m d x v + R I w."""
+        """Total angular momentum about the fixed point ``about`` [kg m^2/s], (3,): sum m d x v + R I omega."""
         d = self.r - np.asarray(about, dtype=np.float64)
-        spin = np.einsum("nij,nj->i", quat_to_matrix(self.q), self.inertia * self.w)
+        spin = np.einsum("nij,nj->i", quat_to_matrix(self.q), self.inertia * self.omega)
         return np.cross(d, self.mass[:, None] * self.v).sum(axis=0) + spin
 
     def kinetic_energy(self):
         """Total kinetic energy [J] (translation + rotation)."""
-        return 0.5 * float(self.mass @ np.einsum("ni,ni->n", self.v, self.v) + np.sum(self.inertia * self.w**2))
+        return 0.5 * float(self.mass @ np.einsum("ni,ni->n", self.v, self.v) + np.sum(self.inertia * self.omega**2))
 
 
 # ---------------------------------------------------------------------------- children and impulses
@@ -258,13 +292,15 @@ def _check_children(parent, mass, pos, q_rel, inertia):
     return com, tensor
 
 
-def separate(parent, parent_state, children, *, impulses=(), group_id=0, no_collide_s=1.0):
+@renamed_kwargs(group_id="group")
+def separate(parent, parent_state, children, *, impulses=(), group=0, no_collide_s=1.0):
     """Split ``parent`` into ``children`` (mode a), then apply internal ``impulses`` (mode b/c).
 
     parent: the ``Body`` before the split; parent_state: its ``RigidState`` (or dict / tuple).
     children: ChildPose sequence in the parent's body frame; their mass, centre of mass and inertia
     tensor must add up to the parent's (``SEPARATION_CHECK_RTOL``; use ``composite_body``).
     impulses: ``Impulse`` sequence (child indices into ``children``), applied at once.
+    group: the children's birth group (``group_id=`` is its deprecated old name).
     Returns a ``Separation`` with the children's states (row i = children[i]).
 
     Mode (a) gives each child the velocity of its own centre of mass in the parent's rigid motion and
@@ -280,8 +316,8 @@ def separate(parent, parent_state, children, *, impulses=(), group_id=0, no_coll
     rot = quat_to_matrix(state.q)
     d = (pos - com) @ rot.T  # offsets from the parent's centre of mass, inertial frame
     # rigid angular velocity of the children with the parent's angular momentum (equal to omega if consistent)
-    omega_body = np.linalg.solve(tensor, parent.inertia * state.w)
-    omega = np.broadcast_to(rot @ omega_body, (len(children), 3)).copy()
+    omega_parent = np.linalg.solve(tensor, parent.inertia * state.omega)  # body axes
+    omega = np.broadcast_to(rot @ omega_parent, (len(children), 3)).copy()  # frame axes until the end
     v = state.v + np.cross(omega, d)
     q = qmul(np.broadcast_to(state.q, q_rel.shape), q_rel)
     q /= np.linalg.norm(q, axis=1, keepdims=True)
@@ -297,14 +333,14 @@ def separate(parent, parent_state, children, *, impulses=(), group_id=0, no_coll
             v[child] += sign * jvec / mass[child]
             dh = np.cross(arm - d[child], sign * jvec)  # angular impulse about the child's centre of mass
             omega[child] += rot_c[child] @ ((rot_c[child].T @ dh) / inertia[child])
-    w = np.einsum("nji,nj->ni", rot_c, omega)
+    omega_body = np.einsum("nji,nj->ni", rot_c, omega)
     n = len(children)
     return Separation(
-        mass=mass, r=state.r + d, v=v, q=q, w=w, inertia=inertia,
+        mass=mass, r=state.r + d, v=v, q=q, omega=omega_body, inertia=inertia,
         shape_id=np.array([c.body.shape_id for c in children], dtype=np.int32),
         shape_params=np.array([c.body.shape_params for c in children], dtype=np.float64),
         bounding_radius=np.array([c.body.bounding_radius for c in children]),
-        group_id=np.full(n, int(group_id), dtype=np.int64),
+        group=np.full(n, int(group), dtype=np.int64),
         no_collide_s=positive(no_collide_s, "no_collide_s", allow_zero=True),
         bodies=tuple(c.body for c in children),
     )

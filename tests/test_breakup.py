@@ -229,7 +229,7 @@ def parents_totals(pairs, about):
     r = np.array([s.r for _, s in pairs])
     v = np.array([s.v for _, s in pairs])
     q = np.array([s.q for _, s in pairs])
-    w = np.array([s.w for _, s in pairs])
+    w = np.array([s.omega for _, s in pairs])
     inertia = np.array([b.inertia for b, _ in pairs])
     return system_totals(mass, r, v, q, w, inertia, about)
 
@@ -240,7 +240,7 @@ def check_conservation(frag, pairs, rtol=1e-12):
     assert np.all(frag.mass > 0)
     origin = np.zeros(3)
     p0, h0 = parents_totals(pairs, origin)
-    p1, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.w, frag.inertia, origin)
+    p1, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.omega, frag.inertia, origin)
     np.testing.assert_allclose(p1, p0, rtol=0, atol=rtol * np.linalg.norm(p0))
     np.testing.assert_allclose(h1, h0, rtol=0, atol=rtol * np.linalg.norm(h0))
     # centre of mass kept
@@ -258,12 +258,12 @@ def test_explosion_conserves_mass_momentum_angular_momentum(r0):
         # about the centre of mass, where the orbital r x p cannot hide an error (near the origin only:
         # positions at 7,000 km carry ~1e-9 m, the float64 limit)
         _, h0 = parents_totals([(ROCKET, st)], st.r)
-        _, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.w, frag.inertia, st.r)
+        _, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.omega, frag.inertia, st.r)
         d = frag.r - st.r
         scale = np.sum(frag.mass * np.linalg.norm(d, axis=1) * np.linalg.norm(frag.v - st.v, axis=1))
         np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-12 * scale)
     # tumbling: every fragment spins, and the spins are not all the parent's
-    assert np.all(np.linalg.norm(frag.w, axis=1) > 0) and np.std(frag.w[:, 0]) > 1e-3
+    assert np.all(np.linalg.norm(frag.omega, axis=1) > 0) and np.std(frag.omega[:, 0]) > 1e-3
 
 
 @pytest.mark.parametrize("projectile,v_rel,catastrophic", [(IRIDIUM, 11.7e3, True), (DEBRIS, 10.0e3, False)])
@@ -271,8 +271,8 @@ def test_explosion_conserves_mass_momentum_angular_momentum(r0):
 def test_collision_conserves_mass_momentum_angular_momentum(projectile, v_rel, catastrophic, near_origin):
     t, p = collision_states(v_rel, spin=True)
     if near_origin:
-        t = RigidState(t.r - ORBIT_R, t.v, t.q, t.w)
-        p = RigidState(p.r - ORBIT_R, p.v, p.q, p.w)
+        t = RigidState(t.r - ORBIT_R, t.v, t.q, t.omega)
+        p = RigidState(p.r - ORBIT_R, p.v, p.q, p.omega)
     frag = breakup_collision(COSMOS, t, projectile, p, seed=5, event_id=2, lc_min=0.08)
     assert frag.catastrophic is catastrophic
     check_conservation(frag, [(COSMOS, t), (projectile, p)])
@@ -280,7 +280,7 @@ def test_collision_conserves_mass_momentum_angular_momentum(projectile, v_rel, c
         m = COSMOS.mass + projectile.mass
         cm = (COSMOS.mass * t.r + projectile.mass * p.r) / m
         _, h0 = parents_totals([(COSMOS, t), (projectile, p)], cm)
-        _, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.w, frag.inertia, cm)
+        _, h1 = system_totals(frag.mass, frag.r, frag.v, frag.q, frag.omega, frag.inertia, cm)
         np.testing.assert_allclose(h1, h0, rtol=0, atol=1e-12 * np.linalg.norm(h0))
 
 
@@ -347,7 +347,7 @@ def test_same_seed_same_fragments_different_seed_differs():
     st = spinning(ORBIT_R, [0.0, 7.5e3, 0.0])
     a = breakup_explosion(SAT, st, seed=42, event_id=7)
     b = breakup_explosion(SAT, st, seed=42, event_id=7)
-    fields = ("mass", "r", "v", "q", "w", "inertia", "shape_params", "lc", "area_to_mass", "delta_v")
+    fields = ("mass", "r", "v", "q", "omega", "inertia", "shape_params", "lc", "area_to_mass", "delta_v")
     for name in fields:
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     for other in (breakup_explosion(SAT, st, seed=43, event_id=7), breakup_explosion(SAT, st, seed=42, event_id=8)):
@@ -365,18 +365,18 @@ def test_born_together_fragments_do_not_overlap():
     st = spinning(ORBIT_R, [0.0, 7.5e3, 0.0])
     frag = breakup_explosion(ROCKET, st, seed=2, event_id=5, kind="rocket_body")
     assert_no_overlap(frag)
-    assert np.all(frag.group_id == 5) and frag.no_collide_s > 0
+    assert np.all(frag.group == 5) and frag.no_collide_s > 0
     t, p = collision_states(spin=True)
     coll = breakup_collision(COSMOS, t, IRIDIUM, p, seed=2, event_id=6, lc_min=0.1)
     assert_no_overlap(coll)
-    assert np.all(coll.group_id == 6)
+    assert np.all(coll.group == 6)
 
 
 def test_population_columns_shape():
     frag = breakup_explosion(SAT, still(ORBIT_R, [0.0, 7.5e3, 0.0]), seed=0, event_id=0, lc_min=0.2)
     cols = frag.population_columns()
     n = len(frag)
-    assert cols["r"].shape == (n, 3) and cols["q"].shape == (n, 4) and cols["radius"].shape == (n,)
+    assert cols["r"].shape == (n, 3) and cols["q"].shape == (n, 4) and cols["bounding_radius"].shape == (n,)
     np.testing.assert_allclose(np.linalg.norm(cols["q"], axis=1), 1.0, atol=1e-15)
 
 

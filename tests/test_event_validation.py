@@ -57,8 +57,8 @@ def test_ids_out_of_range_are_refused_before_the_run_opens_output():
 
 def test_ids_of_objects_an_earlier_event_adds_are_left_to_that_event():
     events = EventLayer()
-    spawn = dict(r=np.array([[7.2e6, 0.0, 0.0]]), v=np.array([[0.0, 7.44e3, 0.0]]), q=(0, 0, 0, 1), w=(0, 0, 0),
-                 mass=2.0, inertia=(1, 1, 1), shape_id=0, shape_params=(0.2, 0, 0), radius=0.2, name="new")
+    spawn = dict(r=np.array([[7.2e6, 0.0, 0.0]]), v=np.array([[0.0, 7.44e3, 0.0]]), q=(0, 0, 0, 1), omega=(0, 0, 0),
+                 mass=2.0, inertia=(1, 1, 1), shape_id=0, shape_params=(0.2, 0, 0), bounding_radius=0.2, name="new")
     events.schedule(10.0, "spawn", [0], **spawn)
     events.schedule(20.0, "mass_change", [2], mass=1.5)  # object 2 exists from t = 10 s
     events.schedule(30.0, "removal", [7])  # never exists

@@ -36,8 +36,8 @@ def test_spawned_object_starts_at_the_event_time_and_records_its_lineage(device)
     kepler = pytest.importorskip("avid_warp.kepler")
     r_new, v_new = elements_to_state(8000e3, 0.1, 1.0, 0.5, 0.5, 0.5)
     events = EventLayer()
-    events.schedule(130.0, "spawn", [0], r=r_new[None], v=v_new[None], q=(0, 0, 0, 1), w=(0, 0, 0), mass=1.0,
-                    inertia=(1, 1, 1), shape_id=0, shape_params=(0.1, 0, 0), radius=0.1, name="child")
+    events.schedule(130.0, "spawn", [0], r=r_new[None], v=v_new[None], q=(0, 0, 0, 1), omega=(0, 0, 0), mass=1.0,
+                    inertia=(1, 1, 1), shape_id=0, shape_params=(0.1, 0, 0), bounding_radius=0.1, name="child")
     sim = kepler_sim(device, events)
     traj = sim.run(500.0, record_every=100.0)
     assert traj.position.shape == (6, 3, 3)

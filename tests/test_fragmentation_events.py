@@ -103,7 +103,7 @@ def test_cascade_example_spawns_generations_and_keeps_mass(device):
     assert len(sim.events.lineage["child"]) == pop.obj_count - 100
     # no pair of siblings collided inside its no-collide window
     log = sim.collision_log
-    group, until = pop.numpy("obj_group"), pop.numpy("obj_nocollide_until")
+    group, until = pop.numpy("obj_group"), pop.numpy("obj_no_collide_until")
     a, b = log["id_a"], log["id_b"]
     assert not np.any((group[a] >= 0) & (group[a] == group[b]) & (log["time"] < until[a]))
     r = pop.numpy("obj_r")[active]

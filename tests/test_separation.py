@@ -48,11 +48,11 @@ def totals(mass, r, v, q, w, inertia, about=np.zeros(3)):
 
 
 def parent_totals(body, st, about=np.zeros(3)):
-    return totals(body.mass, st.r, st.v, st.q, st.w, body.inertia, about)
+    return totals(body.mass, st.r, st.v, st.q, st.omega, body.inertia, about)
 
 
 def child_totals(sep, about=np.zeros(3)):
-    return totals(sep.mass, sep.r, sep.v, sep.q, sep.w, sep.inertia, about)
+    return totals(sep.mass, sep.r, sep.v, sep.q, sep.omega, sep.inertia, about)
 
 
 def assert_conserved(p0, h0, p1, h1, rtol=1e-12):
@@ -85,12 +85,12 @@ def test_gentle_separation_conserves_momentum_angular_momentum_energy():
     assert math.fsum(sep.mass) == parent.mass
     # closed form: each child moves with the parent's rigid motion, same angular velocity in space
     rot = Rotation.from_quat(st.q).as_matrix()
-    omega = rot @ st.w
+    omega = rot @ st.omega
     for i, child in enumerate(children):
         d = rot @ child.r_parent
         np.testing.assert_allclose(sep.r[i], st.r + d, rtol=1e-15)
         np.testing.assert_allclose(sep.v[i], st.v + np.cross(omega, d), rtol=1e-13)
-        np.testing.assert_allclose(Rotation.from_quat(sep.q[i]).as_matrix() @ sep.w[i], omega, atol=1e-14)
+        np.testing.assert_allclose(Rotation.from_quat(sep.q[i]).as_matrix() @ sep.omega[i], omega, atol=1e-14)
 
 
 def test_gentle_separation_of_offset_rotated_parts():
@@ -122,7 +122,7 @@ def test_axial_impulse_closed_form():
     sep = separate(parent, st, children, impulses=[Impulse(1, 0, point, [0.0, 0.0, jz])])
     np.testing.assert_allclose(sep.v[1] - st.v, [0.0, 0.0, jz / 600.0], atol=1e-12)
     np.testing.assert_allclose(sep.v[0] - st.v, [0.0, 0.0, -jz / 9000.0], atol=1e-12)
-    np.testing.assert_allclose(sep.w, 0.0, atol=1e-15)  # on the axis through both centres: no spin
+    np.testing.assert_allclose(sep.omega, 0.0, atol=1e-15)  # on the axis through both centres: no spin
     _, _, e1 = child_totals(sep)
     _, _, e0 = parent_totals(parent, st)
     assert e1 - e0 == pytest.approx(0.5 * jz**2 * (1 / 600.0 + 1 / 9000.0), rel=1e-6)
@@ -145,9 +145,9 @@ def test_off_axis_impulses_make_both_stages_tumble():
         dh = np.cross(arm, sign * rot @ jvec)
         rot_c = Rotation.from_quat(sep.q[i]).as_matrix()
         np.testing.assert_allclose(sep.v[i] - gentle.v[i], sign * rot @ jvec / m, atol=1e-12)
-        np.testing.assert_allclose(sep.w[i] - gentle.w[i], (rot_c.T @ dh) / inertia, atol=1e-12)
+        np.testing.assert_allclose(sep.omega[i] - gentle.omega[i], (rot_c.T @ dh) / inertia, atol=1e-12)
         # tumbling: a transverse rate (about a non-symmetry axis) well above rounding
-        assert math.hypot(sep.w[i][0], sep.w[i][1]) > 1e-3
+        assert math.hypot(sep.omega[i][0], sep.omega[i][1]) > 1e-3
 
 
 def test_random_impulses_seeded_within_bounds_and_conserving():
@@ -172,7 +172,7 @@ def test_random_impulses_seeded_within_bounds_and_conserving():
     assert_conserved(p0, h0, p1, h1)
     # about the centre of mass too, where r x p cannot hide an error: near the origin, as positions
     # at 7,000 km carry only ~1e-9 m (the float64 limit, not the method's)
-    near = RigidState([1.0, -2.0, 0.5], st.v, st.q, st.w)
+    near = RigidState([1.0, -2.0, 0.5], st.v, st.q, st.omega)
     sep = separate(parent, near, children, impulses=imps)
     _, h0c, _ = parent_totals(parent, near, about=near.r)
     _, h1c, _ = child_totals(sep, about=near.r)
