@@ -104,10 +104,11 @@ def _error(gravity, start, end, span, sample, dev):
 def _memory_per_object(sim):
     pop = sim.population
     total = 0
-    for name in dir(pop):
-        arr = getattr(pop, name, None)
-        if name.startswith("obj_") and hasattr(arr, "capacity") and hasattr(arr, "ptr"):
-            total += arr.capacity
+    for group in (pop.model, pop.state, pop.scratch, pop.collision):
+        for name in group.fields:
+            arr = getattr(pop, name)
+            if hasattr(arr, "capacity") and hasattr(arr, "ptr"):
+                total += arr.capacity
     return total / max(pop.obj_capacity, 1)
 
 
