@@ -142,7 +142,7 @@ class EventLayer:
             raise ValueError(f"t_min and t_max must be finite with t_min <= t_max, got {t_min!r}, {t_max!r}")
         if isinstance(draw_id, bool) or not isinstance(draw_id, numbers.Integral) or draw_id < 0:
             raise ValueError(f"draw_id must be an integer >= 0, got {draw_id!r}")
-        self._checked(t_min, event_kind, ids, params, self._seq)  # a bad event fails whatever the draw
+        params = self._checked(t_min, event_kind, ids, params, self._seq)[3]  # a bad event fails whatever the draw
         rng = np.random.default_rng([self.seed, 0x6661696C, int(draw_id)])  # "fail"
         happens, when = rng.uniform() < probability, rng.uniform(t_min, t_max)
         return self.schedule(when, event_kind, ids, **params) if happens else None

@@ -239,3 +239,15 @@ def test_old_spawn_params_warn_and_are_stored_under_the_new_names(old, new, valu
         np.testing.assert_array_equal(np.asarray(a.params[key]), np.asarray(b.params[key]), err_msg=key)
     with pytest.raises(ValueError, match=f"both '{old}' \\(deprecated\\) and '{new}'"):
         EventLayer().schedule(10.0, "spawn", [0], **SPAWN, **{**base, new: value, old: value})
+
+
+def test_old_spawn_params_of_a_failure_event_warn_once():
+    old_layer, new_layer = EventLayer(seed=1), EventLayer(seed=1)
+    with pytest.warns(DeprecationWarning) as record:
+        old_layer.schedule_failure("spawn", [0], probability=1.0, t_min=5.0, t_max=6.0,
+                                   **SPAWN, w=(0.0, 0.0, 0.0), radius=0.2)
+    assert len(record) == 2  # one warning per old name, not one per check
+    new_layer.schedule_failure("spawn", [0], probability=1.0, t_min=5.0, t_max=6.0,
+                               **SPAWN, omega=(0.0, 0.0, 0.0), bounding_radius=0.2)
+    (a,), (b,) = new_layer.pending(), old_layer.pending()
+    assert a.time == b.time and set(a.params) == set(b.params)
