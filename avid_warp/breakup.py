@@ -469,7 +469,8 @@ def _group_objects(g, cols, remnant, density):
         "e": cols["e"], "dv": cols["dv"], "rho0": cols["rho0"], "q": cols["q"], "tumble": cols["tumble"],
         "inertia": cols["mass"][:, None] * (np.sum(edges**2, 1, keepdims=True) - edges**2) / 12.0,
         "shape_id": np.full(n, SHAPE_BOX, dtype=np.int32), "shape_params": edges,
-        "radius": 0.5 * np.linalg.norm(edges, axis=1), "remnant": np.zeros(n, dtype=bool), "shape": [None] * n,
+        "bounding_radius": 0.5 * np.linalg.norm(edges, axis=1), "remnant": np.zeros(n, dtype=bool),
+        "shape": [None] * n,
     }
     if remnant is not None:
         area = float(area_from_lc(remnant["lc"]))
@@ -477,7 +478,7 @@ def _group_objects(g, cols, remnant, density):
             "mass": [remnant["mass"]], "lc": [remnant["lc"]], "area": [area], "am": [area / remnant["mass"]],
             "e": [[1.0, 0.0, 0.0]], "dv": [0.0], "rho0": [0.0], "q": [g.state.q], "tumble": [[0.0, 0.0, 0.0]],
             "inertia": [remnant["inertia"]], "shape_id": [remnant["shape"].shape_id],
-            "shape_params": [remnant["shape"].params], "radius": [remnant["shape"].bounding_radius()],
+            "shape_params": [remnant["shape"].params], "bounding_radius": [remnant["shape"].bounding_radius()],
             "remnant": [True], "shape": [remnant["shape"]],
         }
         out = {k: (head[k] + v if k == "shape" else np.concatenate([np.asarray(head[k], dtype=v.dtype), v]))
@@ -560,15 +561,16 @@ def _group_velocities(g, o, d, rot):
 def _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic, progress=None):
     """Place, move and spin every group's objects; returns the ``Fragments``."""
     objs = [_group_objects(g, cols, rem, density) for g, (cols, rem, _) in zip(groups, drawn)]
-    total = sum(len(o["radius"]) for o in objs)
+    total = sum(len(o["bounding_radius"]) for o in objs)
     report = _progress_reporter(progress, total)
     pos = []
     done = 0
     for g, o in zip(groups, objs):
-        order = np.lexsort((np.arange(len(o["radius"])), -o["radius"]))
+        order = np.lexsort((np.arange(len(o["bounding_radius"])), -o["bounding_radius"]))
         order = np.concatenate([np.flatnonzero(o["remnant"]), order[~o["remnant"][order]]])
         placed = np.empty((len(order), 3))
-        placed[order] = _place(np.zeros(3), o["e"][order], o["rho0"][order], o["radius"][order], report, done, total)
+        placed[order] = _place(np.zeros(3), o["e"][order], o["rho0"][order], o["bounding_radius"][order], report,
+                               done, total)
         done += len(order)
         placed -= (o["mass"] @ placed) / math.fsum(o["mass"])  # group centre of mass = parent's
         pos.append(placed)
@@ -602,7 +604,7 @@ def _assemble(groups, drawn, density, event_id, no_collide_s, catastrophic, prog
         mass=mass, r=r, v=v, q=np.concatenate([o["q"] for o in objs]), omega=np.einsum("nji,nj->ni", rot, omega),
         inertia=inertia, shape_id=np.concatenate([o["shape_id"] for o in objs]),
         shape_params=np.concatenate([o["shape_params"] for o in objs]),
-        bounding_radius=np.concatenate([o["radius"] for o in objs]),
+        bounding_radius=np.concatenate([o["bounding_radius"] for o in objs]),
         group=np.full(n, int(event_id), dtype=np.int64), no_collide_s=no_collide_s,
         lc=np.concatenate([o["lc"] for o in objs]), area=np.concatenate([o["area"] for o in objs]),
         area_to_mass=np.concatenate([o["am"] for o in objs]), delta_v=v - v_parent[parent],
@@ -628,8 +630,8 @@ def _separate_groups(groups, objs, pos):
     xa = (ga.state.r + pos[0]) @ axis
     xb = (gb.state.r + pos[1]) @ axis
     reach = 1.0 + _PLACE_REL
-    front_a = np.max(xa + reach * objs[0]["radius"])
-    back_b = np.min(xb - reach * objs[1]["radius"])
+    front_a = np.max(xa + reach * objs[0]["bounding_radius"])
+    back_b = np.min(xb - reach * objs[1]["bounding_radius"])
     sigma = max(float(front_a - back_b) + _PLACE_ABS, 0.0)
     ma, mb = ga.body.mass, gb.body.mass
     return [-sigma * mb / (ma + mb) * axis, sigma * ma / (ma + mb) * axis]

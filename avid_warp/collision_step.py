@@ -78,12 +78,12 @@ class CollisionStepper:
     def count(self):
         return len(self.log)
 
-    def _screener(self, spacing):
+    def _screener(self, collision_interval):
         from .collisions import Screener
 
-        key = round(spacing, 9)
+        key = round(collision_interval, 9)
         if key not in self._screeners:
-            self._screeners[key] = Screener(replace(self.config, interval=spacing), device=self.sim.device)
+            self._screeners[key] = Screener(replace(self.config, interval=collision_interval), device=self.sim.device)
         return self._screeners[key]
 
     # -- the propagation loop ------------------------------------------------------------------------
@@ -100,12 +100,13 @@ class CollisionStepper:
         while t < t_b:
             m = max(1, min(self.max_samples, math.ceil((t_b - t) / self.config.interval - 1e-9)))
             c_b = t_b if m == math.ceil((t_b - t) / self.config.interval - 1e-9) else t + m * self.config.interval
-            spacing = (c_b - t) / m
+            collision_interval = (c_b - t) / m
             saved = self._save()
             dense = self._dense_arrays(m)
-            steps = _add(steps, self._propagate(integ, t, c_b, (spacing, *dense)))
-            records = self._screener(spacing).screen(t + spacing * np.arange(m + 1), *dense, sim.population.obj_radius,
-                                                     sim.population.obj_active, sim.population.obj_count)
+            steps = _add(steps, self._propagate(integ, t, c_b, (collision_interval, *dense)))
+            records = self._screener(collision_interval).screen(
+                t + collision_interval * np.arange(m + 1), *dense, sim.population.obj_radius,
+                sim.population.obj_active, sim.population.obj_count)
             if self.config.mode == "conjunction":
                 self.conjunctions.append(records)
                 t = c_b

@@ -1,6 +1,7 @@
 """Collision and conjunction screening of dense-output paths over collision intervals.
 
-Input is ``Simulation.advance_dense``'s output: times t_j = t0 + j dt_c (j = 0..m) and, per object i,
+Input is ``Simulation.advance_dense``'s output: times t_j = t0 + j collision_interval (j = 0..m) and,
+per object i,
 r[i, j] [m], v[i, j] [m/s], a[i, j] [m/s^2] (simulation frame, (obj_capacity, m + 1) vec3d arrays),
 with each object's bounding radius [m] and active flag. On interval j an object's path is the quintic
 Hermite polynomial through (r, v, a) at both ends.
@@ -24,12 +25,13 @@ Records (``RECORD_DTYPE``, one per pair and interval, sorted by (time, id_a, id_
     time      [s]   time of impact if ``impact``, else time of closest approach (tca)
     id_a      int   object index, id_a < id_b
     id_b      int   object index
-    interval  int   collision interval j (time in [t_j, t_{j+1}])
+    interval_index int  index j of the collision interval (time in [t_j, t_{j+1}]); the old name
+                    ``interval`` stays one release as an alias field (same bytes)
     tca       [s]   time of the smallest local minimum of the centre distance in the interval (within
                     the scan distance), else of the interval end where the distance is smaller
     miss      [m]   centre distance at tca
     toi       [s]   first time the distance falls to ``contact`` (NaN when no impact)
-    contact   [m]   contact distance radius_a + radius_b + margin
+    contact   [m]   contact distance bounding_radius_a + bounding_radius_b + margin
     impact    bool  the contact distance is crossed downwards in the interval
     local_min bool  tca is a local minimum of the distance (False: an end of the interval)
     start_overlap bool  already overlapping and approaching at the start of the screened span
@@ -47,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._deprecated import renamed_kwargs
 from .device import init_warp, pick_device
 from .kernels import ids
 from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport,  # noqa: F401
@@ -61,13 +64,24 @@ stretches; above a day the swept bounds of an orbit cover most of it."""
 OVERLAP_POLICIES = ("reject", "contact")
 """Treatments of objects found overlapping at the start of a run or after a spawn (``overlap``)."""
 
-RECORD_DTYPE = np.dtype([
-    ("time", np.float64), ("id_a", np.int64), ("id_b", np.int64), ("interval", np.int64),
+_RECORD_FIELDS = np.dtype([
+    ("time", np.float64), ("id_a", np.int64), ("id_b", np.int64), ("interval_index", np.int64),
     ("tca", np.float64), ("miss", np.float64), ("toi", np.float64), ("contact", np.float64),
     ("impact", np.bool_), ("local_min", np.bool_), ("start_overlap", np.bool_),
     ("r_rel", np.float64, (3,)), ("v_rel", np.float64, (3,)), ("rel_speed", np.float64),
 ])
-"""Fields of a screening record (see the module docstring for units)."""
+RECORD_DTYPE = np.dtype({
+    "names": list(_RECORD_FIELDS.names) + ["interval"],
+    "formats": [_RECORD_FIELDS.fields[f][0] for f in _RECORD_FIELDS.names] + [np.int64],
+    "offsets": ([_RECORD_FIELDS.fields[f][1] for f in _RECORD_FIELDS.names]
+                + [_RECORD_FIELDS.fields["interval_index"][1]]),
+    "itemsize": _RECORD_FIELDS.itemsize,
+})
+"""Fields of a screening record (see the module docstring for units).
+
+``interval`` is a deprecated alias field of ``interval_index`` for one release: it sits at the same
+offset, so it reads and writes the same bytes (a NumPy field cannot warn; use ``interval_index``).
+It is the last field, so a record written as a tuple ends with the interval index a second time."""
 
 _FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = ids.FLAG_IMPACT, ids.FLAG_LOCAL_MIN, ids.FLAG_START_OVERLAP
 
@@ -84,9 +98,9 @@ def _int_field(value, field, lo):
 class CollisionConfig:
     """Settings of the collision screening.
 
-    interval:              collision interval dt_c [s] (the dense-output spacing; pass it as
-                           ``dense_dt`` to ``Simulation.advance_dense``).
-    margin:                distance [m] added to radius_a + radius_b: covers the dense output's
+    interval:              the collision interval [s] (the dense-output spacing: the second
+                           argument of ``Simulation.advance_dense``).
+    margin:                distance [m] added to the two bounding radii: covers the dense output's
                            interpolation error (< ~0.5 m per object), default 1 m.
     mode:                  "collide" (report impacts) or "conjunction" (also close approaches).
     conjunction_threshold: centre distance [m] below which a local minimum is reported (needed in
@@ -149,7 +163,7 @@ class CollisionConfig:
 
 
 # -- inputs ------------------------------------------------------------------------------------------
-def _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, config):
+def _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config):
     """Host times (m + 1,), count, and the (capacity, m + 1) shape after checking every field."""
     if not isinstance(config, CollisionConfig):
         raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
@@ -174,7 +188,7 @@ def _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, confi
     count = _int_field(count, "count", 0)
     if count > shape[0]:
         raise ValueError(f"count must be <= obj_capacity of the dense arrays ({shape[0]}), got {count}")
-    for name, arr in (("radius", radius), ("active", active)):
+    for name, arr in (("bounding_radius", bounding_radius), ("active", active)):
         if len(arr.shape) != 1 or arr.shape[0] < count:
             raise ValueError(f"{name} must be 1-D with >= count ({count}) entries, got shape {arr.shape}")
     return times, count, shape
@@ -200,8 +214,8 @@ def empty_records():
 
 
 def sort_records(rec):
-    """Records sorted by (time, id_a, id_b, interval): a reproducible order for the event layer."""
-    order = np.lexsort((rec["interval"], rec["id_b"], rec["id_a"], rec["time"]))
+    """Records sorted by (time, id_a, id_b, interval_index): a reproducible order for the event layer."""
+    order = np.lexsort((rec["interval_index"], rec["id_b"], rec["id_a"], rec["time"]))
     return rec[order]
 
 
@@ -279,7 +293,7 @@ class Screener:
                   device=self.device)
         return centre, hull, radial
 
-    def _population_stats(self, centre, hull, radial, radius, n, total):
+    def _population_stats(self, centre, hull, radial, bounding_radius, n, total):
         wp = self.wp
         block = max(256, -(-total // 2048))
         n_blocks = -(-total // block)
@@ -290,13 +304,13 @@ class Screener:
             self._buffers["stat_blocks"] = blocks
         stats = self._buffer("stats", n_stats, wp.float64)
         wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
-                  inputs=[radius, centre, hull, radial, n, total, block, blocks], device=self.device)
+                  inputs=[bounding_radius, centre, hull, radial, n, total, block, blocks], device=self.device)
         wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
         s = stats.numpy()[:n_stats]
         active = max(s[ids.STAT_ACTIVE], 1.0)
         return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
                 "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
-                "radius_max": s[ids.STAT_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
+                "bounding_radius_max": s[ids.STAT_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
                 "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
                 "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
 
@@ -309,7 +323,7 @@ class Screener:
         if max_count < 1:
             raise ValueError(f"too many collision intervals in one screen ({m}): at most {2**30 - 1}")
         span = max(pop["radial_max"] - pop["radial_min"], 0.0)
-        reach = 2.0 * pop["radius_max"] + max(self.config.margin, self.config.threshold)
+        reach = 2.0 * pop["bounding_radius_max"] + max(self.config.margin, self.config.threshold)
         width = max(self.radial_bin_factor * pop["typical_radial_width"], reach, span / max_count, 1e-9)
         if not self.radial_bins:
             width = 2.0 * span + 1.0  # one bin: every range is narrower than the span
@@ -324,7 +338,7 @@ class Screener:
         cfg = self.config
         extra = max(cfg.margin, cfg.threshold)
         typical = pop["mean_reach"] + 0.5 * extra
-        worst = 2.0 * (pop["hull_max"] + pop["radius_max"]) + extra
+        worst = 2.0 * (pop["hull_max"] + pop["bounding_radius_max"]) + extra
         extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
         span = float(np.max(extent)) + worst
         if not self.local_origin:
@@ -369,25 +383,25 @@ class Screener:
         self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
         return points
 
-    def _candidates(self, method, radius, centre, hull, radial, bins, points, n, m, pop):
+    def _candidates(self, method, bounding_radius, centre, hull, radial, bins, points, n, m, pop):
         wp = self.wp
         cfg = self.config
         total = n * m
         grows = 0
         while True:
             cap = self.cand_capacity
-            cand = [self._buffer(f"cand_{c}", cap, wp.int32) for c in "abj"]
+            cand = [self._buffer(f"cand_{c}", cap, wp.int32) for c in ("a", "b", "interval")]
             count = self._counter("cand_count")
             visits = self._counter("cand_visits", wp.int64)
             if method == "grid":
                 wp.launch(self.k.query_pairs, dim=total,
-                          inputs=[self._grid.id, radius, centre, hull, radial, points, self._order, self._wide, n,
-                                  bins,
-                                  float(pop["hull_max"]), float(pop["radius_max"]), cfg.margin, cfg.threshold,
+                          inputs=[self._grid.id, bounding_radius, centre, hull, radial, points, self._order,
+                                  self._wide, n, bins,
+                                  float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold,
                                   cfg.mode_id, cap, count, visits] + cand, device=self.device)
             else:
                 wp.launch(self.k.all_pairs, dim=(m, n),
-                          inputs=[radius, centre, hull, radial, n, cfg.margin, cfg.threshold, cfg.mode_id, cap,
+                          inputs=[bounding_radius, centre, hull, radial, n, cfg.margin, cfg.threshold, cfg.mode_id, cap,
                                   count] + cand,
                           device=self.device)
             found = int(count.numpy()[0])
@@ -400,21 +414,21 @@ class Screener:
         self._cand = (cand, found)
         return cand, found
 
-    def _closest_approach(self, times_d, r, v, a, radius, cand, n_cand, m):
+    def _closest_approach(self, times_d, r, v, a, bounding_radius, cand, n_cand, m):
         wp = self.wp
         cfg = self.config
         grows = 0
         while True:
             cap = self.event_capacity
-            ints = [self._buffer(f"ev_{c}", cap, wp.int32) for c in ("a", "b", "j", "flags")]
+            ints = [self._buffer(f"ev_{c}", cap, wp.int32) for c in ("a", "b", "interval", "flags")]
             floats = [self._buffer(f"ev_{c}", cap, wp.float64) for c in ("time", "tca", "miss", "toi", "contact")]
             vecs = [self._buffer(f"ev_{c}", cap, wp.vec3d) for c in ("r_rel", "v_rel")]
             count = self._counter("ev_count")
             if n_cand:
                 wp.launch(self.k.screen_pairs, dim=n_cand,
-                          inputs=[radius, times_d, r, v, a] + cand + [m, cfg.margin, cfg.threshold, cfg.mode_id,
-                                                                     int(cfg.edges), cfg.samples, cfg.refine, cap,
-                                                                     count] + ints + floats + vecs,
+                          inputs=[bounding_radius, times_d, r, v, a] + cand
+                          + [m, cfg.margin, cfg.threshold, cfg.mode_id, int(cfg.edges), cfg.samples, cfg.refine, cap,
+                             count] + ints + floats + vecs,
                           device=self.device)
             found = int(count.numpy()[0])
             if found <= cap:
@@ -425,22 +439,24 @@ class Screener:
         return _records_from_buffers(ints, floats, vecs, found)
 
     # -- public ----------------------------------------------------------------------------------------
-    def screen(self, times, dense_r, dense_v, dense_a, radius, active, count, *, method="grid"):
+    @renamed_kwargs(radius="bounding_radius")
+    def screen(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, method="grid"):
         """Screen every collision interval of the dense output; returns sorted ``RECORD_DTYPE`` records.
 
         times (m + 1,) [s]; dense_r/v/a (obj_capacity, m + 1) vec3d Warp arrays (or (N, m + 1, 3) NumPy)
-        [m, m/s, m/s^2], simulation frame; radius (obj_capacity,) [m]; active (obj_capacity,) int32;
+        [m, m/s, m/s^2], simulation frame; bounding_radius (obj_capacity,) [m] (keyword ``radius=``
+        warns, one release); active (obj_capacity,) int32;
         count: objects in slots [0, count). method: "grid" (hash grid) or "all_pairs" (reference).
         """
         if method not in ("grid", "all_pairs"):
             raise ValueError(f"method must be 'grid' or 'all_pairs', got {method!r}")
         wp = self.wp
-        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, self.config)
+        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config)
         if self.device is None:
             self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
         r, v, a = (_to_device(wp, x, wp.vec3d, self.device, name)
                    for x, name in ((dense_r, "dense_r"), (dense_v, "dense_v"), (dense_a, "dense_a")))
-        radius = _to_device(wp, radius, wp.float64, self.device, "radius")
+        bounding_radius = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius")
         active = _to_device(wp, active, wp.int32, self.device, "active")
         m = times.size - 1
         self.stats = {"n_points": n * m, "candidates": 0, "events": 0, "active": 0}
@@ -449,35 +465,37 @@ class Screener:
             return empty_records()
         times_d = wp.array(times, dtype=wp.float64, device=self.device)
         centre, hull, radial = self._spheres(times_d, r, v, a, active, n, m)
-        pop = self._population_stats(centre, hull, radial, radius, n, n * m)
+        pop = self._population_stats(centre, hull, radial, bounding_radius, n, n * m)
         self.stats["active"] = pop["active"]
         if pop["active"] < 2:
             return empty_records()
         bins = self._radial_bins(pop, m)
         points = self._hash(centre, hull, radial, bins, n, n * m, pop) if method == "grid" else None
-        cand, n_cand = self._candidates(method, radius, centre, hull, radial, bins, points, n, m, pop)
-        return self._closest_approach(times_d, r, v, a, radius, cand, n_cand, m)
+        cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop)
+        return self._closest_approach(times_d, r, v, a, bounding_radius, cand, n_cand, m)
 
     def candidates(self):
-        """Candidate pairs of the last ``screen``: int64 array (K, 3) of (interval, id_a, id_b), sorted."""
+        """Candidate pairs of the last ``screen``: int64 array (K, 3) of (interval_index, id_a, id_b),
+        sorted."""
         if self._cand is None:
             return np.zeros((0, 3), dtype=np.int64)
         cand, found = self._cand
-        a, b, j = (np.asarray(c.numpy()[:found], dtype=np.int64) for c in cand)
-        out = np.stack([j, a, b], axis=1)
-        return out[np.lexsort((b, a, j))]
+        a, b, interval_index = (np.asarray(c.numpy()[:found], dtype=np.int64) for c in cand)
+        out = np.stack([interval_index, a, b], axis=1)
+        return out[np.lexsort((b, a, interval_index))]
 
-    def swept_spheres(self, times, dense_r, dense_v, dense_a, radius, active, count, *, radial=False):
+    @renamed_kwargs(radius="bounding_radius")
+    def swept_spheres(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, radial=False):
         """Enclosing spheres of each object's path per interval: (centre (m, N, 3) [m], radius (m, N) [m]:
-        control-point hull radius + the object's radius; -1 for inactive objects), and with
+        control-point hull radius + the object's bounding radius; -1 for inactive objects), and with
         ``radial=True`` also the bounds (m, N, 2) [m] of the path's distance from the frame origin."""
         wp = self.wp
-        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, self.config)
+        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config)
         if self.device is None:
             self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
         arrs = [_to_device(wp, x, wp.vec3d, self.device, nm) for x, nm in ((dense_r, "dense_r"), (dense_v, "dense_v"),
                                                                          (dense_a, "dense_a"))]
-        rad = _to_device(wp, radius, wp.float64, self.device, "radius").numpy()[:n]
+        rad = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius").numpy()[:n]
         act = _to_device(wp, active, wp.int32, self.device, "active")
         m = times.size - 1
         centre, hull, rng = self._spheres(wp.array(times, dtype=wp.float64, device=self.device), *arrs, act, n, m)
@@ -494,7 +512,7 @@ def _records_from_buffers(ints, floats, vecs, found):
     a, b, j, flags = (x.numpy()[:found] for x in ints)
     time, tca, miss, toi, contact = (x.numpy()[:found] for x in floats)
     r_rel, v_rel = (x.numpy()[:found] for x in vecs)
-    rec["time"], rec["id_a"], rec["id_b"], rec["interval"] = time, a, b, j
+    rec["time"], rec["id_a"], rec["id_b"], rec["interval_index"] = time, a, b, j
     rec["tca"], rec["miss"], rec["toi"], rec["contact"] = tca, miss, toi, contact
     rec["impact"] = (flags & _FLAG_IMPACT) != 0
     rec["local_min"] = (flags & _FLAG_LOCAL_MIN) != 0
@@ -504,16 +522,19 @@ def _records_from_buffers(ints, floats, vecs, found):
     return sort_records(rec)
 
 
-def screen(times, dense_r, dense_v, dense_a, radius, active, count, *, config, device=None, method="grid"):
+@renamed_kwargs(radius="bounding_radius")
+def screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, config, device=None, method="grid"):
     """One-call screening (a fresh ``Screener``; hold a ``Screener`` to reuse its buffers every step).
 
     Arguments as ``Screener.screen``; returns ``RECORD_DTYPE`` records sorted by (time, id_a, id_b).
     """
-    return Screener(config, device).screen(times, dense_r, dense_v, dense_a, radius, active, count, method=method)
+    return Screener(config, device).screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count,
+                                           method=method)
 
 
 # -- all-pairs reference -----------------------------------------------------------------------------
-def brute_force_screen(times, dense_r, dense_v, dense_a, radius, active, count, *, config, device=None,
+@renamed_kwargs(radius="bounding_radius")
+def brute_force_screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, config, device=None,
                        method="exact"):
     """All-pairs screening with the same records as ``screen``.
 
@@ -525,63 +546,67 @@ def brute_force_screen(times, dense_r, dense_v, dense_a, radius, active, count, 
     (the benchmark's reference).
     """
     if method == "warp":
-        return screen(times, dense_r, dense_v, dense_a, radius, active, count, config=config, device=device,
-                      method="all_pairs")
+        return screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config=config,
+                      device=device, method="all_pairs")
     if method != "exact":
         raise ValueError(f"method must be 'exact' or 'warp', got {method!r}")
-    times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, radius, active, count, config)
+    times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config)
     r, v, a, rad, act = (np.asarray(x.numpy() if not isinstance(x, np.ndarray) and hasattr(x, "numpy") else x)
-                         for x in (dense_r, dense_v, dense_a, radius, active))
+                         for x in (dense_r, dense_v, dense_a, bounding_radius, active))
     rows = []
     idx = np.nonzero(act[:n] != 0)[0]
     ia_all, ib_all = np.triu_indices(idx.size, 1)
     m = times.size - 1
     for j in range(m):
-        h = times[j + 1] - times[j]
+        collision_interval = times[j + 1] - times[j]
         for start in range(0, ia_all.size, _REF_CHUNK):
             ia, ib = idx[ia_all[start:start + _REF_CHUNK]], idx[ib_all[start:start + _REF_CHUNK]]
             node = [x[ib, k] - x[ia, k] for k in (j, j + 1) for x in (r, v, a)]
             contact = rad[ia] + rad[ib] + config.margin
             scan = np.maximum(contact, config.threshold) if config.mode == "conjunction" else contact
-            keep = _ref_may_approach(node, h, scan)
+            keep = _ref_may_approach(node, collision_interval, scan)
             for p in np.nonzero(keep)[0]:
-                row = _ref_pair([x[p] for x in node], h, contact[p], scan[p], j, m, config)
+                row = _ref_pair([x[p] for x in node], collision_interval, contact[p], scan[p], j, m, config)
                 if row is not None:
-                    rows.append((times[j] + row[0] * h, ia[p], ib[p], j) + row[1:])
+                    rows.append((times[j] + row[0] * collision_interval, ia[p], ib[p], j) + row[1:])
     rec = np.zeros(len(rows), dtype=RECORD_DTYPE)
     for k, (time, ia, ib, j, s_min, d_min, s_hit, flags, r_rel, v_rel, contact) in enumerate(rows):
         t0 = times[j]
-        h = times[j + 1] - t0
-        rec[k] = (time, ia, ib, j, t0 + s_min * h, d_min, t0 + s_hit * h if s_hit >= 0 else np.nan, contact,
+        collision_interval = times[j + 1] - t0
+        t_hit = t0 + s_hit * collision_interval if s_hit >= 0 else np.nan
+        v_rel = v_rel / collision_interval
+        rec[k] = (time, ia, ib, j, t0 + s_min * collision_interval, d_min, t_hit, contact,
                   bool(flags & _FLAG_IMPACT), bool(flags & _FLAG_LOCAL_MIN), bool(flags & _FLAG_START_OVERLAP),
-                  r_rel, v_rel / h, np.linalg.norm(v_rel / h))
+                  r_rel, v_rel, np.linalg.norm(v_rel), j)  # j twice: interval_index and its alias field
     return sort_records(rec)
 
 
 _REF_CHUNK = 1 << 17  # pairs per NumPy batch of the reference
 
 
-def _ref_quintic(node, h):
+def _ref_quintic(node, collision_interval):
     """Monomial coefficients (P, 6, 3) (or (6, 3)) of relative paths from node data (r0, v0, a0, r1, v1, a1)."""
     p0, v0, a0, p1, v1, a1 = node
-    d, hv0, hv1, ha0, ha1 = p0 - p1, h * v0, h * v1, h * h * a0, h * h * a1
+    ci, ci2 = collision_interval, collision_interval * collision_interval
+    d, hv0, hv1, ha0, ha1 = p0 - p1, ci * v0, ci * v1, ci2 * a0, ci2 * a1
     c3 = -10.0 * d - 6.0 * hv0 - 4.0 * hv1 - 1.5 * ha0 + 0.5 * ha1
     c4 = 15.0 * d + 8.0 * hv0 + 7.0 * hv1 + 1.5 * ha0 - ha1
     c5 = -6.0 * d - 3.0 * hv0 - 3.0 * hv1 - 0.5 * ha0 + 0.5 * ha1
     return np.stack([p0, hv0, 0.5 * ha0, c3, c4, c5], axis=-2)
 
 
-def _ref_may_approach(node, h, scan):
+def _ref_may_approach(node, collision_interval, scan):
     """Pairs whose distance may fall to ``scan``: sampled minimum - (speed bound) x (half spacing) <= scan,
     a rigorous bound (|dp/ds| <= largest Bernstein control point of dp/ds); refined on a finer grid."""
     p0, v0, a0, p1, v1, a1 = node
-    ctrl = [p0, p0 + h * v0 / 5, p0 + 2 * h * v0 / 5 + h * h * a0 / 20, p1 - 2 * h * v1 / 5 + h * h * a1 / 20,
-            p1 - h * v1 / 5, p1]
+    ci, ci2 = collision_interval, collision_interval * collision_interval
+    ctrl = [p0, p0 + ci * v0 / 5, p0 + 2 * ci * v0 / 5 + ci2 * a0 / 20, p1 - 2 * ci * v1 / 5 + ci2 * a1 / 20,
+            p1 - ci * v1 / 5, p1]
     rate = 5.0 * np.max([np.linalg.norm(b - a, axis=-1) for a, b in zip(ctrl[:-1], ctrl[1:])], axis=0)
     keep = np.ones(p0.shape[0], dtype=bool)
     for k in (8, 64):
         sel = np.nonzero(keep)[0]
-        c = _ref_quintic([x[sel] for x in node], h)
+        c = _ref_quintic([x[sel] for x in node], collision_interval)
         d_min = np.full(sel.size, np.inf)
         for s in np.arange(k + 1) / k:
             d_min = np.minimum(d_min, np.linalg.norm(_ref_eval(c, s), axis=-1))
@@ -619,17 +644,17 @@ def _ref_roots(coef):
     return np.unique(out)
 
 
-def _ref_pair(node, h, contact, scan, j, m, config):
+def _ref_pair(node, collision_interval, contact, scan, j, m, config):
     """Exact closest approach of one pair (roots of its polynomials); None when nothing is reported."""
     from numpy.polynomial import polynomial as P
 
-    c = _ref_quintic(node, h)
+    c = _ref_quintic(node, collision_interval)
     dist2 = np.zeros(11)
     for k in range(6):
         for l in range(6):
             dist2[k + l] += c[k] @ c[l]
     rate = P.polyder(dist2) / 2.0  # g = dp . dp/ds
-    p0, w0, p1, w1 = node[0], h * node[1], node[3], h * node[4]
+    p0, w0, p1, w1 = node[0], collision_interval * node[1], node[3], collision_interval * node[4]
     d0, d1, g0, g1 = np.linalg.norm(p0), np.linalg.norm(p1), p0 @ w0, p1 @ w1
     first, last = j == 0, j == m - 1
     s_min, d_min, flags, s_hit = -1.0, np.inf, 0, -1.0

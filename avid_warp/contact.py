@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._deprecated import alias_dict
 from .bodies import Body, kinetic_energy  # kinetic_energy: re-exported (its home is bodies)
 from .kernels import ids
 from .shapes import Mesh, Shape
@@ -174,7 +175,8 @@ def pack_geometry(items):
     """Kernel columns for a sequence of shapes or bodies.
 
     Returns a dict: shape_id (N,) int32, shape_params (N, 3) [m], pt_offset, pt_count (N,) int32,
-    points (P, 3) body frame [m] (at least one row, so the array is never empty), radius (N,) [m].
+    points (P, 3) body frame [m] (at least one row, so the array is never empty), bounding_radius (N,)
+    [m] (the key ``radius`` still reads, with a warning, for one release).
     """
     ids, params, offsets, counts, chunks, radii = [], [], [], [], [], []
     total = 0
@@ -189,19 +191,19 @@ def pack_geometry(items):
         counts.append(len(pts))
         chunks.append(pts)
         total += len(pts)
-        radius = item.bounding_radius if isinstance(item, Body) else shape.bounding_radius()
+        bounding_radius = item.bounding_radius if isinstance(item, Body) else shape.bounding_radius()
         if len(pts):
-            radius = max(radius, float(np.max(np.linalg.norm(pts, axis=1))))
-        radii.append(radius)
+            bounding_radius = max(bounding_radius, float(np.max(np.linalg.norm(pts, axis=1))))
+        radii.append(bounding_radius)
     points = np.concatenate(chunks) if total else np.zeros((1, 3))
-    return {
+    return alias_dict({
         "shape_id": np.asarray(ids, dtype=np.int32),
         "shape_params": np.asarray(params, dtype=np.float64).reshape(-1, 3),
         "pt_offset": np.asarray(offsets, dtype=np.int32),
         "pt_count": np.asarray(counts, dtype=np.int32),
         "points": points,
-        "radius": np.asarray(radii, dtype=np.float64),
-    }
+        "bounding_radius": np.asarray(radii, dtype=np.float64),
+    }, {"radius": "bounding_radius"})
 
 
 def _geometry_arrays(wp, geom, dev):
@@ -295,7 +297,7 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, numbers.Integral) or max_iterations < 1:
         raise ValueError(f"max_iterations must be an int >= 1, got {max_iterations!r}")
     geom = pack_geometry([shape_a, shape_b])
-    tol = TOI_REL_TOL * float(geom["radius"].sum()) if tolerance is None else positive(tolerance, "tolerance")
+    tol = TOI_REL_TOL * float(geom["bounding_radius"].sum()) if tolerance is None else positive(tolerance, "tolerance")
     cols = {}
     for name, mo in (("motion_a", motion_a), ("motion_b", motion_b)):
         if not isinstance(mo, Motion):
@@ -314,7 +316,7 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
            wp.full(1, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev)]
     vec = lambda x: wp.array(x, dtype=wp.vec3d, device=dev)  # noqa: E731
     wp.launch(kc.time_of_impact_kernel, dim=1, device=dev, inputs=[
-        *_geometry_arrays(wp, geom, dev), wp.array(geom["radius"], dtype=wp.float64, device=dev),
+        *_geometry_arrays(wp, geom, dev), wp.array(geom["bounding_radius"], dtype=wp.float64, device=dev),
         vec(cols["r"]), vec(cols["v"]), vec(cols["a"]), wp.array(cols["q"], dtype=wp.quatd, device=dev),
         vec(cols["w"]),
         wp.array([0], dtype=wp.int32, device=dev), wp.array([1], dtype=wp.int32, device=dev),

@@ -84,7 +84,7 @@ OVERLAP_LEVEL_FACTOR = 4.0
 
 def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     """Pairs (a < b) of active objects whose bounding spheres plus ``margin`` [m] overlap now, at least one
-    of them in ``ids`` (None: all), birth-group siblings before ``nocollide_until`` > ``t`` [s] excepted.
+    of them in ``ids`` (None: all), birth-group siblings before ``no_collide_until`` > ``t`` [s] excepted.
 
     Objects are grouped in size levels (radii within ``OVERLAP_LEVEL_FACTOR``); each level's objects
     are hashed in a ``wp.HashGrid`` (positions relative to the live objects' bounding-box corner, cells

@@ -1,9 +1,9 @@
 """Swept broad phase and continuous closest-approach screening over collision intervals.
 
-Serves ``avid_warp/collisions.py``. On a collision interval [t_j, t_j + h] an object's path is the
-quintic Hermite polynomial through (r, v, a) at both ends (the same polynomial as
-``integrate.hermite5``; ``Quintic`` and ``ControlPoints`` live in ``poly.py``), written in
-s = (t - t_j) / h in [0, 1]:
+Serves ``avid_warp/collisions.py``. On a collision interval [t_j, t_j + h] (h: its length, the
+``collision_interval`` of the code) an object's path is the quintic Hermite polynomial through
+(r, v, a) at both ends (the same polynomial as ``integrate.hermite5``; ``Quintic`` and
+``ControlPoints`` live in ``poly.py``), written in s = (t - t_j) / h in [0, 1]:
 
 * monomial form p(s) = c0 + c1 s + ... + c5 s^5 (evaluation, derivatives),
 * Bernstein form with control points b0..b5 (b0 = r0, b1 = r0 + h v0 / 5,
@@ -256,10 +256,10 @@ def closest_approach(q: Quintic, contact: wp.float64, scan: wp.float64, samples:
 
 
 @wp.func
-def pair_reach(radius_a: wp.float64, radius_b: wp.float64, margin: wp.float64, threshold: wp.float64,
-               mode: int) -> wp.float64:
+def pair_reach(bounding_radius_a: wp.float64, bounding_radius_b: wp.float64, margin: wp.float64,
+               threshold: wp.float64, mode: int) -> wp.float64:
     """Centre distance [m] below which a pair matters: the contact distance, or the conjunction threshold."""
-    contact = radius_a + radius_b + margin
+    contact = bounding_radius_a + bounding_radius_b + margin
     if mode == MODE_CONJUNCTION:
         return wp.max(contact, threshold)
     return contact
@@ -267,11 +267,11 @@ def pair_reach(radius_a: wp.float64, radius_b: wp.float64, margin: wp.float64, t
 
 @wp.func
 def relative_quintic(r: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), a: wp.array2d(dtype=wp.vec3d),
-                     ia: int, ib: int, j: int, h: wp.float64) -> Quintic:
+                     ia: int, ib: int, j: int, collision_interval: wp.float64) -> Quintic:
     """Path of b relative to a over interval j (differences first: small numbers, full digits)."""
     return quintic_from_hermite(r[ib, j] - r[ia, j], v[ib, j] - v[ia, j], a[ib, j] - a[ia, j],
                                 r[ib, j + 1] - r[ia, j + 1], v[ib, j + 1] - v[ia, j + 1],
-                                a[ib, j + 1] - a[ia, j + 1], h)
+                                a[ib, j + 1] - a[ia, j + 1], collision_interval)
 
 
 # -- broad phase kernels ---------------------------------------------------------------------------
@@ -299,9 +299,9 @@ def swept_spheres(
         sphere_hull_out[p] = wp.float64(-1.0)
         radial_out[p] = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
         return
-    h = times[j + 1] - times[j]
+    collision_interval = times[j + 1] - times[j]
     cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
-                        dense_a[i, j + 1], h)
+                        dense_a[i, j + 1], collision_interval)
     sph = control_points_sphere(cp)
     centre = wp.vec3d(sph[0], sph[1], sph[2])
     sphere_centre_out[p] = centre
@@ -327,7 +327,7 @@ STAT_LOG_WIDTH_SUM = wp.constant(ids.STAT_LOG_WIDTH_SUM)
 @wp.kernel
 def sphere_stats_blocks(
     # model
-    radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
@@ -359,7 +359,7 @@ def sphere_stats_blocks(
             c = sphere_centre[p]
             lo = wp.min(lo, c)
             hi = wp.max(hi, c)
-            rad = radius[p % n]
+            rad = obj_bounding_radius[p % n]
             s_sum += hull + rad
             h_max = wp.max(h_max, hull)
             r_max = wp.max(r_max, rad)
@@ -482,19 +482,20 @@ def grid_inputs(
 @wp.func
 def append_candidate(ia: int, ib: int, j: int, capacity: int, cand_count_out: wp.array(dtype=wp.int32),
                      cand_a_out: wp.array(dtype=wp.int32), cand_b_out: wp.array(dtype=wp.int32),
-                     cand_j_out: wp.array(dtype=wp.int32)):
+                     cand_interval_out: wp.array(dtype=wp.int32)):
     """Take a slot with an atomic counter and write pair (ia, ib, interval j) only below capacity; the
     host sees count > capacity, grows the buffers and runs the step again (nothing is dropped)."""
     slot = wp.atomic_add(cand_count_out, 0, 1)
     if slot < capacity:
         cand_a_out[slot] = ia
         cand_b_out[slot] = ib
-        cand_j_out[slot] = j
+        cand_interval_out[slot] = j
 
 
 @wp.func
 def pair_is_candidate(p: int, q: int, n: int, j: int, ia: int, ca: wp.vec3d, hull_a: wp.float64, ra: wp.float64,
-                      rad_a: wp.vec2d, radius: wp.array(dtype=wp.float64), sphere_centre: wp.array(dtype=wp.vec3d),
+                      rad_a: wp.vec2d, obj_bounding_radius: wp.array(dtype=wp.float64),
+                      sphere_centre: wp.array(dtype=wp.vec3d),
                       sphere_hull: wp.array(dtype=wp.float64), radial: wp.array(dtype=wp.vec2d),
                       margin: wp.float64, threshold: wp.float64, mode: int) -> int:
     """Object index of q when (a, q) can come within their reach on interval j, else -1: their swept
@@ -503,7 +504,7 @@ def pair_is_candidate(p: int, q: int, n: int, j: int, ia: int, ca: wp.vec3d, hul
     if hull_b < wp.float64(0.0):
         return -1
     ib = q - j * n
-    reach = pair_reach(ra, radius[ib], margin, threshold, mode)
+    reach = pair_reach(ra, obj_bounding_radius[ib], margin, threshold, mode)
     rad_b = radial[q]
     if radial_gap(rad_a[0], rad_a[1], rad_b[0], rad_b[1]) > reach:
         return -1
@@ -516,7 +517,7 @@ def pair_is_candidate(p: int, q: int, n: int, j: int, ia: int, ca: wp.vec3d, hul
 def query_pairs(
     # model
     grid: wp.uint64,
-    radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
@@ -528,7 +529,7 @@ def query_pairs(
     n: int,
     bins: RadialBins,
     hull_max: wp.float64,
-    radius_max: wp.float64,
+    bounding_radius_max: wp.float64,
     margin: wp.float64,
     threshold: wp.float64,
     mode: int,
@@ -538,7 +539,7 @@ def query_pairs(
     cand_visits_out: wp.array(dtype=wp.int64),
     cand_a_out: wp.array(dtype=wp.int32),
     cand_b_out: wp.array(dtype=wp.int32),
-    cand_j_out: wp.array(dtype=wp.int32),
+    cand_interval_out: wp.array(dtype=wp.int32),
 ):
     """Candidate pairs (a < b, interval j) whose swept spheres overlap and whose radial ranges are
     within reach: grid queries in every radial bin a partner can start in, and in the wide bin.
@@ -549,10 +550,10 @@ def query_pairs(
         return
     j = p / n
     ia = p - j * n
-    ra = radius[ia]
+    ra = obj_bounding_radius[ia]
     ca = sphere_centre[p]
     rad_a = radial[p]
-    reach_max = pair_reach(ra, radius_max, margin, threshold, mode)
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
     reach = hull_a + hull_max + reach_max
     # slack for the rounding of centres taken relative to the origin
     reach = reach * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
@@ -573,17 +574,17 @@ def query_pairs(
         while wp.hash_grid_query_next(query, q):
             visits += wp.int64(1)
             if q > p:
-                ib = pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull,
-                                       radial, margin, threshold, mode)
+                ib = pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, obj_bounding_radius, sphere_centre,
+                                       sphere_hull, radial, margin, threshold, mode)
                 if ib >= 0:
-                    append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_j_out)
+                    append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_interval_out)
     wp.atomic_add(cand_visits_out, 0, visits)
 
 
 @wp.kernel
 def all_pairs(
     # model
-    radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # state in
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
@@ -598,7 +599,7 @@ def all_pairs(
     cand_count_out: wp.array(dtype=wp.int32),
     cand_a_out: wp.array(dtype=wp.int32),
     cand_b_out: wp.array(dtype=wp.int32),
-    cand_j_out: wp.array(dtype=wp.int32),
+    cand_interval_out: wp.array(dtype=wp.int32),
 ):
     """Brute-force broad phase (reference for benchmarks): thread (j, a) tests a against every b > a."""
     j, ia = wp.tid()
@@ -607,20 +608,20 @@ def all_pairs(
     if hull_a < wp.float64(0.0):
         return
     ca = sphere_centre[p]
-    ra = radius[ia]
+    ra = obj_bounding_radius[ia]
     rad_a = radial[p]
     for ib in range(ia + 1, n):
         q = j * n + ib
-        if pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, radius, sphere_centre, sphere_hull, radial,
-                             margin, threshold, mode) >= 0:
-            append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_j_out)
+        if pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, obj_bounding_radius, sphere_centre, sphere_hull,
+                             radial, margin, threshold, mode) >= 0:
+            append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_interval_out)
 
 
 # -- closest approach of the candidates --------------------------------------------------------------
 @wp.kernel
 def screen_pairs(
     # model
-    radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # state in
     times: wp.array(dtype=wp.float64),
     dense_r: wp.array2d(dtype=wp.vec3d),
@@ -628,7 +629,7 @@ def screen_pairs(
     dense_a: wp.array2d(dtype=wp.vec3d),
     cand_a: wp.array(dtype=wp.int32),
     cand_b: wp.array(dtype=wp.int32),
-    cand_j: wp.array(dtype=wp.int32),
+    cand_interval: wp.array(dtype=wp.int32),
     # params
     n_intervals: int,
     margin: wp.float64,
@@ -642,7 +643,7 @@ def screen_pairs(
     ev_count_out: wp.array(dtype=wp.int32),
     ev_a_out: wp.array(dtype=wp.int32),
     ev_b_out: wp.array(dtype=wp.int32),
-    ev_j_out: wp.array(dtype=wp.int32),
+    ev_interval_out: wp.array(dtype=wp.int32),
     ev_flags_out: wp.array(dtype=wp.int32),
     ev_time_out: wp.array(dtype=wp.float64),
     ev_tca_out: wp.array(dtype=wp.float64),
@@ -656,12 +657,12 @@ def screen_pairs(
     c = wp.tid()
     ia = cand_a[c]
     ib = cand_b[c]
-    j = cand_j[c]
+    j = cand_interval[c]
     t0 = times[j]
-    h = times[j + 1] - t0
-    q = relative_quintic(dense_r, dense_v, dense_a, ia, ib, j, h)
-    contact = radius[ia] + radius[ib] + margin
-    scan = pair_reach(radius[ia], radius[ib], margin, threshold, mode)
+    collision_interval = times[j + 1] - t0
+    q = relative_quintic(dense_r, dense_v, dense_a, ia, ib, j, collision_interval)
+    contact = obj_bounding_radius[ia] + obj_bounding_radius[ib] + margin
+    scan = pair_reach(obj_bounding_radius[ia], obj_bounding_radius[ib], margin, threshold, mode)
     first = int(0)
     if j == 0:
         first = 1
@@ -683,15 +684,15 @@ def screen_pairs(
         return
     ev_a_out[slot] = ia
     ev_b_out[slot] = ib
-    ev_j_out[slot] = j
+    ev_interval_out[slot] = j
     ev_flags_out[slot] = res.flags
-    ev_time_out[slot] = t0 + s_at * h
-    ev_tca_out[slot] = t0 + res.s_min * h
+    ev_time_out[slot] = t0 + s_at * collision_interval
+    ev_tca_out[slot] = t0 + res.s_min * collision_interval
     ev_miss_out[slot] = res.d_min
     toi = wp.float64(wp.nan)
     if impact:
-        toi = t0 + res.s_hit * h
+        toi = t0 + res.s_hit * collision_interval
     ev_toi_out[slot] = toi
     ev_contact_out[slot] = contact
     ev_r_rel_out[slot] = quintic_pos(q, s_at)
-    ev_v_rel_out[slot] = quintic_rate(q, s_at) / h
+    ev_v_rel_out[slot] = quintic_rate(q, s_at) / collision_interval

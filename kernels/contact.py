@@ -647,13 +647,13 @@ def time_of_impact_kernel(
     obj_pt_offset: wp.array(dtype=wp.int32),
     obj_pt_count: wp.array(dtype=wp.int32),
     pt_body: wp.array(dtype=wp.vec3d),
-    obj_radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # state in (at t0)
     obj_r: wp.array(dtype=wp.vec3d),
     obj_v: wp.array(dtype=wp.vec3d),
-    obj_acc: wp.array(dtype=wp.vec3d),
+    obj_a: wp.array(dtype=wp.vec3d),
     obj_q: wp.array(dtype=wp.quatd),
-    obj_w: wp.array(dtype=wp.vec3d),
+    obj_omega: wp.array(dtype=wp.vec3d),
     # params
     pair_a: wp.array(dtype=wp.int32),
     pair_b: wp.array(dtype=wp.int32),
@@ -670,9 +670,9 @@ def time_of_impact_kernel(
 ):
     """First time in [t0, t1] [s] the distance of each pair falls to ``tolerance`` [m].
 
-    Motion over the interval: r(t) = r + v tau + acc tau^2 / 2 (tau = t - t0, frame of obj_r),
-    attitude turning at the constant body rate obj_w [rad/s]. obj_radius bounds the distance of
-    every surface point from the centre of mass [m]. Outputs: toi_time_out [s] (t1 when no hit),
+    Motion over the interval: r(t) = r + v tau + a tau^2 / 2 (tau = t - t0, frame of obj_r),
+    attitude turning at the constant body rate obj_omega [rad/s]. obj_bounding_radius bounds the distance
+    of every surface point from the centre of mass [m]. Outputs: toi_time_out [s] (t1 when no hit),
     toi_status_out (TOI_*), and the last contact evaluated, at toi_time_out unless TOI_NONE (distance
     [m], normal A -> B, point in the frame of obj_r at that time [m]).
     """
@@ -681,17 +681,17 @@ def time_of_impact_kernel(
     ib = pair_b[k]
     dr = obj_r[ib] - obj_r[ia]  # relative motion keeps the digits far from the origin
     dv = obj_v[ib] - obj_v[ia]
-    da = obj_acc[ib] - obj_acc[ia]
-    spin = wp.length(obj_w[ia]) * obj_radius[ia] + wp.length(obj_w[ib]) * obj_radius[ib]
+    da = obj_a[ib] - obj_a[ia]
+    spin = wp.length(obj_omega[ia]) * obj_bounding_radius[ia] + wp.length(obj_omega[ib]) * obj_bounding_radius[ib]
     t = t0
     status = TOI_MAX_ITER
     c = ContactResult()
     for _it in range(max_iters):
         tau = t - t0
         ca = make_convex(obj_shape_id[ia], obj_shape_params[ia], wp.vec3d(ZERO, ZERO, ZERO),
-                         turned(obj_q[ia], obj_w[ia], tau), obj_pt_offset[ia], obj_pt_count[ia])
+                         turned(obj_q[ia], obj_omega[ia], tau), obj_pt_offset[ia], obj_pt_count[ia])
         cb = make_convex(obj_shape_id[ib], obj_shape_params[ib], dr + tau * dv + HALF * tau * tau * da,
-                         turned(obj_q[ib], obj_w[ib], tau), obj_pt_offset[ib], obj_pt_count[ib])
+                         turned(obj_q[ib], obj_omega[ib], tau), obj_pt_offset[ib], obj_pt_count[ib])
         c = contact_convex(ca, cb, pt_body)
         if c.distance <= tolerance:
             status = TOI_HIT
@@ -706,7 +706,7 @@ def time_of_impact_kernel(
             break
         t = t_next
     tau = t - t0  # time of the last contact evaluated
-    origin = obj_r[ia] + tau * obj_v[ia] + HALF * tau * tau * obj_acc[ia]
+    origin = obj_r[ia] + tau * obj_v[ia] + HALF * tau * tau * obj_a[ia]
     if status == TOI_NONE:
         t = t1
     toi_time_out[k] = t

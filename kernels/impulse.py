@@ -135,7 +135,7 @@ def resolve_sequential_kernel(
     tangential_share: wp.array(dtype=wp.float64),
     # out
     obj_v: wp.array(dtype=wp.vec3d),  # in/out
-    obj_w: wp.array(dtype=wp.vec3d),  # in/out
+    obj_omega: wp.array(dtype=wp.vec3d),  # in/out
     impulse_out: wp.array(dtype=wp.vec3d),
     vn_before_out: wp.array(dtype=wp.float64),
     vn_after_out: wp.array(dtype=wp.float64),
@@ -146,7 +146,7 @@ def resolve_sequential_kernel(
 
     contact_point: frame of obj_r [m]; contact_normal: unit, A -> B; loss_fraction: fraction of the
     normal-direction energy to remove [-]; tangential_share: part of that loss taken tangentially [-].
-    obj_v [m/s] (frame of obj_r) and obj_w [rad/s] (body axes) are updated in place.
+    obj_v [m/s] (frame of obj_r) and obj_omega [rad/s] (body axes) are updated in place.
     """
     for k in range(pair_a.shape[0]):
         ia = pair_a[k]
@@ -157,15 +157,18 @@ def resolve_sequential_kernel(
         arm_b = p - obj_r[ib]
         qa = obj_q[ia]
         qb = obj_q[ib]
-        v_rel = point_velocity(obj_v[ib], qb, obj_w[ib], arm_b) - point_velocity(obj_v[ia], qa, obj_w[ia], arm_a)
+        v_rel = (point_velocity(obj_v[ib], qb, obj_omega[ib], arm_b)
+                 - point_velocity(obj_v[ia], qa, obj_omega[ia], arm_a))
         kmat = contact_mass_matrix(ONE / obj_mass[ia] + ONE / obj_mass[ib], inverse_inertia_world(qa, obj_inertia[ia]),
                                    arm_a, inverse_inertia_world(qb, obj_inertia[ib]), arm_b)
         res = contact_impulse(v_rel, n, kmat, loss_fraction[k], tangential_share[k])
         j = res.impulse
         obj_v[ia] = obj_v[ia] - j / obj_mass[ia]
         obj_v[ib] = obj_v[ib] + j / obj_mass[ib]
-        obj_w[ia] = obj_w[ia] - wp.cw_mul(inverse_moments(obj_inertia[ia]), wp.quat_rotate_inv(qa, wp.cross(arm_a, j)))
-        obj_w[ib] = obj_w[ib] + wp.cw_mul(inverse_moments(obj_inertia[ib]), wp.quat_rotate_inv(qb, wp.cross(arm_b, j)))
+        obj_omega[ia] = obj_omega[ia] - wp.cw_mul(inverse_moments(obj_inertia[ia]),
+                                                  wp.quat_rotate_inv(qa, wp.cross(arm_a, j)))
+        obj_omega[ib] = obj_omega[ib] + wp.cw_mul(inverse_moments(obj_inertia[ib]),
+                                                  wp.quat_rotate_inv(qb, wp.cross(arm_b, j)))
         impulse_out[k] = j
         vn_before_out[k] = res.vn_before
         vn_after_out[k] = res.vn_after

@@ -15,9 +15,9 @@ def overlap_pairs(
     grid: wp.uint64,
     grid_obj: wp.array(dtype=wp.int32),
     obj_level: wp.array(dtype=wp.int32),
-    obj_radius: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     obj_group: wp.array(dtype=wp.int32),
-    obj_nocollide_until: wp.array(dtype=wp.float64),
+    obj_no_collide_until: wp.array(dtype=wp.float64),
     # state in
     obj_active: wp.array(dtype=wp.int32),
     obj_points: wp.array(dtype=wp.vec3d),
@@ -43,7 +43,7 @@ def overlap_pairs(
     i = wp.tid()
     if obj_active[i] == 0 or obj_level[i] > level:
         return
-    ri = obj_radius[i]
+    ri = obj_bounding_radius[i]
     pi = obj_points[i]
     same = obj_level[i] == level
     reach = (ri + level_rmax + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
@@ -58,9 +58,9 @@ def overlap_pairs(
         if obj_mark[i] == 0 and obj_mark[j] == 0:
             continue
         gi = obj_group[i]
-        if gi >= 0 and gi == obj_group[j] and t < wp.max(obj_nocollide_until[i], obj_nocollide_until[j]):
+        if gi >= 0 and gi == obj_group[j] and t < wp.max(obj_no_collide_until[i], obj_no_collide_until[j]):
             continue
-        contact = (ri + obj_radius[j] + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+        contact = (ri + obj_bounding_radius[j] + margin) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
         if wp.length(obj_points[j] - pi) > contact:
             continue
         slot = wp.atomic_add(pair_count_out, 0, 1)
@@ -104,7 +104,7 @@ def place_on_rays(
     # params (spheres in placement order)
     dirs: wp.array(dtype=wp.vec3d),
     rho0: wp.array(dtype=wp.float64),
-    radius: wp.array(dtype=wp.float64),
+    bounding_radius: wp.array(dtype=wp.float64),
     level: wp.array(dtype=wp.int32),
     level_cell: wp.array(dtype=wp.float64),
     level_rmax: wp.array(dtype=wp.float64),
@@ -135,7 +135,7 @@ def place_on_rays(
     visits = wp.int64(0)
     for k in range(k_begin, k_end):
         e = dirs[k]
-        b = radius[k]
+        b = bounding_radius[k]
         rho = rho0[k]
         moving = int(1)
         while moving != 0:
@@ -143,7 +143,7 @@ def place_on_rays(
             p = rho * e
             far = rho
             if k > 0:
-                far = wp.max(far, blocked_until(pos[0], radius[0], p, e, b, rel, absolute))
+                far = wp.max(far, blocked_until(pos[0], bounding_radius[0], p, e, b, rel, absolute))
             for lv in range(n_levels):
                 if level_count[lv] == 0:
                     continue
@@ -160,7 +160,7 @@ def place_on_rays(
                         for iz in range(z0, z1 + 1):
                             j = head[cell_slot(lv, ix, iy, iz, mask)]
                             while j >= 0:
-                                far = wp.max(far, blocked_until(pos[j], radius[j], p, e, b, rel, absolute))
+                                far = wp.max(far, blocked_until(pos[j], bounding_radius[j], p, e, b, rel, absolute))
                                 j = next_in_cell[j]
                                 visits += wp.int64(1)
             if far > rho:

@@ -45,13 +45,13 @@ def cubic_population(n, m, h, seed, *, box=25e3, vmax=7.5e3, acc=10.0, jerk=1.0,
 
 
 def keys(rec):
-    return list(zip(rec["interval"].tolist(), rec["id_a"].tolist(), rec["id_b"].tolist()))
+    return list(zip(rec["interval_index"].tolist(), rec["id_a"].tolist(), rec["id_b"].tolist()))
 
 
 def assert_same_records(rec, ref, t_tol=1e-9, d_tol=1e-6):
     assert sorted(keys(rec)) == sorted(keys(ref))
-    rec = rec[np.lexsort((rec["id_b"], rec["id_a"], rec["interval"]))]
-    ref = ref[np.lexsort((ref["id_b"], ref["id_a"], ref["interval"]))]
+    rec = rec[np.lexsort((rec["id_b"], rec["id_a"], rec["interval_index"]))]
+    ref = ref[np.lexsort((ref["id_b"], ref["id_a"], ref["interval_index"]))]
     for name in ("impact", "local_min", "start_overlap"):
         np.testing.assert_array_equal(rec[name], ref[name])
     np.testing.assert_allclose(rec["time"], ref["time"], rtol=0, atol=t_tol)
@@ -121,7 +121,7 @@ def test_no_missed_collisions_against_all_pairs(device, acc):
     assert_same_records(rec, ref)
     assert {(0, 2 * i, 2 * i + 1) for i in range(3)} <= set(keys(rec))
     # most of them overlap at neither end of their interval: an end-point test would miss them
-    j = rec["interval"]
+    j = rec["interval_index"]
     d0 = np.linalg.norm(r[rec["id_b"], j] - r[rec["id_a"], j], axis=1)
     d1 = np.linalg.norm(r[rec["id_b"], j + 1] - r[rec["id_a"], j + 1], axis=1)
     assert np.sum((d0 > rec["contact"]) & (d1 > rec["contact"])) >= 0.7 * len(rec)
@@ -202,7 +202,7 @@ def test_curved_orbits_caught_by_polynomial_enclosure(device):
     scr = Screener(cfg, device)
     rec = scr.screen(times, dr, dv, da, pop.obj_radius, pop.obj_active, pop.obj_count)
     v_rel = np.linalg.norm(v_b - v_a)
-    assert len(rec) == 1 and rec["impact"][0] and rec["interval"][0] == 1
+    assert len(rec) == 1 and rec["impact"][0] and rec["interval_index"][0] == 1
     assert rec["contact"][0] == 5.0
     assert abs(rec["toi"][0] - (t_c - 5.0 / v_rel)) < 1e-4
     assert rec["miss"][0] < 0.5 and abs(rec["tca"][0] - t_c) < 1e-4
