@@ -40,7 +40,7 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
         wp.synchronize_device(sim.device)
         mid = time.perf_counter()
         pop = sim.population
-        rec = screener.screen(*dense, pop.obj_radius, pop.obj_active, pop.obj_count)
+        rec = screener.screen(*dense, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
         prop += mid - start
         scr += time.perf_counter() - mid
         candidates += screener.stats["candidates"]
@@ -98,7 +98,7 @@ def _all_pairs(sim, screener, last, screen_per_chunk):
     (dense, rec) = last
     pop = sim.population
     start = time.perf_counter()
-    ref = screener.screen(*dense, pop.obj_radius, pop.obj_active, pop.obj_count, method="all_pairs")
+    ref = screener.screen(*dense, pop.obj_bounding_radius, pop.obj_active, pop.obj_count, method="all_pairs")
     wall = time.perf_counter() - start
     if ref.tobytes() != rec.tobytes():
         raise RuntimeError(f"all-pairs reference disagrees with the hash-grid screen ({len(ref)} vs {len(rec)} events)")
@@ -114,7 +114,7 @@ def _plain_grid(sim, cfg, dev, last, screen_per_chunk):
     pop = sim.population
     plain = Screener(cfg, dev)
     plain.radial_bins = False
-    args = (*dense, pop.obj_radius, pop.obj_active, pop.obj_count)
+    args = (*dense, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
     plain.screen(*args)
     start = time.perf_counter()
     ref = plain.screen(*args)

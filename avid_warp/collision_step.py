@@ -105,7 +105,7 @@ class CollisionStepper:
             dense = self._dense_arrays(m)
             steps = _add(steps, self._propagate(integ, t, c_b, (collision_interval, *dense)))
             records = self._screener(collision_interval).screen(
-                t + collision_interval * np.arange(m + 1), *dense, sim.population.obj_radius,
+                t + collision_interval * np.arange(m + 1), *dense, sim.population.obj_bounding_radius,
                 sim.population.obj_active, sim.population.obj_count)
             if self.config.mode == "conjunction":
                 self.conjunctions.append(records)
@@ -157,7 +157,7 @@ class CollisionStepper:
 
     def _save(self):
         pop = self.sim.population
-        return {f: self.sim.wp.clone(getattr(pop, f)) for f in ("obj_r", "obj_v", "obj_q", "obj_w", "obj_h")}
+        return {f: self.sim.wp.clone(getattr(pop, f)) for f in ("obj_r", "obj_v", "obj_q", "obj_omega", "obj_h")}
 
     def _restore(self, saved):
         pop = self.sim.population
@@ -170,7 +170,7 @@ class CollisionStepper:
             return impacts
         pop = self.sim.population
         group = pop.numpy("obj_group")
-        until = pop.numpy("obj_nocollide_until")
+        until = pop.numpy("obj_no_collide_until")
         a, b = impacts["id_a"], impacts["id_b"]
         siblings = (group[a] >= 0) & (group[a] == group[b]) & (impacts["time"] < np.maximum(until[a], until[b]))
         ignored = np.array([impacts["time"][k] < self._ignored.get((int(a[k]), int(b[k])), -np.inf)
@@ -211,7 +211,7 @@ class CollisionStepper:
         """Bounding spheres (plus margin) are the surfaces: normal along the line of centres."""
         pop = self.sim.population
         r = pop.numpy("obj_r")[[a, b]]
-        radius = pop.numpy("obj_radius")[[a, b]]
+        radius = pop.numpy("obj_bounding_radius")[[a, b]]
         gap = r[1] - r[0]
         normal = gap / np.linalg.norm(gap)
         point = r[0] + normal * (radius[0] + 0.5 * self.config.margin)
@@ -226,7 +226,7 @@ class CollisionStepper:
         r = pop.obj_r.numpy()[i]
         mu = self.sim.gravity.mu
         return Motion(r=r.copy(), v=pop.obj_v.numpy()[i].copy(), q=pop.obj_q.numpy()[i].copy(),
-                      w=pop.obj_w.numpy()[i].copy(), a=-mu * r / np.linalg.norm(r) ** 3)
+                      w=pop.obj_omega.numpy()[i].copy(), a=-mu * r / np.linalg.norm(r) ** 3)
 
     def _catastrophic(self, a, b):
         pop = self.sim.population
@@ -246,9 +246,9 @@ class CollisionStepper:
         pop = self.sim.population
         ids, local = np.unique(np.concatenate([a, b]), return_inverse=True)
         la, lb = local[: a.size], local[a.size:]
-        cols = {f: pop.numpy(f)[ids] for f in ("obj_mass", "obj_inertia", "obj_r", "obj_v", "obj_q", "obj_w")}
+        cols = {f: pop.numpy(f)[ids] for f in ("obj_mass", "obj_inertia", "obj_r", "obj_v", "obj_q", "obj_omega")}
         v_new, w_new, res = resolve_collisions(cols["obj_mass"], cols["obj_inertia"], cols["obj_r"], cols["obj_v"],
-                                               cols["obj_q"], cols["obj_w"], id_a=la, id_b=lb, point=point,
+                                               cols["obj_q"], cols["obj_omega"], id_a=la, id_b=lb, point=point,
                                                normal=normal, time=np.full(a.size, t), energy_loss=self.energy_loss)
         applied = np.zeros(a.size, dtype=bool)
         for row, k in enumerate(res.order):
@@ -259,13 +259,13 @@ class CollisionStepper:
                       float(-res.vn_before[row]), float(res.energy_lost[row]), to_sinks=to_sinks)
         if applied.any():
             pop.update_rows("obj_v", ids, v_new)
-            pop.update_rows("obj_w", ids, w_new)
+            pop.update_rows("obj_omega", ids, w_new)
         return applied
 
     def _ignore(self, a, b, t):
         """Leave the pair (a, b) alone for the time its bounding spheres take to pass through each other."""
         pop = self.sim.population
-        reach = float(pop.obj_radius.numpy()[a] + pop.obj_radius.numpy()[b]) + self.config.margin
+        reach = float(pop.obj_bounding_radius.numpy()[a] + pop.obj_bounding_radius.numpy()[b]) + self.config.margin
         rel = float(np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b]))
         self._ignored[(a, b)] = t + 2.0 * reach / max(rel, 1e-9)
 
@@ -279,7 +279,7 @@ class CollisionStepper:
         if a.size == 0:
             return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
         if self.cascade is not None and self.cascade.sphere_contact:
-            r, radius = pop.numpy("obj_r"), pop.numpy("obj_radius")
+            r, radius = pop.numpy("obj_r"), pop.numpy("obj_bounding_radius")
             gap = r[b] - r[a]
             centre = np.linalg.norm(gap, axis=1)
             normal = gap / np.where(centre > 0.0, centre, 1.0)[:, None]
@@ -308,7 +308,7 @@ class CollisionStepper:
         pop = self.sim.population
         a, b = start["id_a"].astype(np.int64), start["id_b"].astype(np.int64)
         dist, normal, point = self._pair_contacts(a, b)
-        radius = pop.numpy("obj_radius")
+        radius = pop.numpy("obj_bounding_radius")
         touch = np.flatnonzero(dist <= TOI_REL_TOL * (radius[a] + radius[b]))
         if touch.size == 0:
             return False
@@ -354,7 +354,7 @@ class CollisionStepper:
                 raise ValueError(f"ids must be object indices in [0, {pop.obj_count}), got {ids.min()}..{ids.max()}")
         a, b = sphere_overlaps(pop, t, margin=self.config.margin if sphere else 0.0, ids=ids)
         dist, normal, point = self._pair_contacts(a, b)
-        radius = pop.numpy("obj_radius")
+        radius = pop.numpy("obj_bounding_radius")
         keep = dist < -1e-9 * (radius[a] + radius[b]) if a.size else np.zeros(0, dtype=bool)
         a, b, dist, normal, point = a[keep], b[keep], dist[keep], normal[keep], point[keep]
         names = tuple((pop.name(int(i)), pop.name(int(j))) for i, j in zip(a[:OVERLAP_NAMED_PAIRS],
@@ -385,7 +385,7 @@ class CollisionStepper:
     def _kinetic(self, ids):
         pop = self.sim.population
         return kinetic_energy(pop.numpy("obj_mass")[ids], pop.numpy("obj_inertia")[ids], pop.numpy("obj_v")[ids],
-                              pop.numpy("obj_w")[ids])
+                              pop.numpy("obj_omega")[ids])
 
     def _log(self, t, a, b, point, normal, impulse, rel_speed, energy_lost, to_sinks=True):
         """Append a collision to the log and to the sinks (``to_sinks=False``: held until the next

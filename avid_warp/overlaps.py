@@ -101,7 +101,7 @@ def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     dev = population.device
     r = population.numpy("obj_r")
     live = population.numpy("obj_active") != 0
-    radius = population.numpy("obj_radius")
+    radius = population.numpy("obj_bounding_radius")
     if live.sum() < 2:
         return empty_overlaps()
     lo = r[live].min(0)
@@ -113,8 +113,8 @@ def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     if ids is not None:
         mark[:] = 0
         mark[np.asarray(ids, dtype=np.int64)] = 1
-    common = [wp.array(level, dtype=wp.int32, device=dev), population.obj_radius, population.obj_group,
-              population.obj_nocollide_until, population.obj_active, points,
+    common = [wp.array(level, dtype=wp.int32, device=dev), population.obj_bounding_radius, population.obj_group,
+              population.obj_no_collide_until, population.obj_active, points,
               wp.array(mark, dtype=wp.int32, device=dev)]
     grids = [_level_grid(wp, dev, r - lo, radius, np.flatnonzero(level == k), margin) + (k,)
              for k in np.unique(level[live])]

@@ -200,7 +200,7 @@ def test_curved_orbits_caught_by_polynomial_enclosure(device):
     pop = sim.population
     cfg = CollisionConfig(interval=h)
     scr = Screener(cfg, device)
-    rec = scr.screen(times, dr, dv, da, pop.obj_radius, pop.obj_active, pop.obj_count)
+    rec = scr.screen(times, dr, dv, da, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
     v_rel = np.linalg.norm(v_b - v_a)
     assert len(rec) == 1 and rec["impact"][0] and rec["interval_index"][0] == 1
     assert rec["contact"][0] == 5.0
@@ -213,7 +213,7 @@ def test_curved_orbits_caught_by_polynomial_enclosure(device):
     s = np.clip(-d0 @ (d1 - d0) / ((d1 - d0) @ (d1 - d0)), 0.0, 1.0)
     assert np.linalg.norm(d0 + s * (d1 - d0)) > 10.0 * rec["contact"][0]
     # the enclosing spheres hold the true path (a 2 s dense output of the same orbits), the chord does not
-    centre, radius = scr.swept_spheres(times, dr, dv, da, pop.obj_radius, pop.obj_active, pop.obj_count)
+    centre, radius = scr.swept_spheres(times, dr, dv, da, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
     _, (_, fine, _, _) = dense(2.0)
     fine = fine.numpy()[:2]
     for j in range(2):
@@ -244,7 +244,7 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     sim.add_many(Body("debris", 1.0, shape=Sphere(1.0)), r=np.vstack([r, re]), v=np.vstack([v, ve]))
     times, dr, dv, da = sim.advance_dense(60.0, 30.0)
     pop = sim.population
-    args = (times, dr, dv, da, pop.obj_radius, pop.obj_active, pop.obj_count)
+    args = (times, dr, dv, da, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
     cfg = CollisionConfig(interval=30.0, mode="conjunction", conjunction_threshold=40e3)
     binned = Screener(cfg, device)
     rec = binned.screen(*args)
@@ -268,7 +268,7 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     binned.screen(*args)
     plain.screen(*args)
     centre, radius, radial = binned.swept_spheres(*args, radial=True)
-    expected = sorted(sphere_overlaps(centre, radius, hit.margin, radial, pop.numpy("obj_radius")[:n + k]))
+    expected = sorted(sphere_overlaps(centre, radius, hit.margin, radial, pop.numpy("obj_bounding_radius")[:n + k]))
     assert binned.candidates().tolist() == [list(x) for x in expected] and len(expected) >= 1
     assert binned.stats["visits"] < plain.stats["visits"] / 3
     width = radial[..., 1] - radial[..., 0]

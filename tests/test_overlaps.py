@@ -184,8 +184,8 @@ def test_birth_group_siblings_are_exempt_inside_their_window(device):
     pop = sim.population
     # two more objects born together (group 7) overlapping each other and not the pair
     pop.append(r=R0 + [0.0, 50.0, 0.0] + np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), v=np.tile(V0, (2, 1)),
-               q=(0, 0, 0, 1), w=(0, 0, 0), mass=1.0, inertia=(0.4, 0.4, 0.4), shape_id=0, shape_params=(1.0, 0, 0),
-               radius=1.0, name="frag", group=7, nocollide_until=20.0)
+               q=(0, 0, 0, 1), omega=(0, 0, 0), mass=1.0, inertia=(0.4, 0.4, 0.4), shape_id=0,
+               shape_params=(1.0, 0, 0), bounding_radius=1.0, name="frag", group=7, no_collide_until=20.0)
     report = sim.collider.check_overlaps(apply=False)
     assert set(zip(report.id_a.tolist(), report.id_b.tolist())) == {(0, 1)}
     sim.t = 20.0  # the window is over: they are an ordinary overlapping pair
@@ -194,8 +194,8 @@ def test_birth_group_siblings_are_exempt_inside_their_window(device):
 
 
 def spawn_params(r, v=V0, name="newcomer", radius=1.0):
-    return dict(r=np.atleast_2d(r), v=np.atleast_2d(v), q=(0, 0, 0, 1), w=(0, 0, 0), mass=5.0, inertia=(2, 2, 2),
-                shape_id=0, shape_params=(radius, 0, 0), radius=radius, name=name)
+    return dict(r=np.atleast_2d(r), v=np.atleast_2d(v), q=(0, 0, 0, 1), omega=(0, 0, 0), mass=5.0, inertia=(2, 2, 2),
+                shape_id=0, shape_params=(radius, 0, 0), bounding_radius=radius, name=name)
 
 
 def test_an_object_spawned_into_another_is_rejected_naming_the_event(device):
