@@ -226,7 +226,7 @@ class CollisionStepper:
         r = pop.obj_r.numpy()[i]
         mu = self.sim.gravity.mu
         return Motion(r=r.copy(), v=pop.obj_v.numpy()[i].copy(), q=pop.obj_q.numpy()[i].copy(),
-                      w=pop.obj_omega.numpy()[i].copy(), a=-mu * r / np.linalg.norm(r) ** 3)
+                      omega=pop.obj_omega.numpy()[i].copy(), a=-mu * r / np.linalg.norm(r) ** 3)
 
     def _catastrophic(self, a, b):
         pop = self.sim.population

@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._deprecated import alias_dict
+from ._deprecated import alias_attr, alias_dict, renamed_kwargs
 from .bodies import Body, kinetic_energy  # kinetic_energy: re-exported (its home is bodies)
 from .kernels import ids
 from .shapes import Mesh, Shape
@@ -56,19 +56,31 @@ class Contact(NamedTuple):
     """Witness point on B [m], shape (3,)."""
 
 
-class Motion(NamedTuple):
-    """Motion of a body over a short interval from t0: r(t) = r + v tau + a tau^2/2, attitude at constant body rate."""
-
+class _MotionFields(NamedTuple):
     r: object
     """Position at t0 [m], (3,)."""
     v: object
     """Velocity at t0 [m/s], (3,)."""
     q: object = (0.0, 0.0, 0.0, 1.0)
     """Attitude body -> frame at t0 (x, y, z, w)."""
-    w: object = (0.0, 0.0, 0.0)
+    omega: object = (0.0, 0.0, 0.0)
     """Angular velocity in body axes [rad/s], constant over the interval."""
     a: object = (0.0, 0.0, 0.0)
     """Acceleration [m/s^2], constant over the interval."""
+
+
+class Motion(_MotionFields):
+    """Motion of a body over a short interval from t0: r(t) = r + v tau + a tau^2/2, attitude at constant body rate.
+
+    Fields r, v, q, omega, a (``Motion(w=)`` and ``.w`` warn and mean ``omega``, for one release).
+    """
+
+    __slots__ = ()
+    w = alias_attr("omega")
+
+    @renamed_kwargs(w="omega")
+    def __new__(cls, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), a=(0.0, 0.0, 0.0)):
+        return super().__new__(cls, r, v, q, omega, a)
 
 
 class TimeOfImpact(NamedTuple):
@@ -302,7 +314,7 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
     for name, mo in (("motion_a", motion_a), ("motion_b", motion_b)):
         if not isinstance(mo, Motion):
             raise TypeError(f"{name} must be a Motion, got {type(mo).__name__}")
-    for key in ("r", "v", "a", "w"):
+    for key in ("r", "v", "a", "omega"):
         cols[key] = np.stack([as_float_array(getattr(mo, key), f"motion_{s}.{key}", shape=(3,))
                               for s, mo in (("a", motion_a), ("b", motion_b))])
     cols["q"] = np.stack([unit_quaternions(motion_a.q, "motion_a.q"), unit_quaternions(motion_b.q, "motion_b.q")])
@@ -318,7 +330,7 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
     wp.launch(kc.time_of_impact_kernel, dim=1, device=dev, inputs=[
         *_geometry_arrays(wp, geom, dev), wp.array(geom["bounding_radius"], dtype=wp.float64, device=dev),
         vec(cols["r"]), vec(cols["v"]), vec(cols["a"]), wp.array(cols["q"], dtype=wp.quatd, device=dev),
-        vec(cols["w"]),
+        vec(cols["omega"]),
         wp.array([0], dtype=wp.int32, device=dev), wp.array([1], dtype=wp.int32, device=dev),
         t0, t1, tol, int(max_iterations), *out,
     ])
@@ -333,16 +345,18 @@ def sort_collisions(time, id_a, id_b):
     return np.lexsort((np.asarray(id_b), np.asarray(id_a), np.asarray(time)))
 
 
-def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, time=None,
+@renamed_kwargs(w="omega")
+def resolve_collisions(mass, inertia, r, v, q, omega, *, id_a, id_b, point, normal, time=None,
                        energy_loss=None, event=None, device=None):
     """Apply one impulse per collision, sequentially in (time, id_a, id_b) order.
 
     mass (M,) [kg]; inertia (M, 3) principal moments [kg m^2] (>= 0; 0 = no response about that
-    axis); r, v (M, 3) [m, m/s] in one frame; q (M, 4) body -> frame; w (M, 3) body axes [rad/s].
+    axis); r, v (M, 3) [m, m/s] in one frame; q (M, 4) body -> frame; omega (M, 3) body axes [rad/s]
+    (keyword ``w=`` warns, one release).
     Collisions (N): id_a, id_b object indices, point (N, 3) contact points [m], normal (N, 3) unit
     A -> B, time (N,) [s] (only for the order; default 0), energy_loss an ``EnergyLoss`` (default
     elastic), event (N,) optional ints mixed into the random draws.
-    Returns (v_new (M, 3), w_new (M, 3), ``CollisionResults``).
+    Returns (v_new (M, 3), omega_new (M, 3), ``CollisionResults``).
     """
     from .device import init_warp, pick_device
 
@@ -355,7 +369,7 @@ def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, 
         raise ValueError(f"inertia must be >= 0 kg m^2, got {float(inertia[inertia < 0.0][0])!r}")
     r = as_float_array(r, "r", shape=(m, 3))
     v = as_float_array(v, "v", shape=(m, 3))
-    w = as_float_array(w, "w", shape=(m, 3))
+    omega = as_float_array(omega, "omega", shape=(m, 3))
     q = unit_quaternions(np.reshape(as_float_array(q, "q"), (-1, 4)), "q")
     if q.shape != (m, 4):
         raise ValueError(f"q must have shape ({m}, 4), got {q.shape}")
@@ -379,7 +393,7 @@ def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, 
 
     vec = lambda x: wp.array(np.ascontiguousarray(x), dtype=wp.vec3d, device=dev)  # noqa: E731
     f64 = lambda x: wp.array(np.ascontiguousarray(x), dtype=wp.float64, device=dev)  # noqa: E731
-    v_dev, w_dev = vec(v), vec(w)
+    v_dev, omega_dev = vec(v), vec(omega)
     out = [wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev)] + [
         wp.full(n, np.nan, dtype=wp.float64, device=dev) for _ in range(3)]
     if n:
@@ -387,10 +401,10 @@ def resolve_collisions(mass, inertia, r, v, q, w, *, id_a, id_b, point, normal, 
             f64(mass), vec(inertia), vec(r), wp.array(q, dtype=wp.quatd, device=dev),
             wp.array(pa[order], dtype=wp.int32, device=dev), wp.array(pb[order], dtype=wp.int32, device=dev),
             vec(point[order]), vec(normal[order]), f64(loss), f64(np.full(n, model.tangential_share)),
-            v_dev, w_dev, *out,
+            v_dev, omega_dev, *out,
         ])
     imp, vn0, vn1, lost = (a.numpy() for a in out)
-    return v_dev.numpy(), w_dev.numpy(), CollisionResults(order, imp, vn0, vn1, lost, loss)
+    return v_dev.numpy(), omega_dev.numpy(), CollisionResults(order, imp, vn0, vn1, lost, loss)
 
 
 __all__ = [

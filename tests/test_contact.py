@@ -264,7 +264,7 @@ def test_time_of_impact_spheres(device, offset, accel):
 def test_time_of_impact_spinning_rod(device):
     """A rod of length 6 spinning at 1 rad/s about x, a sphere (r = 0.5) at distance 2 on y:
     the rod's line is at distance 2 |cos(theta)| from the centre, so contact at theta = acos(1/4)."""
-    ma = C.Motion((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), w=(1.0, 0.0, 0.0))
+    ma = C.Motion((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), omega=(1.0, 0.0, 0.0))
     mb = C.Motion((0.0, 2.0, 0.0), (0.0, 0.0, 0.0))
     toi = C.time_of_impact(Cylinder.rod(6.0), ma, Sphere(0.5), mb, 0.0, 3.0, device=device)
     assert toi.status == "hit"

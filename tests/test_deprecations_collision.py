@@ -1,7 +1,8 @@
 """Old collision names still work for one release, with a warning, and give exactly what the new names
 give: the ``radius=`` keyword of the screening functions (now ``bounding_radius=``), the ``radius``
-key of ``contact.pack_geometry`` (now ``bounding_radius``) and the ``interval`` field of
-``RECORD_DTYPE`` (now ``interval_index``; an alias field over the same bytes, which cannot warn)."""
+key of ``contact.pack_geometry`` (now ``bounding_radius``), ``contact.Motion``'s ``w`` and the ``w=``
+keyword of ``contact.resolve_collisions`` (now ``omega``), and the ``interval`` field of ``RECORD_DTYPE``
+(now ``interval_index``; an alias field over the same bytes, which cannot warn)."""
 
 import numpy as np
 import pytest
@@ -85,3 +86,33 @@ def test_record_interval_field_aliases_interval_index():
     copy["interval"] = 7
     assert np.all(copy["interval_index"] == 7)
     np.testing.assert_array_equal(sort_records(rec)["interval"], sort_records(rec)["interval_index"])
+
+
+def test_motion_w_warns_and_means_omega():
+    from avid_warp.contact import Motion
+
+    new = Motion((1.0, 2.0, 3.0), (0.0, 1.0, 0.0), omega=(0.1, 0.2, 0.3), a=(0.0, 0.0, -1.0))
+    with pytest.deprecated_call(match="omega="):
+        old = Motion((1.0, 2.0, 3.0), (0.0, 1.0, 0.0), w=(0.1, 0.2, 0.3), a=(0.0, 0.0, -1.0))
+    assert old == new and old._fields == ("r", "v", "q", "omega", "a")
+    with pytest.deprecated_call(match="Motion.omega"):
+        assert new.w == new.omega == (0.1, 0.2, 0.3)
+    assert Motion((0, 0, 0), (0, 0, 0), (0, 0, 0, 1), (1, 2, 3)).omega == (1, 2, 3)  # positional as before
+
+
+def test_resolve_collisions_w_keyword_warns_and_matches():
+    from avid_warp.contact import EnergyLoss, resolve_collisions
+
+    rng = np.random.default_rng(2)
+    q = rng.normal(size=(4, 4))
+    args = dict(mass=rng.uniform(1.0, 5.0, 4), inertia=rng.uniform(0.1, 1.0, (4, 3)), r=rng.normal(size=(4, 3)),
+                v=rng.normal(size=(4, 3)), q=q / np.linalg.norm(q, axis=1, keepdims=True), id_a=[0, 2], id_b=[1, 3],
+                point=rng.normal(size=(2, 3)), normal=[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+                energy_loss=EnergyLoss(fraction=0.2, tangential_share=0.5), device="cpu")
+    omega = rng.normal(size=(4, 3))
+    v_new, omega_new, res = resolve_collisions(omega=omega, **args)
+    with pytest.deprecated_call(match="omega="):
+        v_old, omega_old, res_old = resolve_collisions(w=omega, **args)
+    np.testing.assert_array_equal(v_old, v_new)
+    np.testing.assert_array_equal(omega_old, omega_new)
+    np.testing.assert_array_equal(res_old.impulse, res.impulse)

@@ -85,7 +85,7 @@ def shape_pair_collisions(device, seed=5):
         if rel_velocity(r, v, q, w, 2 * j, 2 * j + 1, point[j]) @ n[j] > 0:
             v[2 * j : 2 * j + 2] *= -1.0
             w[2 * j : 2 * j + 2] *= -1.0
-    return dict(mass=mass, inertia=inertia, r=r, v=v, q=q, w=w, id_a=2 * k, id_b=2 * k + 1, point=point, normal=n)
+    return dict(mass=mass, inertia=inertia, r=r, v=v, q=q, omega=w, id_a=2 * k, id_b=2 * k + 1, point=point, normal=n)
 
 
 @pytest.mark.parametrize("loss", [C.EnergyLoss(), C.EnergyLoss(fraction=0.35),
@@ -96,11 +96,11 @@ def test_every_shape_pair_conserves_momenta(device, loss):
     mass, inertia, r, q = s["mass"], s["inertia"], s["r"], s["q"]
     for j, (ia, ib) in enumerate(zip(s["id_a"], s["id_b"])):
         sel = [ia, ib]
-        p0, l0, sp, sl = momenta(mass[sel], inertia[sel], r[sel], s["v"][sel], q[sel], s["w"][sel])
+        p0, l0, sp, sl = momenta(mass[sel], inertia[sel], r[sel], s["v"][sel], q[sel], s["omega"][sel])
         p1, l1, _, _ = momenta(mass[sel], inertia[sel], r[sel], v1[sel], q[sel], w1[sel])
         assert np.linalg.norm(p1 - p0) <= 1e-12 * sp
         assert np.linalg.norm(l1 - l0) <= 1e-12 * sl
-        e0 = C.kinetic_energy(mass[sel], inertia[sel], s["v"][sel], s["w"][sel])
+        e0 = C.kinetic_energy(mass[sel], inertia[sel], s["v"][sel], s["omega"][sel])
         e1 = C.kinetic_energy(mass[sel], inertia[sel], v1[sel], w1[sel])
         row = int(np.nonzero(res.order == j)[0][0])
         assert res.vn_before[row] < 0.0 and np.linalg.norm(res.impulse[row]) > 0.0
@@ -119,14 +119,14 @@ def test_every_shape_pair_conserves_momenta(device, loss):
             assert e0 - e1 <= loss.fraction * e_avail * (1 + 1e-10)
         # the relative velocity after follows from v_rel + K J (NumPy)
         v_after = rel_velocity(r, v1, q, w1, ia, ib, s["point"][j])
-        v_pred = rel_velocity(r, s["v"], q, s["w"], ia, ib, s["point"][j]) + k @ res.impulse[row]
+        v_pred = rel_velocity(r, s["v"], q, s["omega"], ia, ib, s["point"][j]) + k @ res.impulse[row]
         np.testing.assert_allclose(v_after, v_pred, atol=1e-12 * np.linalg.norm(v_pred) + 1e-13)
 
 
 def two_spheres(m1, m2, v1, v2):
     return dict(mass=np.array([m1, m2]), inertia=np.array([[0.1, 0.1, 0.1], [0.2, 0.2, 0.2]]),
                 r=np.array([[0.0, 0.0, 0.0], [1.5, 0.0, 0.0]]), v=np.array([[v1, 0, 0], [v2, 0, 0.0]]),
-                q=np.array([IDENT, IDENT]), w=np.zeros((2, 3)), id_a=[0], id_b=[1],
+                q=np.array([IDENT, IDENT]), omega=np.zeros((2, 3)), id_a=[0], id_b=[1],
                 point=[[1.0, 0.0, 0.0]], normal=[[1.0, 0.0, 0.0]])
 
 
@@ -161,14 +161,14 @@ def test_point_mass_on_rod_closed_form(device, e):
     hit = d * axis  # on the rod's axis
     s = dict(mass=np.array([m1, m2]), inertia=np.array([[0.0, 0.0, 0.0], rod.inertia]),
              r=np.array([hit + 0.01 * side, [0.0, 0.0, 0.0]]), v=np.array([-speed * side, [0.0, 0.0, 0.0]]),
-             q=np.array([IDENT, q_rod]), w=np.zeros((2, 3)), id_a=[0], id_b=[1], point=[hit], normal=[-side])
+             q=np.array([IDENT, q_rod]), omega=np.zeros((2, 3)), id_a=[0], id_b=[1], point=[hit], normal=[-side])
     v, w, res = C.resolve_collisions(**s, energy_loss=C.EnergyLoss(fraction=1.0 - e * e), device=device)
     j = (1.0 + e) * speed / (1.0 / m1 + 1.0 / m2 + d**2 / i_rod)
     np.testing.assert_allclose(res.impulse[0], -j * side, rtol=0, atol=1e-13 * j)
     np.testing.assert_allclose(v[1], -j / m2 * side, rtol=0, atol=1e-13 * speed)
     spin = Rotation.from_quat(q_rod).apply(w[1])
     np.testing.assert_allclose(spin, np.cross(hit, -j * side) / i_rod, rtol=0, atol=1e-13 * speed)
-    p0, l0, sp, sl = momenta(s["mass"], s["inertia"], s["r"], s["v"], s["q"], s["w"])
+    p0, l0, sp, sl = momenta(s["mass"], s["inertia"], s["r"], s["v"], s["q"], s["omega"])
     p1, l1, _, _ = momenta(s["mass"], s["inertia"], s["r"], v, s["q"], w)
     assert np.linalg.norm(p1 - p0) <= 1e-14 * sp and np.linalg.norm(l1 - l0) <= 1e-14 * sl
 
@@ -183,7 +183,7 @@ def test_tangential_share_stops_but_never_reverses_slip(device):
     v_rel = rel_velocity(s["r"], v, s["q"], w, 0, 1, point)
     assert abs(v_rel[1]) < 1e-15 and abs(v_rel[2]) < 1e-15  # slip stopped, not reversed
     assert res.vn_after[0] == pytest.approx(-res.vn_before[0], rel=1e-12)  # no normal loss asked
-    e0 = C.kinetic_energy(s["mass"], s["inertia"], s["v"], s["w"])
+    e0 = C.kinetic_energy(s["mass"], s["inertia"], s["v"], s["omega"])
     e1 = C.kinetic_energy(s["mass"], s["inertia"], v, w)
     assert e0 - e1 == pytest.approx(res.energy_lost[0], rel=1e-9)
     m_red = 1.0 / (1.0 / 2.0 + 1.0 / 3.0 + 1.0**2 / 0.1 + 0.5**2 / 0.2)  # 1/K_yy, arms 1 and 0.5 along x
@@ -194,7 +194,7 @@ def test_sequential_order_newtons_cradle(device):
     """Three equal touching spheres, the first moving: resolved in (time, id_a, id_b) order the
     motion passes down the row (0, 0, v), whatever order the pairs are listed in."""
     base = dict(mass=np.ones(3), inertia=np.full((3, 3), 0.1), r=np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]]),
-                v=np.array([[1.0, 0, 0], [0.0, 0, 0], [0.0, 0, 0]]), q=np.array([IDENT] * 3), w=np.zeros((3, 3)))
+                v=np.array([[1.0, 0, 0], [0.0, 0, 0], [0.0, 0, 0]]), q=np.array([IDENT] * 3), omega=np.zeros((3, 3)))
     listed = dict(id_a=[1, 0], id_b=[2, 1], point=[[1.5, 0, 0], [0.5, 0, 0]], normal=[[1.0, 0, 0], [1.0, 0, 0]])
     v, w, res = C.resolve_collisions(**base, **listed, device=device)
     np.testing.assert_allclose(v[:, 0], [0.0, 0.0, 1.0], atol=1e-15)
