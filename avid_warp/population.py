@@ -1,5 +1,11 @@
 """Model + State of every object on the device, as structure-of-arrays with spare capacity.
 
+Four groups own the arrays, as Newton separates Model and State: ``PopulationModel`` (what a body
+is), ``PopulationState`` (where it is, whether it is live), ``IntegratorScratch`` (step size, status,
+counters) and ``CollisionBookkeeping`` (birth groups, no-collide windows). ``Population`` holds one of
+each (``pop.model``, ``pop.state``, ``pop.scratch``, ``pop.collision``) and gives kernels the flat view
+``pop.obj_r``, ``pop.obj_mass``, ...
+
 ``obj_count`` objects are live in slots [0, obj_count); slots up to ``obj_capacity`` are allocated
 so that events can append fragments without a reallocation each time (capacity doubles when full,
 so appending N objects one by one costs O(N) copies in total).
