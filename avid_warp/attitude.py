@@ -21,6 +21,8 @@ Device twins: Warp's built-ins (``wp.quat_rotate``, ``wp.quat_to_matrix``) and
 
 import numpy as np
 
+from ._deprecated import renamed_kwargs
+
 
 def qmul(a, b):
     """Hamilton product a (x) b of quaternions (..., 4), scalar last (x, y, z, w): rotation b, then a."""
@@ -79,16 +81,17 @@ def rotate_inv(q, vec):
     return np.einsum("...ji,...j->...i", m, vec)
 
 
-def rate_relative(q, omega_body, omega_frame):
-    """Body rate relative to a rotating frame, in body axes [rad/s]: omega_body - R(q)^T omega_frame.
+@renamed_kwargs(omega_body="omega")
+def rate_relative(q, omega, omega_frame):
+    """Body rate relative to a rotating frame, in body axes [rad/s]: omega - R(q)^T omega_frame.
 
-    q (..., 4): body -> frame quaternions (x, y, z, w); omega_body (..., 3): inertial angular velocity
-    of the body in body axes [rad/s]; omega_frame (..., 3) or (3,): inertial angular velocity of the
+    q (..., 4): body -> frame quaternions (x, y, z, w); omega (..., 3): inertial angular velocity of
+    the body in body axes [rad/s]; omega_frame (..., 3) or (3,): inertial angular velocity of the
     frame in frame axes [rad/s] (``Earth.omega_vector`` for ECF; zero for ECI, where the result is
-    omega_body). These are the (p, q, r) that ``euler321_rates`` takes. Device twin:
-    ``kernels/dynamics.py`` (w_rel of the attitude equation in ECF).
+    omega). These are the (p, q, r) that ``euler321_rates`` takes (``omega_body=`` is the deprecated
+    keyword). Device twin: ``kernels/attitude.py`` (omega_rel of the attitude equation in ECF).
     """
-    return omega_body - rotate_inv(q, omega_frame)
+    return omega - rotate_inv(q, omega_frame)
 
 
 def quat_to_matrix(q):
@@ -144,7 +147,7 @@ def euler321_from_quat(q):
 def euler321_rates(euler, w_rel_body):
     """(roll, pitch, yaw) rates [rad/s] from body rates relative to the frame (p, q, r) [rad/s].
 
-    ``w_rel_body`` is ``rate_relative(q, omega_body, omega_frame)``. Singular at pitch = +-90 deg
+    ``w_rel_body`` is ``rate_relative(q, omega, omega_frame)``. Singular at pitch = +-90 deg
     (gimbal lock), where the yaw and roll rates are undefined (inf).
     """
     roll, pitch = euler[..., 0], euler[..., 1]

@@ -311,7 +311,7 @@ def _launch_geodetic(kernel_name, values, field, ellipsoid, device):
     # NaN-filled so that a row the kernel did not write cannot pass for a result
     arr_out = wp.full(arr_in.shape[0], wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev)
     wp.launch(getattr(_kernels, kernel_name), dim=arr_in.shape[0], device=dev,
-              inputs=[wp.float64(ellipsoid.a), wp.float64(ellipsoid.f), arr_in], outputs=[arr_out])
+              inputs=[arr_in, wp.float64(ellipsoid.a), wp.float64(ellipsoid.f)], outputs=[arr_out])
     return arr_out if on_device else arr_out.numpy().reshape(arr.shape)
 
 

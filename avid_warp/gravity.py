@@ -218,7 +218,7 @@ def _harmonics_model(degree, order, model, symmetric):
 
 
 def _launch(kernel, model, device, arrays):
-    """Launch ``kernel(field, *inputs, out)`` over (N, 3) numpy ``arrays``; return (N, 3) numpy."""
+    """Launch ``kernel(*inputs, field, out)`` over (N, 3) numpy ``arrays``; return (N, 3) numpy."""
     from .device import init_warp, pick_device
     from .kernels import gravity as kg  # noqa: F401  (kernel module)
 
@@ -226,7 +226,7 @@ def _launch(kernel, model, device, arrays):
     dev = pick_device(device)
     inputs = [wp.array(a, dtype=wp.vec3d, device=dev) for a in arrays]
     out = wp.full(len(arrays[0]), wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev)
-    wp.launch(kernel, dim=len(arrays[0]), inputs=[model.field(dev), *inputs, out], device=dev)
+    wp.launch(kernel, dim=len(arrays[0]), inputs=[*inputs, model.field(dev), out], device=dev)
     return out.numpy()
 
 
@@ -262,7 +262,7 @@ def gravity_gradient_torque(r_body, inertia, *, model=None, device="cpu"):
     except ValueError as exc:
         raise ValueError(f"inertia of shape {i.shape} does not match r_body of shape {r.shape}") from exc
     r2, i2 = (np.ascontiguousarray(np.broadcast_to(a, shape).reshape(-1, 3)) for a in (r, i))
-    torque = _launch(_kernels().gravity_torque_kernel, gm, device, [r2, i2])
+    torque = _launch(_kernels().gravity_torque_kernel, gm, device, [i2, r2])
     return torque.reshape(shape)
 
 

@@ -256,7 +256,7 @@ def propagate_device(r, v, dt, mu=EGM2008_GM, device=None):
     r_out = wp.full(n, value=nan3, dtype=wp.vec3d, device=dev)
     v_out = wp.full(n, value=nan3, dtype=wp.vec3d, device=dev)
     ok_out = wp.zeros(n, dtype=wp.int32, device=dev)
-    wp.launch(kepler_propagate_kernel, dim=n, inputs=[wp.float64(mu), r_in, v_in, dt_in],
+    wp.launch(kepler_propagate_kernel, dim=n, inputs=[r_in, v_in, dt_in, wp.float64(mu)],
               outputs=[r_out, v_out, ok_out], device=dev)
     _raise_unconverged(ok_out.numpy().astype(bool), r0, v0, dt)
     r_new, v_new = r_out.numpy(), v_out.numpy()

@@ -10,7 +10,7 @@ import numpy as np
 
 from . import attitude as att
 from . import surface
-from ._deprecated import warn_renamed
+from ._deprecated import renamed_kwargs, warn_renamed
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
 from .constants import WGS84_A, WGS84_B, WGS84_F
@@ -261,7 +261,7 @@ class Simulation:
             p = DynParams()
             p.frame = ids.FRAMES.index(self.frame)
             p.earth_omega = float(self.earth.omega)
-            p.earth_theta0 = float(self.earth.theta_epoch)
+            p.earth_theta_epoch = float(self.earth.theta_epoch)
             p.attitude = 1 if self.attitude else 0
             p.rotation_split = 1 if split else 0
             p.gradient_torque = 1 if getattr(self.gravity, "gradient_torque", False) else 0
@@ -286,31 +286,32 @@ class Simulation:
             return "dop853" + (rot if self.rotation == "split" else "")
         return "rk4"
 
-    def _launch(self, kernel, params, arrays):
-        """Launch over the live objects; on the CPU, disjoint slices run in parallel threads
-        (one Warp CPU launch uses one core)."""
+    def _launch(self, kernel, inputs):
+        """Launch ``kernel(*inputs)`` over the live objects; on the CPU, disjoint slices run in parallel
+        threads (one Warp CPU launch uses one core): every wp.array of ``inputs`` whose first dimension
+        covers the live objects is sliced, structs and scalars pass unchanged."""
         wp = self.wp
         n = self.population.obj_count
         if n == 0:
             return
         workers = cpu_threads()
         if self.device.is_cuda or workers == 1 or n < 2 * _CPU_CHUNK_MIN:
-            wp.launch(kernel, dim=n, inputs=list(params) + list(arrays), device=self.device)
+            wp.launch(kernel, dim=n, inputs=list(inputs), device=self.device)
             return
         if self._pool is None:
             self._pool = ThreadPoolExecutor(max_workers=workers)
         bounds = np.linspace(0, n, workers + 1).astype(int)
+        sliced = [isinstance(x, wp.array) and x.shape[0] >= n for x in inputs]
 
         def run(a, b):
-            wp.launch(kernel, dim=b - a, inputs=list(params) + [arr[a:b] for arr in arrays], device=self.device)
+            wp.launch(kernel, dim=b - a, inputs=[x[a:b] if c else x for x, c in zip(inputs, sliced)], device=self.device)
 
         futures = [self._pool.submit(run, a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         for f in futures:
             f.result()
 
     def _state_arrays(self):
-        pop = self.population
-        return [getattr(pop, f) for f in STATE_FIELDS]
+        return [getattr(self.population, f) for f in STATE_FIELDS]
 
     def _no_dense(self):
         if getattr(self, "_dense_off", None) is None or self._dense_off.shape[0] != self.population.obj_capacity:
@@ -318,17 +319,17 @@ class Simulation:
         return self._dense_off
 
     def _advance(self, integ, t_a, t_b, state, h, dense=None):
-        """Advance ``state`` (list of r, v, q, w arrays) from t_a to t_b [s] in place.
+        """Advance ``state`` (list of r, v, q, omega arrays) from t_a to t_b [s] in place.
 
-        dense: None, or (dense_dt, dense_r, dense_v, dense_a) with (obj_capacity, m + 1) vec3d arrays that
-        receive r, v, a at t_a + j dense_dt (DOP853 only).
+        dense: None, or (collision_interval, dense_r, dense_v, dense_a) with (obj_capacity, m + 1) vec3d
+        arrays that receive r, v, a at t_a + j collision_interval (DOP853 only).
         """
         pop = self.population
         dop853, rk4, _, exact = kernels_for(self.terms)
-        model = [pop.obj_mass, pop.obj_inertia, pop.obj_active, pop.obj_user]
+        model = [pop.obj_mass, pop.obj_inertia, pop.obj_user, pop.obj_active]  # model, then state in
         if dense is None and self._uses_exact(integ):
-            self._launch(exact, [self._dyn_params(), float(t_a), float(t_b)],
-                         [pop.obj_inertia, pop.obj_active] + state + [pop.obj_status])
+            self._launch(exact, [pop.obj_inertia, pop.obj_active] + state
+                         + [self._dyn_params(), float(t_a), float(t_b), pop.obj_status])
             pop.obj_steps_accepted.fill_(1)
             self._flag_surface_arcs(t_b - t_a, state)
         elif isinstance(integ, DOP853):
@@ -338,12 +339,12 @@ class Simulation:
                 dense = (0.0, off, off, off)
             params = [self._dyn_params(self.rotation == "split"), float(t_a), float(t_b), float(integ.rtol),
                       float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0])]
-            self._launch(dop853, params, model + state + [h, pop.obj_status, pop.obj_steps_accepted,
-                                                            pop.obj_steps_rejected] + list(dense[1:]))
+            self._launch(dop853, model + state + [h] + params + [pop.obj_status, pop.obj_steps_accepted,
+                                                                  pop.obj_steps_rejected] + list(dense[1:]))
         else:
             n_steps = int(round((t_b - t_a) / integ.dt))
             dt = (t_b - t_a) / n_steps
-            self._launch(rk4, [self._dyn_params(), float(t_a), float(dt), n_steps], model + state + [pop.obj_status])
+            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, pop.obj_status])
 
     def _flag_surface_arcs(self, dt, state):
         """Mark (status 4) the objects whose exact two-body arc of the last ``dt`` [s] went below
@@ -355,8 +356,8 @@ class Simulation:
         pop = self.population
         # with a re-entry altitude, an arc dipping below it is a re-entry even when both ends are above
         floor = max(self.min_altitude, self.events.reentry_altitude or -math.inf)
-        self._launch(flag_surface_arcs, [float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F],
-                     [pop.obj_active, state[0], state[1], pop.obj_status])
+        self._launch(flag_surface_arcs, [pop.obj_active, state[0], state[1], pop.obj_status,
+                                         float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F])
 
     def _check_status(self, t, traj, t_end=None):
         """Raise SimulationError for objects whose last interval [t, t_end] failed. Objects whose exact
@@ -404,9 +405,9 @@ class Simulation:
         n = pop.obj_count
         _, _, rates, _ = kernels_for(self.terms)
         acc = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
-        w_dot = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
-        self._launch(rates, [self._dyn_params(), float(self.t)],
-                     [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self._state_arrays() + [acc, w_dot])
+        omega_dot = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
+        self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self._state_arrays()
+                     + [self._dyn_params(), float(self.t), acc, omega_dot])
         q = pop.numpy("obj_q")
         w = pop.numpy("obj_omega")
         euler = att.euler321_from_quat(q)
@@ -415,7 +416,7 @@ class Simulation:
             w_rel = att.rate_relative(q, w, self.earth.omega_vector)
         sample = {"position": pop.numpy("obj_r"), "velocity": pop.numpy("obj_v"),
                   "acceleration": acc.numpy()[:n].copy(), "euler_321": euler,
-                  "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": w_dot.numpy()[:n].copy(),
+                  "euler_rates": att.euler321_rates(euler, w_rel), "angular_acceleration": omega_dot.numpy()[:n].copy(),
                   "q": q, "omega": w, "active": pop.numpy("obj_active").astype(bool)}
         gone = ~sample["active"]
         if gone.any():  # removed objects keep their last state on the device: never report it as current
@@ -736,19 +737,20 @@ class Simulation:
         found = wp.zeros(pop.obj_count, dtype=wp.int32, device=self.device)
         overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
         wp.launch(detect_reentry, dim=pop.obj_count,
-                  inputs=[float(altitude), WGS84_A, WGS84_F, pop.obj_count, pop.obj_active, pop.obj_r,
+                  inputs=[pop.obj_active, pop.obj_r, float(altitude), WGS84_A, WGS84_F, pop.obj_count,
                           count, found, overflow], device=self.device)
         n = int(count.numpy()[0])
         return np.sort(found.numpy()[:n]).astype(np.int64)  # atomic order is arbitrary: sort for reproducibility
 
-    def advance_dense(self, duration, dense_dt, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
+    @renamed_kwargs(dense_dt="collision_interval")
+    def advance_dense(self, duration, collision_interval, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
         """Advance the state by ``duration`` [s] with DOP853 and return its dense output on device.
 
         Returns (times (m + 1,) [s], dense_r, dense_v, dense_a): Warp arrays of shape
         (obj_capacity, m + 1), vec3d, holding position [m], velocity [m/s] and acceleration [m/s^2] in
-        the simulation frame at times t + j dense_dt, from each step's quintic Hermite interpolant
-        (the integrator's steps are not shortened to land on them). This is what the collision
-        pipeline screens. ``duration`` must be a whole multiple of ``dense_dt``.
+        the simulation frame at times t + j collision_interval, from each step's quintic Hermite interpolant
+        (the integrator's steps are not shortened to land on them): what the collision pipeline screens.
+        ``duration`` must be a whole multiple of ``collision_interval`` (``dense_dt=``: deprecated).
 
         out: optional (dense_r, dense_v, dense_a) arrays of that shape to fill instead of allocating
         new ones (a loop of equal chunks then reuses its buffers: on the CPU, fresh 0.5 GB arrays per
@@ -756,10 +758,10 @@ class Simulation:
         """
         wp = self.wp
         duration = float(duration)
-        dense_dt = positive(dense_dt, "dense_dt")
-        m = int(round(abs(duration) / dense_dt))
-        if m < 1 or abs(m * dense_dt - abs(duration)) > 1e-9 * abs(duration):
-            raise ValueError(f"duration ({duration} s) must be a whole multiple of dense_dt ({dense_dt} s)")
+        step = positive(collision_interval, "collision_interval")
+        m = int(round(abs(duration) / step))
+        if m < 1 or abs(m * step - abs(duration)) > 1e-9 * abs(duration):
+            raise ValueError(f"duration ({duration} s) must be a whole multiple of collision_interval ({step} s)")
         integ = DOP853(rtol=rtol, atol=atol, h_max=h_max)
         cap = self.population.obj_capacity
         if out is None:
@@ -771,10 +773,10 @@ class Simulation:
                     raise ValueError(f"out {name} must be a vec3d array of shape ({cap}, {m + 1}) on {self.device}, "
                                      f"got {arr.dtype.__name__} {tuple(arr.shape)} on {arr.device}")
         t_a, t_b = self.t, self.t + duration
-        self._advance(integ, t_a, t_b, self._state_arrays(), self.population.obj_h, dense=(dense_dt, *arrays))
+        self._advance(integ, t_a, t_b, self._state_arrays(), self.population.obj_h, dense=(step, *arrays))
         self._check_status(t_a, None)
         self.t = t_b
-        times = t_a + math.copysign(1.0, duration) * dense_dt * np.arange(m + 1)
+        times = t_a + math.copysign(1.0, duration) * step * np.arange(m + 1)
         return (times, *arrays)
 
     def _backprop_errors(self, integ, t_a, t_b, start, traj):

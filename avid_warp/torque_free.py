@@ -1,10 +1,10 @@
 """Exact torque-free rotation of a rigid body (Euler-Poinsot motion), in closed form.
 
-Conventions: ``q_body_to_frame`` is a unit quaternion (x, y, z, w), scalar last, mapping body
-vectors into an inertial frame (v_frame = R(q) v_body); ``omega_body`` is the inertial angular
-velocity in body axes [rad/s]; ``inertia`` holds the principal moments (I1, I2, I3) [kg m^2] about
-the body axes, in any order. The motion solves I dw/dt + w x (I w) = 0 and
-dq/dt = 0.5 q (x) (w, 0).
+Conventions: ``q`` is a unit quaternion (x, y, z, w), scalar last, mapping body vectors into an
+inertial frame (v_frame = R(q) v_body); ``omega`` is the inertial angular velocity in body axes
+[rad/s] (``q_body_to_frame=`` and ``omega_body=`` are the deprecated keyword spellings);
+``inertia`` holds the principal moments (I1, I2, I3) [kg m^2] about the body axes, in any order.
+The motion solves I dw/dt + w x (I w) = 0 and dq/dt = 0.5 q (x) (w, 0), w = omega.
 
 Method (same in NumPy here and in Warp in ``avid_warp.kernels.torque_free``):
 
@@ -32,6 +32,7 @@ Device twin: kernels/torque_free.py; this module is its oracle. Quaternion helpe
 
 import numpy as np
 
+from ._deprecated import renamed_kwargs
 from .attitude import qaxis, qconj, qexp, qmul, rotate
 from .validation import as_float_array, unit_quaternions
 
@@ -112,12 +113,12 @@ def _jacobi_ascending(u, m1):
 
 # ---------------------------------------------------------------- input handling
 def _inputs(q, omega, inertia, dt):
-    qa = unit_quaternions(q, "q_body_to_frame")
+    qa = unit_quaternions(q, "q")
     single = qa.ndim == 1
     qa = np.atleast_2d(qa)
-    w = as_float_array(omega, "omega_body")
+    w = as_float_array(omega, "omega")
     if w.shape[-1:] != (3,) or w.ndim > 2:
-        raise ValueError(f"omega_body must have shape (3,) or (N, 3), got {w.shape}")
+        raise ValueError(f"omega must have shape (3,) or (N, 3), got {w.shape}")
     inert = as_float_array(inertia, "inertia")
     if inert.shape[-1:] != (3,) or inert.ndim > 2:
         raise ValueError(f"inertia must have shape (3,) or (N, 3), got {inert.shape}")
@@ -135,7 +136,7 @@ def _inputs(q, omega, inertia, dt):
         t = np.broadcast_to(t, (n,))
     except ValueError as exc:
         lengths = f"{qa.shape}, {w.shape}, {inert.shape}, {t.shape}"
-        raise ValueError(f"q_body_to_frame, omega_body, inertia, dt have mismatched shapes {lengths}") from exc
+        raise ValueError(f"q, omega, inertia, dt have mismatched shapes {lengths}") from exc
     return np.array(qa), np.array(w), np.array(inert), np.array(t), single
 
 
@@ -148,18 +149,18 @@ def _classify(w, inert):
 
 
 # ---------------------------------------------------------------- public API
-def propagate(q_body_to_frame, omega_body, inertia, dt):
+@renamed_kwargs(q_body_to_frame="q", omega_body="omega")
+def propagate(q, omega, inertia, dt):
     """Exact torque-free rotation over ``dt`` [s] (any size or sign).
 
-    q_body_to_frame: unit quaternions (x, y, z, w), body -> inertial frame, shape (4,) or (N, 4).
-    omega_body:      inertial angular velocity in body axes [rad/s], shape (3,) or (N, 3).
-    inertia:         principal moments of inertia about the body axes [kg m^2], (3,) or (N, 3),
-                     any order.
-    dt:              time step [s], scalar or shape (N,).
-    Returns (q_body_to_frame, omega_body) at t + dt with the broadcast shapes; q's sign is chosen
-    with q_new . q_old >= 0.
+    q:       unit quaternions (x, y, z, w), body -> inertial frame, shape (4,) or (N, 4).
+    omega:   inertial angular velocity in body axes [rad/s], shape (3,) or (N, 3).
+    inertia: principal moments of inertia about the body axes [kg m^2], (3,) or (N, 3), any order.
+    dt:      time step [s], scalar or shape (N,).
+    Returns (q, omega) at t + dt with the broadcast shapes; q's sign is chosen with
+    q_new . q_old >= 0.
     """
-    q, w, inert, t, single = _inputs(q_body_to_frame, omega_body, inertia, dt)
+    q, w, inert, t, single = _inputs(q, omega, inertia, dt)
     kind = _classify(w, inert)
     q_out, w_out = np.empty_like(q), np.empty_like(w)
     for code, step in ((0, _spin), (1, _axisymmetric), (2, _triaxial)):
@@ -173,14 +174,15 @@ def propagate(q_body_to_frame, omega_body, inertia, dt):
     return q_out, w_out
 
 
-def omega_period(omega_body, inertia):
-    """Period [s] of the body-frame angular velocity w(t), shape () or (N,).
+@renamed_kwargs(omega_body="omega")
+def omega_period(omega, inertia):
+    """Period [s] of the body-frame angular velocity omega(t), shape () or (N,).
 
     Tri-inertial: 4 K(m) / omega_p (for the intermediate-axis "Dzhanibekov" tumble: the time
     between two flips in the same direction); axisymmetric: 2 pi / |(I_t - I_s) w_s / I_t|;
     inf for a principal-axis spin, a spherical body and exactly on the separatrix.
     """
-    w = np.atleast_2d(as_float_array(omega_body, "omega_body"))
+    w = np.atleast_2d(as_float_array(omega, "omega"))
     inert = np.broadcast_to(np.atleast_2d(as_float_array(inertia, "inertia")), w.shape)
     kind = _classify(w, inert)
     out = np.full(w.shape[0], np.inf)
@@ -194,7 +196,7 @@ def omega_period(omega_body, inertia):
         p = _elliptic_params(w[sel], inert[sel])
         with np.errstate(divide="ignore"):
             out[sel] = 4.0 * _complete_k(p["m1"]) / p["omega_p"]
-    return out if np.ndim(omega_body) == 2 else out[0]
+    return out if np.ndim(omega) == 2 else out[0]
 
 
 def _complete_k(m1):
@@ -337,7 +339,8 @@ def _elliprf(x, y):
     return elliprf(x, y, 1.0)
 
 
-def propagate_device(q_body_to_frame, omega_body, inertia, dt, device=None):
+@renamed_kwargs(q_body_to_frame="q", omega_body="omega")
+def propagate_device(q, omega, inertia, dt, device=None):
     """``propagate`` run by the Warp kernel on ``device`` ("cpu", "cuda:0"; default: cuda if any).
 
     Takes and returns NumPy arrays as ``propagate`` does (shapes (N, 4), (N, 3), (N, 3) or single
@@ -347,7 +350,7 @@ def propagate_device(q_body_to_frame, omega_body, inertia, dt, device=None):
     from .device import init_warp, pick_device
 
     t = float(as_float_array(dt, "dt", shape=()))
-    q, w, inert, _, single = _inputs(q_body_to_frame, omega_body, inertia, t)
+    q, w, inert, _, single = _inputs(q, omega, inertia, t)
     wp = init_warp()
     dev = pick_device(device)
     from avid_warp.kernels import torque_free as ktf
@@ -358,7 +361,7 @@ def propagate_device(q_body_to_frame, omega_body, inertia, dt, device=None):
     i_in = wp.array(inert, dtype=wp.vec3d, device=dev)
     q_out = wp.empty(n, dtype=wp.quatd, device=dev)
     w_out = wp.empty(n, dtype=wp.vec3d, device=dev)
-    wp.launch(ktf.torque_free_kernel, dim=n, inputs=[q_in, w_in, i_in, t], outputs=[q_out, w_out], device=dev)
+    wp.launch(ktf.torque_free_kernel, dim=n, inputs=[i_in, q_in, w_in, t], outputs=[q_out, w_out], device=dev)
     q_new, w_new = q_out.numpy(), w_out.numpy()
     if single:
         return q_new[0], w_new[0]

@@ -93,11 +93,11 @@ def geodetic_to_ecf(lla: wp.vec3d, a: wp.float64, f: wp.float64):
 
 @wp.kernel
 def ecf_to_geodetic_kernel(
+    # state in
+    r_ecf_in: wp.array(dtype=wp.vec3d),
     # params
     a: wp.float64,
     f: wp.float64,
-    # state in
-    r_ecf_in: wp.array(dtype=wp.vec3d),
     # out
     lla_out: wp.array(dtype=wp.vec3d),
 ):
@@ -107,11 +107,11 @@ def ecf_to_geodetic_kernel(
 
 @wp.kernel
 def geodetic_to_ecf_kernel(
+    # state in
+    lla_in: wp.array(dtype=wp.vec3d),
     # params
     a: wp.float64,
     f: wp.float64,
-    # state in
-    lla_in: wp.array(dtype=wp.vec3d),
     # out
     r_ecf_out: wp.array(dtype=wp.vec3d),
 ):

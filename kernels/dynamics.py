@@ -1,9 +1,9 @@
 """Equations of motion of one rigid body: translation in ECI or ECF, attitude, composable wrenches.
 
 State: position r and velocity v in the simulation frame [m, m/s], attitude q (body -> simulation
-frame, unit quaternion x, y, z, w), angular velocity w of the body relative to INERTIAL space,
+frame, unit quaternion x, y, z, w), angular velocity omega of the body relative to INERTIAL space,
 in body axes [rad/s]. In ECF the translational equations carry the Coriolis and centrifugal terms, and
-the attitude kinematics use the body's rate relative to the rotating frame, w - R^T Omega_earth.
+the attitude kinematics use the body's rate relative to the rotating frame, omega - R^T Omega_earth.
 """
 
 import warp as wp
@@ -23,8 +23,8 @@ class DynParams:
 
     frame: int  # FRAME_ECI or FRAME_ECF: the frame r, v and q refer to
     earth_omega: wp.float64  # Earth rotation rate about z [rad/s]
-    earth_theta0: wp.float64  # Earth rotation angle at t = 0 [rad]
-    attitude: int  # 1: 6DOF (integrate q, w); 0: 3DOF (q, w frozen)
+    earth_theta_epoch: wp.float64  # Earth rotation angle at the epoch, t = 0 [rad]
+    attitude: int  # 1: 6DOF (integrate q, omega); 0: 3DOF (q, omega frozen)
     rotation_split: int  # 1: rotation advanced outside the RK stages (exact torque-free flow + kicks)
     has_torque: int  # 1: some term may exert a torque (gradient torque or user terms)
     rotation_substep: wp.float64  # split scheme with torque: largest rotation angle per kick-drift-kick [rad]
@@ -34,17 +34,21 @@ class DynParams:
 
 @wp.struct
 class State:
-    """One object's state: r, v in the simulation frame; q body -> frame; w body rates (inertial)."""
+    """One object's state: r, v in the simulation frame; q body -> frame; omega body rates (inertial)."""
 
     r: wp.vec3d
     v: wp.vec3d
     q: wp.quatd
-    w: wp.vec3d
+    omega: wp.vec3d
 
 
 @wp.struct
 class TermInput:
-    """What a force/torque term sees: the state in both frames and the object's model parameters."""
+    """What a force/torque term sees: the state in both frames and the object's model parameters.
+
+    ``omega`` is the body's angular velocity; ``w`` holds the same value under its old name, for one
+    release (deprecated: read ``x.omega``; ``w`` will be removed in the next release).
+    """
 
     t: wp.float64  # simulation time since the epoch [s]
     obj: int  # object index (row of `user`)
@@ -55,7 +59,8 @@ class TermInput:
     r_ecf: wp.vec3d  # position in ECF [m]
     v_ecf: wp.vec3d  # velocity relative to the rotating Earth, ECF axes [m/s]
     q: wp.quatd  # attitude body -> simulation frame
-    w: wp.vec3d  # body angular velocity (inertial) in body axes [rad/s]
+    omega: wp.vec3d  # body angular velocity (inertial) in body axes [rad/s]
+    w: wp.vec3d  # DEPRECATED old name of omega (the same value), removed in the next release
     mass: wp.float64  # [kg]
     inertia: wp.vec3d  # principal inertias [kg m^2]
     user: wp.array2d(dtype=wp.float64)  # per-object user parameters, shape (obj_capacity, n_user)
@@ -80,7 +85,7 @@ def zero_wrench(x: TermInput) -> Wrench:
 
 @wp.func
 def earth_angle(p: DynParams, t: wp.float64) -> wp.float64:
-    return p.earth_theta0 + p.earth_omega * t
+    return p.earth_theta_epoch + p.earth_omega * t
 
 
 @wp.func
@@ -95,15 +100,16 @@ def state_axpy(y: State, a: wp.float64, k: State) -> State:
     out.r = y.r + a * k.r
     out.v = y.v + a * k.v
     out.q = y.q + a * k.q
-    out.w = y.w + a * k.w
+    out.omega = y.omega + a * k.omega
     return out
 
 
 @wp.func
-def euler_rigid_body(w: wp.vec3d, inertia: wp.vec3d, torque: wp.vec3d) -> wp.vec3d:
-    """dw/dt from Euler's equations in principal axes; an axis with zero inertia (ideal rod) keeps its rate."""
-    iw = wp.cw_mul(inertia, w)
-    rhs = torque - wp.cross(w, iw)
+def euler_rigid_body(omega: wp.vec3d, inertia: wp.vec3d, torque: wp.vec3d) -> wp.vec3d:
+    """d omega/dt from Euler's equations in principal axes; an axis with zero inertia (ideal rod) keeps
+    its rate."""
+    iw = wp.cw_mul(inertia, omega)
+    rhs = torque - wp.cross(omega, iw)
     out = wp.vec3d()
     for k in range(3):
         if inertia[k] > wp.float64(0.0):
@@ -143,7 +149,8 @@ def make_derivative(user_term):
         x.r = y.r
         x.v = y.v
         x.q = y.q
-        x.w = y.w
+        x.omega = y.omega
+        x.w = y.omega  # deprecated field, kept for one release
         x.mass = mass
         x.inertia = inertia
         x.user = user
@@ -181,14 +188,14 @@ def make_derivative(user_term):
         dy.r = y.v
         dy.v = f.acc
         dy.q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-        dy.w = wp.vec3d()
+        dy.omega = wp.vec3d()
         if p.attitude != 0 and p.rotation_split == 0:
-            dy.w = euler_rigid_body(y.w, inertia, f.torque)
-            w_rel = y.w
+            dy.omega = euler_rigid_body(y.omega, inertia, f.torque)
+            omega_rel = y.omega
             if p.frame == FRAME_ECF:
-                w_rel = rate_relative(y.q, y.w, omega_earth(p))
-            # dq/dt = 1/2 q (x) (w_rel, 0): body rates act on the right
-            dy.q = wp.float64(0.5) * (y.q * wp.quatd(w_rel[0], w_rel[1], w_rel[2], wp.float64(0.0)))
+                omega_rel = rate_relative(y.q, y.omega, omega_earth(p))
+            # dq/dt = 1/2 q (x) (omega_rel, 0): body rates act on the right
+            dy.q = wp.float64(0.5) * (y.q * wp.quatd(omega_rel[0], omega_rel[1], omega_rel[2], wp.float64(0.0)))
         return dy
 
     @wp.func

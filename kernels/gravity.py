@@ -169,26 +169,27 @@ def gravity_gradient_torque_body(field: GravityField, r_body: wp.vec3d, inertia:
 
 @wp.kernel
 def gravity_acc_kernel(
-    # model
-    field: GravityField,
     # state in
     r_ecf: wp.array(dtype=wp.vec3d),
+    # params
+    field: GravityField,
     # out
-    acc_ecf: wp.array(dtype=wp.vec3d),
+    acc_ecf_out: wp.array(dtype=wp.vec3d),
 ):
     i = wp.tid()
-    acc_ecf[i] = gravity_acc_ecf(field, r_ecf[i])
+    acc_ecf_out[i] = gravity_acc_ecf(field, r_ecf[i])
 
 
 @wp.kernel
 def gravity_torque_kernel(
     # model
-    field: GravityField,
+    inertia: wp.array(dtype=wp.vec3d),
     # state in
     r_body: wp.array(dtype=wp.vec3d),
-    inertia: wp.array(dtype=wp.vec3d),
+    # params
+    field: GravityField,
     # out
-    torque_body: wp.array(dtype=wp.vec3d),
+    torque_body_out: wp.array(dtype=wp.vec3d),
 ):
     i = wp.tid()
-    torque_body[i] = gravity_gradient_torque_body(field, r_body[i], inertia[i])
+    torque_body_out[i] = gravity_gradient_torque_body(field, r_body[i], inertia[i])

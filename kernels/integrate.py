@@ -41,22 +41,22 @@ YOSHIDA_C0 = wp.constant(wp.float64(1.0 - 2.0 / (2.0 - 2.0 ** (1.0 / 3.0))))
 
 @wp.func
 def load_state(r: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), q: wp.array(dtype=wp.quatd),
-               w: wp.array(dtype=wp.vec3d), i: int) -> State:
+               omega: wp.array(dtype=wp.vec3d), i: int) -> State:
     y = State()
     y.r = r[i]
     y.v = v[i]
     y.q = q[i]
-    y.w = w[i]
+    y.omega = omega[i]
     return y
 
 
 @wp.func
 def store_state(y: State, r: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), q: wp.array(dtype=wp.quatd),
-                w: wp.array(dtype=wp.vec3d), i: int):
+                omega: wp.array(dtype=wp.vec3d), i: int):
     r[i] = y.r
     v[i] = y.v
     q[i] = y.q
-    w[i] = y.w
+    omega[i] = y.omega
 
 
 @wp.func
@@ -68,7 +68,7 @@ def normalise_attitude(y: State) -> State:
 
 @wp.func
 def state_is_finite(y: State) -> int:
-    s = wp.dot(y.r, y.r) + wp.dot(y.v, y.v) + wp.dot(y.w, y.w) + wp.dot(y.q, y.q)
+    s = wp.dot(y.r, y.r) + wp.dot(y.v, y.v) + wp.dot(y.omega, y.omega) + wp.dot(y.q, y.q)
     if wp.isfinite(s):
         return 1
     return 0
@@ -87,8 +87,8 @@ def weighted_sq(e: State, y0: State, y1: State, rtol: wp.float64, atol: wp.float
     acc = wp.dot(e.r, e.r) / (sr * sr) + wp.dot(e.v, e.v) / (sv * sv)
     if attitude != 0:
         sq = group_scale(atol, rtol, wp.float64(1.0), wp.float64(1.0))
-        sw = group_scale(atol, rtol, wp.length(y0.w), wp.length(y1.w))
-        acc = acc + wp.dot(e.q, e.q) / (sq * sq) + wp.dot(e.w, e.w) / (sw * sw)
+        sw = group_scale(atol, rtol, wp.length(y0.omega), wp.length(y1.omega))
+        acc = acc + wp.dot(e.q, e.q) / (sq * sq) + wp.dot(e.omega, e.omega) / (sw * sw)
     return acc
 
 
@@ -122,12 +122,13 @@ def first_step_guess(y: State, n_dims: int) -> wp.float64:
     """First step [s]: 1/100 of the fastest time scale the step's error control will see.
 
     The orbit's is |r| / |v| (~930 s in LEO). With the rotation inside the stages (n_dims 13) the
-    body's is 1 / |w| (one radian of turn; Euler's equations are no faster since |dw/dt| <= |w|^2
+    body's is 1 / |omega| (one radian of turn; Euler's equations are no faster since
+    |d omega/dt| <= |omega|^2
     for any principal inertias, I_i >= |I_j - I_k|). Without it a tumbler's first step covered tens
     of radians and was rejected several times in a row at best.
     """
     h = wp.float64(0.01) * wp.length(y.r) / wp.max(wp.length(y.v), wp.float64(1e-3))
-    spin = wp.length(y.w)
+    spin = wp.length(y.omega)
     if n_dims == 13 and spin > wp.float64(0.0):
         h = wp.min(h, wp.float64(0.01) / spin)
     return h
@@ -175,12 +176,12 @@ def earth_turn(p: DynParams, dt: wp.float64) -> wp.quatd:
 
 
 @wp.func
-def free_rotation(p: DynParams, q: wp.quatd, w: wp.vec3d, inertia: wp.vec3d, dt: wp.float64) -> State:
-    """Exact torque-free flow of (q, w) over dt; in ECF the frame's own turn is composed on the left."""
-    rs = torque_free_step(q, w, inertia, dt)
+def free_rotation(p: DynParams, q: wp.quatd, omega: wp.vec3d, inertia: wp.vec3d, dt: wp.float64) -> State:
+    """Exact torque-free flow of (q, omega) over dt; in ECF the frame's own turn is composed on the left."""
+    rs = torque_free_step(q, omega, inertia, dt)
     out = State()
     out.q = rs.q
-    out.w = rs.w
+    out.omega = rs.omega
     if p.frame == FRAME_ECF:
         out.q = wp.normalize(earth_turn(p, dt) * rs.q)
     return out
@@ -191,7 +192,7 @@ def make_integrators(derivative, angular_kick):
 
     With ``p.rotation_split`` the adaptive kernel advances only (r, v) by DOP853 (so its steps follow
     the orbit, not the tumbling) and the rotation by Strang splitting over each accepted step:
-    half kick w += dtau/2 I^-1 tau, exact torque-free flow over dtau, half kick, composed to 4th
+    half kick omega += dtau/2 I^-1 tau, exact torque-free flow over dtau, half kick, composed to 4th
     order (Yoshida), over sub-steps dtau that turn the body by at most p.rotation_substep (one
     sub-step when there is no torque: then the rotation is exact).
     """
@@ -205,12 +206,12 @@ def make_integrators(derivative, angular_kick):
         interpolant, n chosen so each sub-step turns the body by at most p.rotation_substep."""
         n_sub = int(1)
         if p.has_torque != 0:
-            angle = wp.length(y.w) * wp.abs(hh)
+            angle = wp.length(y.omega) * wp.abs(hh)
             n_sub = wp.clamp(int(wp.ceil(angle / p.rotation_substep)), 1, 100000)
         dtau = hh / wp.float64(n_sub)
         out = y1
         q = y.q
-        w = y.w
+        omega = y.omega
         kick = kick0
         tau = wp.float64(0.0)
         for k in range(3 * n_sub):
@@ -219,10 +220,10 @@ def make_integrators(derivative, angular_kick):
             if k % 3 == 1:
                 c = YOSHIDA_C0
             half = wp.float64(0.5) * c * dtau
-            w = w + half * kick
-            turned = free_rotation(p, q, w, inert, c * dtau)
+            omega = omega + half * kick
+            turned = free_rotation(p, q, omega, inert, c * dtau)
             q = turned.q
-            w = turned.w
+            omega = turned.omega
             tau = tau + c * dtau
             if p.has_torque != 0:
                 frac = tau / hh
@@ -230,16 +231,28 @@ def make_integrators(derivative, angular_kick):
                 mid.r = hermite5(y.r, y.v, k0.v, y1.r, y1.v, k1.v, hh, frac, 0)
                 mid.v = hermite5(y.r, y.v, k0.v, y1.r, y1.v, k1.v, hh, frac, 1)
                 mid.q = q
-                mid.w = w
+                mid.omega = omega
                 kick = angular_kick(p, t0 + tau, mid, obj, m, inert, user)
-            w = w + half * kick
+            omega = omega + half * kick
         out.q = q
-        out.w = w
+        out.omega = omega
         return out
 
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def dop853_interval(
+        # model
+        mass: wp.array(dtype=wp.float64),
+        inertia: wp.array(dtype=wp.vec3d),
+        user: wp.array2d(dtype=wp.float64),
+        # state in
+        active: wp.array(dtype=wp.int32),
+        # state in/out (advanced in place from t_start to t_end)
+        r: wp.array(dtype=wp.vec3d),  # in/out
+        v: wp.array(dtype=wp.vec3d),  # in/out
+        q: wp.array(dtype=wp.quatd),  # in/out
+        omega: wp.array(dtype=wp.vec3d),  # in/out
+        obj_h: wp.array(dtype=wp.float64),  # in/out: next step size [s]
         # params
         p: DynParams,
         t_start: wp.float64,
@@ -248,34 +261,24 @@ def make_integrators(derivative, angular_kick):
         atol: wp.float64,
         h_max: wp.float64,
         max_steps: int,
-        dense_dt: wp.float64,
-        # model
-        mass: wp.array(dtype=wp.float64),
-        inertia: wp.array(dtype=wp.vec3d),
-        active: wp.array(dtype=wp.int32),
-        user: wp.array2d(dtype=wp.float64),
-        # state in/out (advanced in place from t_start to t_end)
-        r: wp.array(dtype=wp.vec3d),
-        v: wp.array(dtype=wp.vec3d),
-        q: wp.array(dtype=wp.quatd),
-        w: wp.array(dtype=wp.vec3d),
-        h_obj: wp.array(dtype=wp.float64),
+        collision_interval: wp.float64,
         # out
-        status: wp.array(dtype=wp.int32),
-        steps_accepted: wp.array(dtype=wp.int32),
-        steps_rejected: wp.array(dtype=wp.int32),
-        dense_r: wp.array2d(dtype=wp.vec3d),
-        dense_v: wp.array2d(dtype=wp.vec3d),
-        dense_a: wp.array2d(dtype=wp.vec3d),
+        status_out: wp.array(dtype=wp.int32),
+        steps_accepted_out: wp.array(dtype=wp.int32),
+        steps_rejected_out: wp.array(dtype=wp.int32),
+        dense_r_out: wp.array2d(dtype=wp.vec3d),
+        dense_v_out: wp.array2d(dtype=wp.vec3d),
+        dense_a_out: wp.array2d(dtype=wp.vec3d),
     ):
-        # dense output (dense_dt > 0): r, v, a at t_start + j dense_dt, j = 0 .. span / dense_dt, written
-        # from each accepted step's quintic Hermite interpolant without shortening any step
+        # dense output (collision_interval > 0): r, v, a at t_start + j collision_interval,
+        # j = 0 .. span / collision_interval, written from each accepted step's quintic Hermite interpolant
+        # without shortening any step
         i = wp.tid()
         if active[i] == 0:
             return
         m = mass[i]
         inert = inertia[i]
-        y = load_state(r, v, q, w, i)
+        y = load_state(r, v, q, omega, i)
         direction = wp.float64(1.0)
         if t_end < t_start:
             direction = wp.float64(-1.0)
@@ -287,7 +290,7 @@ def make_integrators(derivative, angular_kick):
                 split = 1
             else:
                 n_dims = 13
-        h = wp.abs(h_obj[i])
+        h = wp.abs(obj_h[i])
         if h == wp.float64(0.0):
             h = first_step_guess(y, n_dims)
         if h_max > wp.float64(0.0):
@@ -300,11 +303,11 @@ def make_integrators(derivative, angular_kick):
         k1 = derivative(p, t, y, i, m, inert, user)
         n_dense = int(0)
         next_dense = int(1)
-        if dense_dt > wp.float64(0.0):
-            n_dense = int(wp.round(span / dense_dt))
-            dense_r[i, 0] = y.r
-            dense_v[i, 0] = y.v
-            dense_a[i, 0] = k1.v
+        if collision_interval > wp.float64(0.0):
+            n_dense = int(wp.round(span / collision_interval))
+            dense_r_out[i, 0] = y.r
+            dense_v_out[i, 0] = y.v
+            dense_a_out[i, 0] = k1.v
         accepted = int(0)
         rejected = int(0)
         code = STATUS_OK
@@ -394,16 +397,17 @@ def make_integrators(derivative, angular_kick):
                     code = STATUS_NON_FINITE
                     break
                 step_end = done
-                while next_dense <= n_dense and wp.float64(next_dense) * dense_dt <= step_end * (wp.float64(1.0) + wp.float64(1e-14)):
+                while next_dense <= n_dense and wp.float64(next_dense) * collision_interval <= step_end * (
+                        wp.float64(1.0) + wp.float64(1e-14)):
                     if next_dense == n_dense and last == 1:
-                        dense_r[i, next_dense] = y_new.r
-                        dense_v[i, next_dense] = y_new.v
-                        dense_a[i, next_dense] = k_new.v
+                        dense_r_out[i, next_dense] = y_new.r
+                        dense_v_out[i, next_dense] = y_new.v
+                        dense_a_out[i, next_dense] = k_new.v
                     else:
-                        frac = (wp.float64(next_dense) * dense_dt - (step_end - hs)) / hs
-                        dense_r[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 0)
-                        dense_v[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 1)
-                        dense_a[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 2)
+                        frac = (wp.float64(next_dense) * collision_interval - (step_end - hs)) / hs
+                        dense_r_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 0)
+                        dense_v_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 1)
+                        dense_a_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 2)
                     next_dense += 1
                 y = y_new
                 k1 = k_new
@@ -425,38 +429,39 @@ def make_integrators(derivative, angular_kick):
                     break
             if h_max > wp.float64(0.0):
                 h = wp.min(h, h_max)
-        store_state(y, r, v, q, w, i)
-        h_obj[i] = h
-        status[i] = code
-        steps_accepted[i] = accepted
-        steps_rejected[i] = rejected
+        store_state(y, r, v, q, omega, i)
+        obj_h[i] = h
+        status_out[i] = code
+        steps_accepted_out[i] = accepted
+        steps_rejected_out[i] = rejected
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def rk4_steps(
+        # model
+        mass: wp.array(dtype=wp.float64),
+        inertia: wp.array(dtype=wp.vec3d),
+        user: wp.array2d(dtype=wp.float64),
+        # state in
+        active: wp.array(dtype=wp.int32),
+        # state in/out
+        r: wp.array(dtype=wp.vec3d),  # in/out
+        v: wp.array(dtype=wp.vec3d),  # in/out
+        q: wp.array(dtype=wp.quatd),  # in/out
+        omega: wp.array(dtype=wp.vec3d),  # in/out
         # params
         p: DynParams,
         t_start: wp.float64,
         dt: wp.float64,
         n_steps: int,
-        # model
-        mass: wp.array(dtype=wp.float64),
-        inertia: wp.array(dtype=wp.vec3d),
-        active: wp.array(dtype=wp.int32),
-        user: wp.array2d(dtype=wp.float64),
-        # state in/out
-        r: wp.array(dtype=wp.vec3d),
-        v: wp.array(dtype=wp.vec3d),
-        q: wp.array(dtype=wp.quatd),
-        w: wp.array(dtype=wp.vec3d),
         # out
-        status: wp.array(dtype=wp.int32),
+        status_out: wp.array(dtype=wp.int32),
     ):
         i = wp.tid()
         if active[i] == 0:
             return
         m = mass[i]
         inert = inertia[i]
-        y = load_state(r, v, q, w, i)
+        y = load_state(r, v, q, omega, i)
         half = wp.float64(0.5) * dt
         sixth = dt / wp.float64(6.0)
         code = STATUS_OK
@@ -472,14 +477,11 @@ def make_integrators(derivative, angular_kick):
             y = normalise_attitude(state_axpy(y, sixth, k4))
         if state_is_finite(y) == 0:
             code = STATUS_NON_FINITE
-        store_state(y, r, v, q, w, i)
-        status[i] = code
+        store_state(y, r, v, q, omega, i)
+        status_out[i] = code
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def evaluate_rates(
-        # params
-        p: DynParams,
-        t: wp.float64,
         # model
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
@@ -488,32 +490,37 @@ def make_integrators(derivative, angular_kick):
         r: wp.array(dtype=wp.vec3d),
         v: wp.array(dtype=wp.vec3d),
         q: wp.array(dtype=wp.quatd),
-        w: wp.array(dtype=wp.vec3d),
+        omega: wp.array(dtype=wp.vec3d),
+        # params
+        p: DynParams,
+        t: wp.float64,
         # out
-        acc: wp.array(dtype=wp.vec3d),
-        w_dot: wp.array(dtype=wp.vec3d),
+        a_out: wp.array(dtype=wp.vec3d),
+        omega_dot_out: wp.array(dtype=wp.vec3d),
     ):
+        """Acceleration [m/s^2] (simulation frame) and angular acceleration [rad/s^2] (body axes) at t."""
         i = wp.tid()
-        dy = derivative(p, t, load_state(r, v, q, w, i), i, mass[i], inertia[i], user)
-        acc[i] = dy.v
-        w_dot[i] = dy.w
+        dy = derivative(p, t, load_state(r, v, q, omega, i), i, mass[i], inertia[i], user)
+        a_out[i] = dy.v
+        omega_dot_out[i] = dy.omega
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def exact_interval(
+        # model
+        inertia: wp.array(dtype=wp.vec3d),
+        # state in
+        active: wp.array(dtype=wp.int32),
+        # state in/out
+        r: wp.array(dtype=wp.vec3d),  # in/out
+        v: wp.array(dtype=wp.vec3d),  # in/out
+        q: wp.array(dtype=wp.quatd),  # in/out
+        omega: wp.array(dtype=wp.vec3d),  # in/out
         # params
         p: DynParams,
         t_start: wp.float64,
         t_end: wp.float64,
-        # model
-        inertia: wp.array(dtype=wp.vec3d),
-        active: wp.array(dtype=wp.int32),
-        # state in/out
-        r: wp.array(dtype=wp.vec3d),
-        v: wp.array(dtype=wp.vec3d),
-        q: wp.array(dtype=wp.quatd),
-        w: wp.array(dtype=wp.vec3d),
         # out
-        status: wp.array(dtype=wp.int32),
+        status_out: wp.array(dtype=wp.int32),
     ):
         """Closed forms: Kepler (universal variables) in ECI under a point mass, exact torque-free rotation."""
         i = wp.tid()
@@ -527,9 +534,9 @@ def make_integrators(derivative, angular_kick):
         r[i] = ks.r
         v[i] = ks.v
         if p.attitude != 0:
-            turned = free_rotation(p, q[i], w[i], inertia[i], dt)
+            turned = free_rotation(p, q[i], omega[i], inertia[i], dt)
             q[i] = turned.q
-            w[i] = turned.w
-        status[i] = code
+            omega[i] = turned.omega
+        status_out[i] = code
 
     return dop853_interval, rk4_steps, evaluate_rates, exact_interval

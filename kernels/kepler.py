@@ -176,12 +176,12 @@ def kepler_propagate(mu: wp.float64, r: wp.vec3d, v: wp.vec3d, dt: wp.float64):
 
 @wp.kernel
 def kepler_propagate_kernel(
-    # params
-    mu: wp.float64,
     # state in
     r_in: wp.array(dtype=wp.vec3d),
     v_in: wp.array(dtype=wp.vec3d),
     dt: wp.array(dtype=wp.float64),
+    # params
+    mu: wp.float64,
     # state out
     r_out: wp.array(dtype=wp.vec3d),
     v_out: wp.array(dtype=wp.vec3d),
@@ -225,26 +225,25 @@ def arc_passes_periapsis(mu: wp.float64, r: wp.vec3d, v: wp.vec3d, r1: wp.vec3d,
 
 @wp.kernel
 def flag_surface_arcs(
+    # state in (the end of the exact interval; the arc is followed back over -dt)
+    active: wp.array(dtype=wp.int32),
+    r_in: wp.array(dtype=wp.vec3d),
+    v_in: wp.array(dtype=wp.vec3d),
+    # state in/out
+    status: wp.array(dtype=wp.int32),  # in/out: kept where already set, else STATUS_MEETS_SURFACE or 0
     # params
     mu: wp.float64,
     dt: wp.float64,
     altitude_min: wp.float64,
     radius_equator: wp.float64,
     flattening: wp.float64,
-    # model
-    active: wp.array(dtype=wp.int32),
-    # state in (the end of the exact interval; the arc is followed back over -dt)
-    r_in: wp.array(dtype=wp.vec3d),
-    v_in: wp.array(dtype=wp.vec3d),
-    # out
-    status_out: wp.array(dtype=wp.int32),
 ):
     """Set STATUS_MEETS_SURFACE where the two-body arc of the last exact interval (of length dt [s],
     ending at (r_in, v_in)) went below altitude_min [m]: its periapsis when the arc contains it, else
     its lower end. A closed form keeps going through the Earth (a radial fall "bounces" through the
     centre), so the host must be told."""
     i = wp.tid()
-    if active[i] == 0 or status_out[i] != 0:
+    if active[i] == 0 or status[i] != 0:
         return
     r1 = r_in[i]
     v1 = v_in[i]
@@ -264,4 +263,4 @@ def flag_surface_arcs(
             surface = surface_radius(e_vec, radius_equator, flattening)
         height = wp.min(height, r_p - surface)
     if height < altitude_min:
-        status_out[i] = STATUS_MEETS_SURFACE
+        status[i] = STATUS_MEETS_SURFACE

@@ -12,31 +12,31 @@ wp.set_module_options({"enable_backward": False})  # forward only: no adjoint co
 @wp.kernel
 def scatter_rows(
     # params
-    rows: wp.array(dtype=wp.int32),
+    ids: wp.array(dtype=wp.int32),
     values: wp.array(dtype=Any),
     # out
-    dest: wp.array(dtype=Any),
+    dest_out: wp.array(dtype=Any),
 ):
-    """dest[rows[k]] = values[k] (host-chosen objects, e.g. an event changing a mass or a state)."""
+    """dest_out[ids[k]] = values[k] (host-chosen objects, e.g. an event changing a mass or a state); the
+    other rows of dest_out are left as they are."""
     k = wp.tid()
-    dest[rows[k]] = values[k]
+    dest_out[ids[k]] = values[k]
 
 
 @wp.kernel
 def detect_reentry(
+    # state in
+    active: wp.array(dtype=wp.int32),
+    r: wp.array(dtype=wp.vec3d),
     # params
     altitude_min: wp.float64,
     radius_equator: wp.float64,
     flattening: wp.float64,
     capacity: int,
-    # model
-    active: wp.array(dtype=wp.int32),
-    # state in
-    r: wp.array(dtype=wp.vec3d),
     # out
-    event_count: wp.array(dtype=wp.int32),
-    event_obj: wp.array(dtype=wp.int32),
-    overflow: wp.array(dtype=wp.int32),
+    event_count: wp.array(dtype=wp.int32),  # in/out: atomic counter, zeroed by the host
+    event_obj_out: wp.array(dtype=wp.int32),
+    overflow_out: wp.array(dtype=wp.int32),
 ):
     """Append objects whose height over the spheroid (approximate, < 30 m error) is below altitude_min.
 
@@ -51,19 +51,18 @@ def detect_reentry(
     if wp.length(x) - surface_radius(x, radius_equator, flattening) < altitude_min:
         slot = wp.atomic_add(event_count, 0, 1)
         if slot < capacity:
-            event_obj[slot] = i
+            event_obj_out[slot] = i
         else:
-            overflow[0] = 1
+            overflow_out[0] = 1
 
 
 @wp.kernel
 def count_failed(
-    # model
-    active: wp.array(dtype=wp.int32),
     # state in
+    active: wp.array(dtype=wp.int32),
     status: wp.array(dtype=wp.int32),
     # out
-    failed: wp.array(dtype=wp.int32),
+    failed: wp.array(dtype=wp.int32),  # in/out: atomic counter, zeroed by the host
 ):
     """Number of active objects whose integration status is not 0 (one int to read back instead of
     the whole status and active arrays)."""

@@ -41,7 +41,7 @@ class RotState:
 
     q: wp.quatd
     """Attitude body -> frame, unit quaternion (x, y, z, w)."""
-    w: wp.vec3d
+    omega: wp.vec3d
     """Inertial angular velocity in body axes [rad/s]."""
 
 
@@ -237,7 +237,7 @@ def _finish(q0: wp.quatd, q: wp.quatd, w: wp.vec3d):
         qn = -qn
     out = RotState()
     out.q = qn
-    out.w = w
+    out.omega = w
     return out
 
 
@@ -373,19 +373,19 @@ def torque_free_step(q: wp.quatd, w: wp.vec3d, inertia: wp.vec3d, dt: wp.float64
 
 @wp.kernel
 def torque_free_kernel(
-    # state in
-    q_in: wp.array(dtype=wp.quatd),
-    w_in: wp.array(dtype=wp.vec3d),
     # model
     inertia: wp.array(dtype=wp.vec3d),
+    # state in
+    q_in: wp.array(dtype=wp.quatd),
+    omega_in: wp.array(dtype=wp.vec3d),
     # params
     dt: wp.float64,
     # state out
     q_out: wp.array(dtype=wp.quatd),
-    w_out: wp.array(dtype=wp.vec3d),
+    omega_out: wp.array(dtype=wp.vec3d),
 ):
-    """Advance every body by dt [s] of torque-free rotation (q_out/w_out may alias q_in/w_in)."""
+    """Advance every body by dt [s] of torque-free rotation (q_out/omega_out may alias q_in/omega_in)."""
     tid = wp.tid()
-    s = torque_free_step(q_in[tid], w_in[tid], inertia[tid], dt)
+    s = torque_free_step(q_in[tid], omega_in[tid], inertia[tid], dt)
     q_out[tid] = s.q
-    w_out[tid] = s.w
+    omega_out[tid] = s.omega

@@ -241,9 +241,9 @@ def test_warp_matches_numpy(device):
             ktf.torque_free_kernel,
             dim=len(q),
             inputs=[
+                wp.array(inertia, dtype=wp.vec3d, device=device),
                 wp.array(q, dtype=wp.quatd, device=device),
                 wp.array(w, dtype=wp.vec3d, device=device),
-                wp.array(inertia, dtype=wp.vec3d, device=device),
                 dt,
             ],
             outputs=[q_out, w_out],
@@ -261,9 +261,9 @@ def test_warp_matches_numpy(device):
 def test_bad_inputs_raise():
     with pytest.raises(ValueError, match="inertia"):
         tf.propagate(Q0, [1.0, 0.0, 0.0], [1.0, -2.0, 3.0], 1.0)
-    with pytest.raises(ValueError, match="q_body_to_frame"):
+    with pytest.raises(ValueError, match="q must be unit quaternions"):
         tf.propagate([0.0, 0.0, 0.0, 2.0], [1.0, 0.0, 0.0], [1.0, 2.0, 3.0], 1.0)
-    with pytest.raises(ValueError, match="omega_body"):
+    with pytest.raises(ValueError, match="omega must"):
         tf.propagate(Q0, [1.0, 0.0], [1.0, 2.0, 3.0], 1.0)
     with pytest.raises(ValueError, match="dt"):
         tf.propagate(Q0, [1.0, 0.0, 0.0], [1.0, 2.0, 3.0], np.nan)
