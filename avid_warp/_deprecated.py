@@ -60,11 +60,11 @@ class alias_attr:
     def __get__(self, obj, owner=None):
         if obj is None:
             return self
-        warn_renamed(self.old, f"{type(obj).__name__}.{self.new}", stacklevel=2)
+        warn_renamed(self.old, f"{type(obj).__name__}.{self.new}", stacklevel=3)
         return getattr(obj, self.new)
 
     def __set__(self, obj, value):
-        warn_renamed(self.old, f"{type(obj).__name__}.{self.new}", stacklevel=2)
+        warn_renamed(self.old, f"{type(obj).__name__}.{self.new}", stacklevel=3)
         setattr(obj, self.new, value)
 
 
