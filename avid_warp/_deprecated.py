@@ -100,7 +100,7 @@ def alias_dict(values, aliases):
 
 
 class _MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    """Imports of a moved module's old path (``avid_warp.collisions``) give the module at its new path,
+    """Imports of a moved module's old path (``avid_warp.collision.screen``) give the module at its new path,
     the same module object (so a monkeypatch through either name is seen by both), with a warning."""
 
     def __init__(self, moved):

@@ -9,26 +9,26 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import attitude as att
-from . import surface
+from .dynamics import surface
 from ._deprecated import renamed_kwargs, warn_renamed
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
 from .constants import WGS84_A, WGS84_B, WGS84_F
 from .device import init_warp, pick_device
 from .events import EventLayer
-from .forces import ForceTerm, kernels_for
+from .dynamics.forces import ForceTerm, kernels_for
 from .frames import Earth, check_frame
-from .gravity import GravityModel
-from .integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
+from .dynamics.gravity import GravityModel
+from .dynamics.integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
 from .kernels import ids
 from .population import STATE_FIELDS, Population
-from .run_file import RENAMED_VARIABLES, VARIABLES
+from .io.run_file import RENAMED_VARIABLES, VARIABLES
 from .validation import as_float_array, positive
 
 # Two kinds of import stay in the functions that need them, on purpose:
 # - the Warp kernel modules (avid_warp.kernels.dynamics, .kepler, .population), so that
 #   `import avid_warp.sim` stays Warp-free (warp and a kernel module cost 0.3-0.5 s);
-# - avid_warp.collision_step, needed only with collisions=: it pulls in breakup and separation
+# - avid_warp.collision.step, needed only with collisions=: it pulls in breakup and separation
 #   (16 ms of the 70 ms `import avid_warp.sim` costs beyond numpy, measured with -X importtime).
 
 RK4_MAX_TURN = 1.0
@@ -137,11 +137,11 @@ class Simulation:
               terms are present, since those may depend on attitude within a step).
     rotation_substep: with "split" and a torque, the largest angle [rad] the body turns per
               sub-step of the 4th-order kick-drift-kick composition (error ~ its 4th power).
-    collisions: an ``avid_warp.collisions.CollisionConfig`` to screen for collisions (mode "collide":
+    collisions: an ``avid_warp.collision.screen.CollisionConfig`` to screen for collisions (mode "collide":
               impulses or, with ``cascade``, break-ups; mode "conjunction": close approaches are only
               reported in ``sim.conjunctions``); None: no screening.
-    energy_loss: ``avid_warp.contact.EnergyLoss`` of the impulses (default: elastic).
-    cascade:  ``avid_warp.collision_step.Cascade``: catastrophic collisions become break-ups.
+    energy_loss: ``avid_warp.collision.contact.EnergyLoss`` of the impulses (default: elastic).
+    cascade:  ``avid_warp.collision.step.Cascade``: catastrophic collisions become break-ups.
     events:   an ``avid_warp.events.EventLayer`` (scheduled separations, break-ups, mass changes,
               re-entry removal); default: an empty one with seed 0 (``sim.events``).
     exact:    "auto" uses closed forms where they are exact (point-mass gravity, no other term, no
@@ -150,7 +150,7 @@ class Simulation:
               through the Earth): a re-entry when the event layer has a re-entry altitude, else an error.
     min_altitude: geodetic altitude [m] over WGS84 below which ``add``/``add_many`` refuse a position,
               and an orbit that reaches it refuses unless added with ``suborbital=True``; None turns
-              both checks off (see ``avid_warp.surface``). Default 0 m (the ellipsoid). A uniform
+              both checks off (see ``avid_warp.dynamics.surface``). Default 0 m (the ellipsoid). A uniform
               gravity field (a local flat-Earth model for short flights) is not checked.
     """
 
@@ -186,7 +186,7 @@ class Simulation:
         self._sinks = ()
         self.collider = None
         if collisions is not None:
-            from .collision_step import CollisionStepper  # lazy: only with collisions= (see the imports)
+            from .collision.step import CollisionStepper  # lazy: only with collisions= (see the imports)
 
             self.collider = CollisionStepper(self, collisions, energy_loss=energy_loss, cascade=cascade)
         elif energy_loss is not None or cascade is not None:
@@ -467,7 +467,7 @@ class Simulation:
         """Propagate all objects for ``duration`` [s] (negative: backwards) and return a ``Trajectory``.
 
         integrator:     "dop853" (adaptive; ``dt`` then caps the step) or "rk4" (fixed step ``dt``), or an
-                        ``avid_warp.integrators.DOP853``/``RK4`` instance.
+                        ``avid_warp.dynamics.integrators.DOP853``/``RK4`` instance.
         rtol, atol:     DOP853 tolerances (see ``DOP853``).
         record_every:   output interval [s] (default: only the start and the end); ``duration`` must be a
                         whole multiple of it, and, for RK4, it a whole multiple of ``dt``.
@@ -640,7 +640,7 @@ class Simulation:
             t_next = self.events.next_time_in(t, t_b)
             t_next = t_b if t_next is None else t_next
             if self.collider is not None:
-                from .collision_step import _add  # lazy: only with collisions= (see the imports)
+                from .collision.step import _add  # lazy: only with collisions= (see the imports)
 
                 steps = _add(steps, self.collider.advance(integ, t, t_next))
             else:

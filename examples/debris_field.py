@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from avid_warp._paths import asset_path
+from avid_warp import asset_path
 from avid_warp.constants import WGS84_A
 from avid_warp.scenario import load_scenario, recorder_sinks, timing_overrides
 

@@ -13,8 +13,8 @@ import time
 import numpy as np
 
 import avid_warp
-from avid_warp.collision_step import Cascade
-from avid_warp.collisions import CollisionConfig
+from avid_warp.collision.step import Cascade
+from avid_warp.collision.screen import CollisionConfig
 from avid_warp.generators import leo_shell
 
 

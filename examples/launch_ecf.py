@@ -13,7 +13,7 @@ import argparse
 import numpy as np
 
 from avid_warp import coords
-from avid_warp._paths import asset_path
+from avid_warp import asset_path
 from avid_warp.scenario import load_scenario, recorder_sinks, timing_overrides
 
 SCENARIO = "scenarios/launch_ecf.toml"

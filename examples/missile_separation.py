@@ -12,7 +12,7 @@ import numpy as np
 
 import avid_warp
 from avid_warp.events import EventLayer
-from avid_warp.separation import ChildPose, Impulse, composite_body
+from avid_warp.events.separation import ChildPose, Impulse, composite_body
 
 
 def missile():

@@ -14,7 +14,7 @@ import argparse
 import numpy as np
 
 from avid_warp import attitude as att
-from avid_warp._paths import asset_path
+from avid_warp import asset_path
 from avid_warp.scenario import load_scenario, recorder_sinks, timing_overrides
 
 SCENARIO = "scenarios/tumbling_rocket_body.toml"

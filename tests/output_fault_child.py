@@ -13,7 +13,7 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from avid_warp.recorder import OutputError, Recorder  # noqa: E402
+from avid_warp.io.recorder import OutputError, Recorder  # noqa: E402
 from avid_warp.scenario import load_scenario  # noqa: E402
 
 

@@ -5,7 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from avid_warp import attitude as att
-from avid_warp import recorder
+from avid_warp.io import recorder as recorder
 from avid_warp.frames import Earth, ecf_from_eci, eci_from_ecf, inertial_velocity
 
 RNG = np.random.default_rng(12)

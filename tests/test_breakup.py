@@ -20,12 +20,12 @@ from scipy import stats
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-import avid_warp.breakup as breakup_module
+import avid_warp.events.breakup as breakup_module
 from avid_warp.bodies import Body
-from avid_warp.breakup import (
+from avid_warp.events.breakup import (
     breakup_collision, breakup_explosion, collision_mass_parameter, is_catastrophic,
 )
-from avid_warp.separation import RigidState
+from avid_warp.events.separation import RigidState
 from avid_warp.shapes import Box, Cylinder, Sphere
 
 ALPHA = 1e-3  # KS significance
@@ -311,8 +311,8 @@ def test_catastrophic_threshold():
 
 
 def test_catastrophic_threshold_is_one_definition():
-    from avid_warp.breakup import CATASTROPHIC_SPECIFIC_ENERGY
-    from avid_warp.collision_step import Cascade
+    from avid_warp.events.breakup import CATASTROPHIC_SPECIFIC_ENERGY
+    from avid_warp.collision.step import Cascade
 
     assert Cascade().specific_energy == CATASTROPHIC_SPECIFIC_ENERGY == 40e3
     v = math.sqrt(2 * 10e3 * 950.0 / 560.0)  # 10 J/g

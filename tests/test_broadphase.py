@@ -1,4 +1,4 @@
-"""Swept broad phase + continuous closest approach (avid_warp.collisions, kernels/broadphase.py).
+"""Swept broad phase + continuous closest approach (avid_warp.collision.screen, kernels/broadphase.py).
 
 References: an all-pairs NumPy screen with exact polynomial roots (``brute_force_screen``), closed
 forms of linear relative motion, and real orbits from ``Simulation.advance_dense`` whose collision
@@ -8,7 +8,7 @@ point is constructed by integrating two states that meet back in time.
 import numpy as np
 import pytest
 
-from avid_warp.collisions import (RECORD_DTYPE, CollisionConfig, CollisionLog, Screener, brute_force_screen,
+from avid_warp.collision.screen import (RECORD_DTYPE, CollisionConfig, CollisionLog, Screener, brute_force_screen,
                                   screen)
 
 R_CENTRE = np.array([7.0e6, 0.0, 0.0])  # populations sit 7,000 km from the origin, like LEO
@@ -430,17 +430,17 @@ def test_collision_fields_are_defined_by_the_collision_layer():
     import subprocess
     import sys
 
-    from avid_warp import collisions
+    from avid_warp.collision import screen as collisions
 
     assert collisions.LOG_FIELDS is collisions.COLLISION_FIELDS
-    code = "import sys, avid_warp.collisions; print('avid_warp.recorder' in sys.modules)"
+    code = "import sys, avid_warp.collision.screen; print('avid_warp.io.recorder' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"  # the collision layer does not import an output sink
 
 
 def test_collision_log_round_trip_and_recorder_fields():
-    from avid_warp.collisions import LOG_FIELDS
-    from avid_warp.recorder import COLLISION_FIELDS
+    from avid_warp.collision.screen import LOG_FIELDS
+    from avid_warp.io.recorder import COLLISION_FIELDS
 
     assert COLLISION_FIELDS is LOG_FIELDS  # one definition, re-exported by the recorder
     log = CollisionLog()
@@ -464,7 +464,7 @@ def test_bench_collide_runs_small(device):
     """The benchmark end to end at a small size; it raises if the all-pairs reference disagrees."""
     import argparse
 
-    from avid_warp import bench_collide
+    from avid_warp.bench import collide as bench_collide
 
     parser = argparse.ArgumentParser()
     bench_collide.add_arguments(parser)

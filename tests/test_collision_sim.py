@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
-from avid_warp.collision_step import Cascade
-from avid_warp.collisions import CollisionConfig
+from avid_warp.collision.step import Cascade
+from avid_warp.collision.screen import CollisionConfig
 
 from helpers import MU, elements_to_state
 
@@ -15,7 +15,7 @@ T_MEET = 95.0  # s: both objects reach the crossing point then
 def crossing_pair(offset=0.0, axis=2):
     """Two states that meet at T_MEET on two orbits inclined 60 deg apart (offset [m]: b moved along
     ECI ``axis`` at the meeting point; the orbits cross on the x axis, so x is radial there)."""
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     r_a, v_a = elements_to_state(7000e3, 0.0, 0.2, 0.0, 0.0, 0.0)
     r_b, v_b = elements_to_state(7000e3, 0.0, 1.2, 0.0, 0.0, 0.0)
     r_b = r_b + offset * np.eye(3)[axis]
@@ -34,7 +34,7 @@ def collision_sim(device, config, masses=(100.0, 300.0), radii=(1.0, 1.5), casca
 
 
 def test_elastic_sphere_collision_matches_the_closed_form_impulse(device):
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     config = CollisionConfig(interval=10.0, margin=0.0)
     sim = collision_sim(device, config, offset=1.0)
     span = 200.0

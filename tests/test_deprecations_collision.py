@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from avid_warp import Box, Sphere
-from avid_warp.collisions import RECORD_DTYPE, CollisionConfig, Screener, brute_force_screen, screen, sort_records
-from avid_warp.contact import pack_geometry
+from avid_warp.collision.screen import RECORD_DTYPE, CollisionConfig, Screener, brute_force_screen, screen, sort_records
+from avid_warp.collision.contact import pack_geometry
 
 pytestmark = pytest.mark.filterwarnings("default::avid_warp._deprecated.AvidWarpDeprecationWarning")
 
@@ -89,7 +89,7 @@ def test_record_interval_field_aliases_interval_index():
 
 
 def test_motion_w_warns_and_means_omega():
-    from avid_warp.contact import Motion
+    from avid_warp.collision.contact import Motion
 
     new = Motion((1.0, 2.0, 3.0), (0.0, 1.0, 0.0), omega=(0.1, 0.2, 0.3), a=(0.0, 0.0, -1.0))
     with pytest.deprecated_call(match="omega="):
@@ -101,7 +101,7 @@ def test_motion_w_warns_and_means_omega():
 
 
 def test_resolve_collisions_w_keyword_warns_and_matches():
-    from avid_warp.contact import EnergyLoss, resolve_collisions
+    from avid_warp.collision.contact import EnergyLoss, resolve_collisions
 
     rng = np.random.default_rng(2)
     q = rng.normal(size=(4, 4))

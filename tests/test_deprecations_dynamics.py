@@ -11,7 +11,7 @@ import warp as wp
 
 import avid_warp as aw
 from avid_warp import attitude as att
-from avid_warp import torque_free as tf
+from avid_warp.dynamics import torque_free as tf
 from avid_warp.kernels.dynamics import TermInput, Wrench
 from avid_warp.population import RENAMED_FIELDS, Population
 

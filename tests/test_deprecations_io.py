@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import avid_warp as aw
-from avid_warp.recorder import Recorder
-from avid_warp.run_file import FORMAT_VERSION, RENAMED_VARIABLES, read_run
-from avid_warp.usd import export_usd
+from avid_warp.io.recorder import Recorder
+from avid_warp.io.run_file import FORMAT_VERSION, RENAMED_VARIABLES, read_run
+from avid_warp.io.usd import export_usd
 
 pytestmark = pytest.mark.filterwarnings("default::avid_warp._deprecated.AvidWarpDeprecationWarning")
 

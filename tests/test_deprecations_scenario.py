@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from avid_warp import run_cli
+from avid_warp.cli import run as run_cli
 from avid_warp.bodies import Body
 from avid_warp.events import EventLayer
 from avid_warp.scenario import (BodySpec, OutputSpec, PopulationSpec, ScenarioError, ScenarioKeyDeprecationWarning,
                                 load_scenario, loads_scenario)
-from avid_warp.separation import ChildPose, Impulse, RigidState, as_state, composite_body, separate
+from avid_warp.events.separation import ChildPose, Impulse, RigidState, as_state, composite_body, separate
 from avid_warp.shapes import Sphere
 
 SCENARIO = """

@@ -6,7 +6,7 @@ import pytest
 
 from avid_warp import Body, Cylinder, GravityModel, Simulation, Sphere
 from avid_warp.events import EventLayer, Outcome
-from avid_warp.separation import ChildPose, Impulse
+from avid_warp.events.separation import ChildPose, Impulse
 
 from helpers import MU, elements_to_state
 
@@ -225,8 +225,8 @@ def test_reentry_altitude_is_a_number_named_in_the_message():
 def test_fragment_names_that_are_taken_are_refused_before_the_run():
     """An explosion names its fragments <parent>_frag_<k>, a collision break-up ev<id>_frag_<k>: a user
     object already called so is refused before any output (it would stop the run at the break-up)."""
-    from avid_warp.collision_step import Cascade
-    from avid_warp.collisions import CollisionConfig
+    from avid_warp.collision.step import Cascade
+    from avid_warp.collision.screen import CollisionConfig
 
     events = EventLayer()
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device="cpu", attitude=False, events=events)

@@ -33,7 +33,7 @@ def test_removal_freezes_the_object_at_the_event_time(device):
 
 
 def test_spawned_object_starts_at_the_event_time_and_records_its_lineage(device):
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     r_new, v_new = elements_to_state(8000e3, 0.1, 1.0, 0.5, 0.5, 0.5)
     events = EventLayer()
     events.schedule(130.0, "spawn", [0], r=r_new[None], v=v_new[None], q=(0, 0, 0, 1), omega=(0, 0, 0), mass=1.0,

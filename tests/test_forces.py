@@ -93,7 +93,7 @@ def test_no_kernel_builds_adjoint_code():
     import pkgutil
 
     import avid_warp.kernels as kernels
-    from avid_warp.forces import kernels_for
+    from avid_warp.dynamics.forces import kernels_for
 
     def forward_only(kernel):
         return kernel.options.get("enable_backward", kernel.module.options["enable_backward"]) is False
@@ -118,7 +118,7 @@ def test_kernel_cache_never_hands_one_term_the_kernels_of_another(monkeypatch):
     import gc
     import types
 
-    from avid_warp import forces
+    from avid_warp.dynamics import forces as forces
     from avid_warp.kernels import dynamics, integrate
 
     class Func:  # stands for a @wp.func: hashable by identity, collected when dropped

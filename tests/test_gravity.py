@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from avid_warp import gravity as g
+from avid_warp.dynamics import gravity as g
 from avid_warp._paths import asset_path
 from avid_warp.constants import EGM2008_A, EGM2008_GM, EGM96_A, EGM96_GM, STANDARD_GRAVITY
 

@@ -13,7 +13,7 @@ import trimesh
 from scipy import stats
 from scipy.spatial.transform import Rotation
 
-from avid_warp import contact as C
+from avid_warp.collision import contact as C
 from avid_warp.bodies import Body
 from avid_warp.shapes import Box, Cone, Cylinder, Ellipsoid, Mesh, Sphere
 

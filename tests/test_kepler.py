@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from avid_warp.constants import EGM2008_GM
-from avid_warp.kepler import propagate, propagate_device, stumpff
+from avid_warp.dynamics.kepler import propagate, propagate_device, stumpff
 
 MU = EGM2008_GM
 R_P = 7.0e6  # periapsis radius of the test orbits [m]

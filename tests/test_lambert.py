@@ -7,8 +7,8 @@ import pytest
 
 from avid_warp import lambert as lambert_reexported
 from avid_warp.constants import EGM2008_GM
-from avid_warp.kepler import propagate
-from avid_warp.lambert import LEFT, RIGHT, lambert, lambert_min_tof
+from avid_warp.dynamics.kepler import propagate
+from avid_warp.dynamics.lambert import LEFT, RIGHT, lambert, lambert_min_tof
 
 MU = EGM2008_GM
 R = 7.0e6

@@ -19,10 +19,10 @@ import h5py
 import numpy as np
 import pytest
 
-from avid_warp.recorder import VARIABLES, OutputError, Recorder, estimate_file_bytes, read_run
-from avid_warp.run_cli import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, EXIT_OUTPUT,
+from avid_warp.io.recorder import VARIABLES, OutputError, Recorder, estimate_file_bytes, read_run
+from avid_warp.cli.run import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK, EXIT_OUTPUT,
                                add_run_arguments)
-from avid_warp.run_cli import main as run_cli_main
+from avid_warp.cli.run import main as run_cli_main
 from avid_warp.scenario import load_scenario
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -183,7 +183,7 @@ def test_sigkill_during_the_compression_at_close_keeps_the_uncompressed_file(tmp
 
 def test_interrupted_compression_keeps_the_whole_uncompressed_file(tmp_path, monkeypatch):
     """A failure (here Ctrl-C) while the finished file is being compressed leaves the uncompressed one."""
-    import avid_warp.recorder as recorder
+    import avid_warp.io.recorder as recorder
 
     copy = recorder._copy_time_rows
     calls = []
@@ -380,7 +380,7 @@ def test_a_failing_rerun_keeps_the_complete_earlier_file(tmp_path, monkeypatch, 
 
 
 def test_api_refuses_to_overwrite_unless_asked(tmp_path):
-    from avid_warp.usd import UsdSink, export_usd
+    from avid_warp.io.usd import UsdSink, export_usd
 
     path = tmp_path / "r.h5"
     path.write_bytes(b"precious")
@@ -556,7 +556,7 @@ def test_usd_command_on_a_missing_or_foreign_file_is_exit_2(tmp_path, capsys):
 def test_exit_codes_are_documented_in_help_and_docstring():
     import argparse
 
-    import avid_warp.run_cli as run_cli
+    import avid_warp.cli.run as run_cli
 
     parser = add_run_arguments(argparse.ArgumentParser(prog="avid-warp run"))
     text = parser.format_help()
@@ -583,7 +583,7 @@ def test_ctrl_c_while_the_scenario_is_prepared(tmp_path):
 def test_usd_stage_that_cannot_be_saved_is_an_output_error(tmp_path, monkeypatch, capsys):
     """pxr reports a failed save as Tf.ErrorException (a RuntimeError) with the system's text: exit 3
     naming the stage; the HDF5 file keeps its rows."""
-    from avid_warp.usd import _StageWriter
+    from avid_warp.io.usd import _StageWriter
 
     def full(self, complete=True):
         raise RuntimeError("\n\tError in 'ArFilesystemWritableAsset::Write': 'Error occurred writing file: "
@@ -681,7 +681,7 @@ def test_usd_command_write_failure_is_exit_3_and_keeps_the_earlier_stage(tmp_pat
     """`avid-warp usd` whose save fails (pxr's RuntimeError on a full disk): exit 3 naming the stage, no
     traceback, the earlier stage kept untouched and no partial stage left; Ctrl-C is exit 130."""
     from avid_warp.cli import main as cli_main
-    from avid_warp.usd import _StageWriter
+    from avid_warp.io.usd import _StageWriter
 
     out, usd = tmp_path / "r.h5", tmp_path / "r.usdc"
     assert run_cli_main(_small(tmp_path, "--out", str(out))) == EXIT_OK

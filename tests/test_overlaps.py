@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from avid_warp import Body, Box, GravityModel, Simulation, Sphere
-from avid_warp.collisions import CollisionConfig, OverlapError, OverlapWarning
+from avid_warp.collision.screen import CollisionConfig, OverlapError, OverlapWarning
 from avid_warp.events import EventLayer
 
 from helpers import MU
@@ -88,7 +88,7 @@ def test_overlapping_start_as_contact_gets_one_momentum_conserving_impulse(devic
 
 def test_overlapping_pair_met_by_the_stepper_is_a_contact_not_a_pass_through(device):
     # propagation alone (no start check): an approaching overlapping pair must get its contact
-    from avid_warp.integrators import make_integrator
+    from avid_warp.dynamics.integrators import make_integrator
 
     sim = pair_sim(device, 1.5, overlap="contact")
     sim.collider.advance(make_integrator("dop853"), 0.0, 30.0)
@@ -149,7 +149,7 @@ def test_cloud_overlaps_match_brute_force(device):
 
 
 def test_sphere_contact_mode_counts_the_margin(device):
-    from avid_warp.collision_step import Cascade
+    from avid_warp.collision.step import Cascade
 
     sim, r, radii = cloud_sim(device, n=150, seed=5)
     sim_margin = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False,
@@ -199,7 +199,7 @@ def spawn_params(r, v=V0, name="newcomer", radius=1.0):
 
 
 def test_an_object_spawned_into_another_is_rejected_naming_the_event(device):
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     r5, v5 = kepler.propagate(R0, V0, 5.0, mu=MU)
     events = EventLayer()
     # at t = 5 s the newcomer appears 1.5 m from a's centre (0.5 m inside it), 8.5 m from b

@@ -13,7 +13,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 import avid_warp
-from avid_warp.recorder import COLLISION_FIELDS, VARIABLES, Recorder, read_run
+from avid_warp.io.recorder import COLLISION_FIELDS, VARIABLES, Recorder, read_run
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THETA0 = 0.3  # Earth rotation angle at the epoch [rad]
@@ -183,7 +183,7 @@ KILLED = r'''
 import sys, time
 sys.path.insert(0, {tests!r})
 exec({build!r})
-from avid_warp.recorder import Recorder
+from avid_warp.io.recorder import Recorder
 
 class Slow:
     def open(self, sim, meta): pass

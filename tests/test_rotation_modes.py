@@ -3,7 +3,7 @@
 Modes: "split" (DOP853 on the orbit, exact torque-free rotation per step), "coupled" (the quaternion
 and body rates inside the DOP853 stages; chosen automatically when user force terms are present),
 the exact path (point mass, ECI, no terms: Kepler + closed-form rotation), RK4 (always coupled), and
-3DOF (attitude off). References: the closed-form torque-free solution (avid_warp.torque_free, itself
+3DOF (attitude off). References: the closed-form torque-free solution (avid_warp.dynamics.torque_free, itself
 checked against SciPy's DOP853 in test_torque_free.py) and two invariants that need no solver at all,
 the angular-momentum vector in inertial space and the rotational kinetic energy.
 
@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 import avid_warp
 from avid_warp import Body, Box, GravityModel, Simulation
-from avid_warp import torque_free as tf
+from avid_warp.dynamics import torque_free as tf
 from avid_warp.kernels.dynamics import TermInput, Wrench
 from avid_warp.sim import SimulationError
 

@@ -12,8 +12,8 @@ import pytest
 from avid_warp import coords
 from avid_warp.frames import earth_rotation_angle
 from avid_warp.generators import elements_to_cartesian
-from avid_warp.recorder import read_run
-from avid_warp.run_cli import main as run_cli_main
+from avid_warp.io.recorder import read_run
+from avid_warp.cli.run import main as run_cli_main
 from avid_warp.scenario import (ScenarioError, apply_overrides, load_scenario, loads_scenario,
                                 parse_override)
 from avid_warp.sim import Simulation
@@ -359,9 +359,9 @@ suborbital = true
 def test_collision_spec_takes_the_api_defaults_and_objects():
     import dataclasses
 
-    from avid_warp.collision_step import Cascade
-    from avid_warp.collisions import CollisionConfig
-    from avid_warp.contact import EnergyLoss
+    from avid_warp.collision.step import Cascade
+    from avid_warp.collision.screen import CollisionConfig
+    from avid_warp.collision.contact import EnergyLoss
 
     spec = loads_scenario(BASE).collisions
     assert isinstance(spec.config, CollisionConfig) and isinstance(spec.energy_loss_config, EnergyLoss)
@@ -377,8 +377,8 @@ def test_collision_spec_takes_the_api_defaults_and_objects():
 
 
 def test_collision_keys_reach_every_api_field():
-    from avid_warp.collision_step import Cascade
-    from avid_warp.contact import EnergyLoss
+    from avid_warp.collision.step import Cascade
+    from avid_warp.collision.contact import EnergyLoss
 
     spec = loads_scenario(BASE, overrides={
         "collisions.margin": 0.0, "collisions.samples": 8, "collisions.refine": 4, "collisions.mode": "Conjunction",
@@ -425,7 +425,7 @@ def test_api_messages_name_the_scenario_key(override, key, fragment):
 
 
 def test_integrator_spec_builds_the_api_integrator():
-    from avid_warp.integrators import DOP853, RK4
+    from avid_warp.dynamics.integrators import DOP853, RK4
 
     assert loads_scenario(BASE).integrator.integrator == DOP853(rtol=1e-10, atol=1e-6)
     text = BASE.replace("rtol = 1e-10\natol = 1e-6\n", "dt = 30\nmax_steps = 500\n")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from avid_warp.constants import WGS84_A
-from avid_warp.run_cli import main as run_cli_main
+from avid_warp.cli.run import main as run_cli_main
 from avid_warp.scenario import ScenarioError, loads_scenario
 
 LEO = """
@@ -178,7 +178,7 @@ def test_errors_of_add_during_build_name_the_body_or_population(monkeypatch):
         raise ValueError("refused for a test")
 
     monkeypatch.setattr(Simulation, "add_many", failing)
-    monkeypatch.setattr("avid_warp.surface.check_states", lambda *args, **kwargs: None)  # reach the build
+    monkeypatch.setattr("avid_warp.dynamics.surface.check_states", lambda *args, **kwargs: None)  # reach the build
     err = refused(scenario_text())
     assert err.key == "bodies[0]" and "'sat'" in str(err) and "refused for a test" in str(err)
     text = scenario_text(rest=SKIMMER.format(extra="suborbital = true"))
@@ -254,7 +254,7 @@ def test_overlap_treatment_is_a_scenario_key():
         assert scenario.build("cpu").collider.config.overlap == expect
     with pytest.raises(ScenarioError, match="collisions.overlap"):
         loads_scenario(scenario_text(rest=TWIN.format(overlap='overlap = "merge"')))
-    from avid_warp.collisions import OverlapError
+    from avid_warp.collision.screen import OverlapError
 
     with pytest.raises(OverlapError, match="'sat' \\(index 0\\) and 'twin' \\(index 1\\)"):
         loads_scenario(scenario_text(rest=TWIN.format(overlap=""))).run(device="cpu", store=False)

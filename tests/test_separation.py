@@ -13,7 +13,7 @@ import trimesh
 from scipy.spatial.transform import Rotation
 
 from avid_warp.bodies import Body
-from avid_warp.separation import (
+from avid_warp.events.separation import (
     ChildPose, Impulse, RigidState, composite_body, random_impulses, separate,
 )
 from avid_warp.shapes import Cone, Cylinder, Sphere

@@ -189,8 +189,8 @@ def test_3dof_translation_equals_6dof_without_torque(device):
 
 
 def test_exact_propagators_are_used_where_they_apply(device):
-    kepler = pytest.importorskip("avid_warp.kepler")
-    torque_free = pytest.importorskip("avid_warp.torque_free")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
+    torque_free = pytest.importorskip("avid_warp.dynamics.torque_free")
     inertia = np.array([2.0, 3.0, 5.0])
     body = Body("tumbler", 10.0, shape=Sphere(0.5), inertia=inertia)
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, min_altitude=None)  # periapsis 4900 km
@@ -249,7 +249,7 @@ def test_every_object_lands_on_output_times(device):
     sim.add_many(SAT, r=np.array(rs), v=np.array(vs))
     traj = sim.run(3000.0, rtol=1e-12, record_every=250.0)
     # each recorded state equals an independent Kepler solution at exactly that time
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     for k in (1, len(traj.t) - 1):
         r_ref, _ = kepler.propagate(np.array(rs), np.array(vs), traj.t[k], mu=MU)
         assert np.max(np.linalg.norm(traj.position[k] - r_ref, axis=1) / np.linalg.norm(r_ref, axis=1)) < 1e-10
@@ -280,7 +280,7 @@ def test_bad_inputs_raise_named_errors(device):
 
 
 def test_dense_output_matches_kepler_between_steps(device):
-    kepler = pytest.importorskip("avid_warp.kepler")
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False)
     rs, vs = zip(*[elements_to_state(a, e, 0.3, 0.1, 0.2, 0.5) for a, e in ((6800e3, 0.001), (7200e3, 0.05),
                                                                            (26000e3, 0.7))])

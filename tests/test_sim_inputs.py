@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
-from avid_warp.collisions import CollisionConfig
+from avid_warp.collision.screen import CollisionConfig
 from avid_warp.constants import WGS84_A
 from avid_warp.events import EventLayer
-from avid_warp.integrators import DOP853
+from avid_warp.dynamics.integrators import DOP853
 from avid_warp.population import Population, check_memory
 from avid_warp.sim import SimulationError
 

@@ -8,9 +8,9 @@ import pytest
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
 from avid_warp.constants import WGS84_A
-from avid_warp.kepler import propagate
+from avid_warp.dynamics.kepler import propagate
 from avid_warp.sim import SimulationError
-from avid_warp.surface import geodetic_altitude
+from avid_warp.dynamics.surface import geodetic_altitude
 
 from helpers import MU, elements_to_state
 

@@ -1,4 +1,4 @@
-"""Exact torque-free rotation (avid_warp.torque_free, kernels/torque_free.py).
+"""Exact torque-free rotation (avid_warp.dynamics.torque_free, kernels/torque_free.py).
 
 References: SciPy DOP853 integration of Euler's equations + quaternion kinematics (independent),
 scipy.special.ellipj / ellipk / elliprf / elliprj, the Landau-Lifshitz closed forms written out here,
@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 from scipy.special import ellipj, ellipk, elliprf
 
-from avid_warp import torque_free as tf
+from avid_warp.dynamics import torque_free as tf
 
 EPS = np.finfo(float).eps
 Q0 = Rotation.from_euler("zyx", [0.3, -1.1, 2.0]).as_quat()

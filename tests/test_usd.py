@@ -11,8 +11,8 @@ pxr = pytest.importorskip("pxr")
 from pxr import Usd, UsdGeom  # noqa: E402
 
 import avid_warp  # noqa: E402
-from avid_warp.recorder import Recorder, read_run  # noqa: E402
-from avid_warp.usd import UsdSink, add_usd_arguments, export_usd, usd_main  # noqa: E402
+from avid_warp.io.recorder import Recorder, read_run  # noqa: E402
+from avid_warp.io.usd import UsdSink, add_usd_arguments, export_usd, usd_main  # noqa: E402
 
 from helpers import elements_to_state  # noqa: E402
 

@@ -11,7 +11,7 @@ import time
 import warp as wp
 
 from avid_warp import GravityModel
-from avid_warp.bench_common import leo_simulation as _sim
+from avid_warp.bench.common import leo_simulation as _sim
 
 n, gpu_span = int(sys.argv[1]), float(sys.argv[2])
 cpu_span = float(sys.argv[3]) if len(sys.argv) > 3 else gpu_span

@@ -1,0 +1,168 @@
+"""Benchmarks (``avid-warp bench propagate``): work-precision of the propagators against NumPy.
+
+Throughput is reported as object-steps per second and simulated object-seconds per wall second,
+with the position error after the simulated span against a tight-tolerance reference run on a
+sample of objects, and as a ratio against a NumPy-vectorised RK4 baseline timed in the same process.
+"""
+
+import argparse
+import time
+
+import numpy as np
+
+from . import collide as bench_collide, device as bench_device
+from .common import leo_simulation, parse_specs
+from ..generators import leo_shell
+
+DAY = 86400.0
+
+
+# -- NumPy baseline ------------------------------------------------------------------------------
+def numpy_zonal_acc(r, mu, radius, j_n):
+    """Point mass + zonal J2..Jn acceleration [m/s^2] of positions r (N, 3) [m] (Earth not turning:
+    zonal fields are symmetric about z, so ECI = ECF here). ``j_n[n]`` unnormalised J_n."""
+    rn = np.linalg.norm(r, axis=1)
+    s = r[:, 2] / rn
+    rho = radius / rn
+    p_prev, p_cur = np.ones_like(s), s  # Legendre P_{n-2}, P_{n-1} while looping
+    dp_prev, dp_cur = np.zeros_like(s), np.ones_like(s)
+    radial = np.zeros_like(s)  # sum J_n rho^n [(n+1) P_n + s P_n']
+    axial = np.zeros_like(s)  # sum J_n rho^n P_n'
+    rho_n = rho.copy()
+    for n in range(2, len(j_n)):
+        p_next = ((2 * n - 1) * s * p_cur - (n - 1) * p_prev) / n
+        dp_next = dp_prev + (2 * n - 1) * p_cur
+        rho_n = rho_n * rho
+        radial += j_n[n] * rho_n * ((n + 1) * p_next + s * dp_next)
+        axial += j_n[n] * rho_n * dp_next
+        p_prev, p_cur, dp_prev, dp_cur = p_cur, p_next, dp_cur, dp_next
+    k = mu / rn**2
+    u = r / rn[:, None]
+    acc = (-k * (1.0 - radial))[:, None] * u
+    acc[:, 2] -= k * axial
+    return acc
+
+
+def numpy_rk4(r, v, dt, n_steps, acc_fn):
+    """Classical RK4 on (r, v) (N, 3), vectorised over objects."""
+    for _ in range(n_steps):
+        a1 = acc_fn(r)
+        r2, v2 = r + 0.5 * dt * v, v + 0.5 * dt * a1
+        a2 = acc_fn(r2)
+        r3, v3 = r + 0.5 * dt * v2, v + 0.5 * dt * a2
+        a3 = acc_fn(r3)
+        r4, v4 = r + dt * v3, v + dt * a3
+        a4 = acc_fn(r4)
+        r = r + dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4)
+        v = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+    return r, v
+
+
+# -- our engine ----------------------------------------------------------------------------------
+def _simulation(gravity, r, v, *, device, attitude, seed=1):
+    return leo_simulation(gravity, len(r), device, attitude=attitude, seed=seed, r=r, v=v)
+
+
+def _run_engine(gravity, r, v, span, spec, *, device, attitude):
+    """(wall [s], accepted steps summed over objects, final positions) of one timed run."""
+    name, value = spec
+    sim = _simulation(gravity, r, v, device=device, attitude=attitude)
+    kwargs = {"rtol": value, "atol": 1e-6} if name == "dop853" else {"dt": value}
+    start = time.perf_counter()
+    traj = sim.run(span, integrator=name, **kwargs)
+    wall = time.perf_counter() - start
+    return wall, int(traj.steps.sum()), traj.position[-1]
+
+
+def _reference(gravity, r, v, span, *, device):
+    sim = _simulation(gravity, r, v, device=device, attitude=False)
+    return sim.run(span, rtol=1e-14, atol=1e-9).position[-1]
+
+
+def bench_propagate(sizes, specs, *, device=None, days=1.0, degree=6, sample=16, baseline_dt=10.0,
+                    baseline_span=1800.0, attitude_modes=(False, True), out=print):
+    """Print and return the work-precision table (list of dict rows)."""
+    from .. import GravityModel
+    from ..device import pick_device
+    from ..dynamics.gravity import load_coefficients
+
+    dev = pick_device(device)
+    gravity = GravityModel.zonal(degree)
+    c_nm, _ = load_coefficients(gravity.model, degree)
+    j_n = -c_nm[:, 0] * np.sqrt(2.0 * np.arange(degree + 1) + 1.0)  # unnormalised J_n
+    span = days * DAY
+    acc_fn = lambda x: numpy_zonal_acc(x, gravity.mu, gravity.radius, j_n)  # noqa: E731
+    rows = []
+    out(f"# bench propagate: LEO shell, zonal J2..J{degree} ({gravity.model}), {days:g} day(s), device {dev}")
+    out(f"{'N':>9} {'method':>14} {'6dof':>5} {'wall s':>9} {'steps/obj':>9} {'obj-steps/s':>12} "
+        f"{'obj-s/s':>10} {'err m':>9} {'x numpy':>8}")
+    for n in sizes:
+        r, v = leo_shell(n, seed=n)
+        k = min(sample, n)
+        ref = _reference(gravity, r[:k], v[:k], span, device=dev)
+        base = _numpy_baseline(r, v, acc_fn, baseline_dt, baseline_span, span, ref, k)
+        out(f"{n:>9} {'numpy rk4:' + format(baseline_dt, 'g'):>14} {'no':>5} {base['wall_day']:>9.3g} "
+            f"{span / baseline_dt:>9.0f} {base['obj_steps']:>12.3e} {base['obj_s']:>10.3e} {base['err']:>9.2e} "
+            f"{1.0:>8.2f}")
+        for attitude in attitude_modes:
+            _run_engine(gravity, r[:2], v[:2], 60.0, specs[0], device=dev, attitude=attitude)  # compile, warm
+            for spec in specs:
+                rows.append(_engine_row(gravity, r, v, span, spec, dev, attitude, ref, k, base, out))
+    return rows
+
+
+def _numpy_baseline(r, v, acc_fn, dt, timed_span, span, ref, k):
+    """Time NumPy RK4 on all objects over ``timed_span`` (extrapolated), its error on the sample over ``span``."""
+    n_steps = max(int(round(timed_span / dt)), 1)
+    start = time.perf_counter()
+    numpy_rk4(r, v, dt, n_steps, acc_fn)
+    wall = time.perf_counter() - start
+    r_end, _ = numpy_rk4(r[:k], v[:k], dt, int(round(span / dt)), acc_fn)
+    err = float(np.max(np.linalg.norm(r_end - ref, axis=1)))
+    per_step = wall / n_steps
+    return {"wall_day": per_step * span / dt, "obj_steps": len(r) / per_step, "obj_s": len(r) * dt / per_step,
+            "err": err}
+
+
+def _engine_row(gravity, r, v, span, spec, dev, attitude, ref, k, base, out):
+    n = len(r)
+    wall, steps, r_end = _run_engine(gravity, r, v, span, spec, device=dev, attitude=attitude)
+    err = float(np.max(np.linalg.norm(r_end[:k] - ref, axis=1)))
+    obj_s = n * span / wall
+    row = {"n": n, "method": f"{spec[0]}:{spec[1]:g}", "attitude": attitude, "wall": wall, "steps_per_obj": steps / n,
+           "obj_steps_per_s": steps / wall, "obj_s_per_s": obj_s, "err_m": err, "ratio": obj_s / base["obj_s"]}
+    out(f"{n:>9} {row['method']:>14} {'yes' if attitude else 'no':>5} {wall:>9.3g} {row['steps_per_obj']:>9.0f} "
+        f"{row['obj_steps_per_s']:>12.3e} {obj_s:>10.3e} {err:>9.2e} {row['ratio']:>8.2f}")
+    return row
+
+
+def add_arguments(parser):
+    sub = parser.add_subparsers(dest="bench", required=True)
+    prop = sub.add_parser("propagate", help="work-precision of the propagators (LEO, zonal gravity)")
+    prop.add_argument("--n", default="1000,10000,100000", help="comma-separated population sizes")
+    prop.add_argument("--integrators", default="dop853:1e-9,dop853:1e-11,rk4:10",
+                      help="comma-separated dop853:RTOL or rk4:DT [s]")
+    prop.add_argument("--days", type=float, default=1.0, help="simulated span [days]")
+    prop.add_argument("--degree", type=int, default=6, help="zonal degree (J2..Jn)")
+    prop.add_argument("--attitude", choices=("both", "on", "off"), default="both")
+    prop.add_argument("--baseline-dt", type=float, default=10.0, help="NumPy RK4 step [s]")
+    prop.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
+    bench_collide.add_arguments(sub.add_parser("collide", help="propagation with collision screening (LEO)"))
+    bench_device.add_arguments(sub.add_parser("device", help="throughput vs the device's bandwidth (GPU tuning)"))
+
+
+def main(args):
+    if args.bench == "collide":
+        return bench_collide.main(args)
+    if args.bench == "device":
+        return bench_device.main(args)
+    sizes = [int(float(x)) for x in args.n.split(",")]
+    modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.attitude]
+    bench_propagate(sizes, parse_specs(args.integrators), device=args.device, days=args.days, degree=args.degree,
+                    baseline_dt=args.baseline_dt, attitude_modes=modes)
+
+
+def cli():
+    parser = argparse.ArgumentParser(prog="avid-warp bench")
+    add_arguments(parser)
+    main(parser.parse_args())

@@ -1,0 +1,755 @@
+"""Collision and conjunction screening of dense-output paths over collision intervals.
+
+Input is ``Simulation.advance_dense``'s output: times t_j = t0 + j collision_interval (j = 0..m) and,
+per object i,
+r[i, j] [m], v[i, j] [m/s], a[i, j] [m/s^2] (simulation frame, (obj_capacity, m + 1) vec3d arrays),
+with each object's bounding radius [m] and active flag. On interval j an object's path is the quintic
+Hermite polynomial through (r, v, a) at both ends.
+
+* ``CollisionConfig``: validated settings (collision interval, margin, mode, capacities).
+* ``Screener``: swept broad phase (``wp.HashGrid`` of each object's enclosing sphere of its curved
+  path over each interval, hashed relative to a local origin and grouped by interval and radial
+  shell of the path's distance range from the Earth's centre) + continuous closest approach of every
+  candidate pair; buffers are kept between calls and grow on overflow (nothing is dropped).
+  ``screen(...)`` is the one-call form.
+* ``brute_force_screen``: all-pairs reference (exact polynomial roots in NumPy, or an all-pairs Warp
+  broad phase feeding the same closest-approach kernel).
+* ``CollisionLog``: collision responses (the fields of ``COLLISION_FIELDS``) for the event
+  layer and the recorder.
+* ``sphere_overlaps``: pairs whose bounding spheres overlap at one instant (``wp.HashGrid`` queries
+  per size level, near-linear); with ``OverlapReport`` / ``OverlapError`` it serves
+  ``CollisionStepper.check_overlaps`` (bodies that start, or are spawned, overlapping).
+
+Records (``RECORD_DTYPE``, one per pair and interval, sorted by (time, id_a, id_b)):
+
+    time      [s]   time of impact if ``impact``, else time of closest approach (tca)
+    id_a      int   object index, id_a < id_b
+    id_b      int   object index
+    interval_index int  index j of the collision interval (time in [t_j, t_{j+1}]); the old name
+                    ``interval`` stays one release as an alias field (same bytes)
+    tca       [s]   time of the smallest local minimum of the centre distance in the interval (within
+                    the scan distance), else of the interval end where the distance is smaller
+    miss      [m]   centre distance at tca
+    toi       [s]   first time the distance falls to ``contact`` (NaN when no impact)
+    contact   [m]   contact distance bounding_radius_a + bounding_radius_b + margin
+    impact    bool  the contact distance is crossed downwards in the interval
+    local_min bool  tca is a local minimum of the distance (False: an end of the interval)
+    start_overlap bool  already overlapping and approaching at the start of the screened span
+    r_rel     [m]   position of b relative to a at ``time`` (simulation frame), (3,)
+    v_rel     [m/s] velocity of b relative to a at ``time``, (3,)
+    rel_speed [m/s] |v_rel|
+
+"collide" mode reports impacts; "conjunction" mode also reports every local minimum of the centre
+distance below ``conjunction_threshold``. Minima and impacts are assigned to intervals on s in
+(0, 1], so an event at a node belongs to one interval and chunked screening reports it once.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._deprecated import renamed_kwargs
+from ..device import init_warp, pick_device
+from ..kernels import ids
+from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning,
+    empty_overlaps, sphere_overlaps)
+from ..validation import positive
+
+MODES = ids.COLLISION_MODES
+INTERVAL_RANGE = (1e-3, 86400.0)
+"""Accepted collision intervals [s]: below a millisecond (15 m at 15 km/s) a day would need 1e8
+stretches; above a day the swept bounds of an orbit cover most of it."""
+
+OVERLAP_POLICIES = ("reject", "contact")
+"""Treatments of objects found overlapping at the start of a run or after a spawn (``overlap``)."""
+
+_RECORD_FIELDS = np.dtype([
+    ("time", np.float64), ("id_a", np.int64), ("id_b", np.int64), ("interval_index", np.int64),
+    ("tca", np.float64), ("miss", np.float64), ("toi", np.float64), ("contact", np.float64),
+    ("impact", np.bool_), ("local_min", np.bool_), ("start_overlap", np.bool_),
+    ("r_rel", np.float64, (3,)), ("v_rel", np.float64, (3,)), ("rel_speed", np.float64),
+])
+RECORD_DTYPE = np.dtype({
+    "names": list(_RECORD_FIELDS.names) + ["interval"],
+    "formats": [_RECORD_FIELDS.fields[f][0] for f in _RECORD_FIELDS.names] + [np.int64],
+    "offsets": ([_RECORD_FIELDS.fields[f][1] for f in _RECORD_FIELDS.names]
+                + [_RECORD_FIELDS.fields["interval_index"][1]]),
+    "itemsize": _RECORD_FIELDS.itemsize,
+})
+"""Fields of a screening record (see the module docstring for units).
+
+``interval`` is a deprecated alias field of ``interval_index`` for one release: it sits at the same
+offset, so it reads and writes the same bytes (a NumPy field cannot warn; use ``interval_index``).
+It is the last field, so a record written as a tuple ends with the interval index a second time."""
+
+_FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = ids.FLAG_IMPACT, ids.FLAG_LOCAL_MIN, ids.FLAG_START_OVERLAP
+
+
+def _int_field(value, field, lo):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{field} must be an integer, got {value!r}")
+    if value < lo:
+        raise ValueError(f"{field} must be >= {lo}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class CollisionConfig:
+    """Settings of the collision screening.
+
+    interval:              the collision interval [s] (the dense-output spacing: the second
+                           argument of ``Simulation.advance_dense``).
+    margin:                distance [m] added to the two bounding radii: covers the dense output's
+                           interpolation error (< ~0.5 m per object), default 1 m.
+    mode:                  "collide" (report impacts) or "conjunction" (also close approaches).
+    conjunction_threshold: centre distance [m] below which a local minimum is reported (needed in
+                           "conjunction" mode).
+    candidate_capacity:    initial size of the candidate-pair buffer (grows on overflow).
+    event_capacity:        initial size of the reported-event buffer (grows on overflow).
+    samples, refine:       coarse bins per interval and fine bins per coarse bin of the
+                           closest-approach search (resolution 1 / (samples refine) of the interval).
+    edges:                 also report minima at the first / last node of the screened span
+                           (False suits chunked screening: each minimum is then reported once).
+    overlap:               objects whose shapes overlap where a run starts or where an event spawned
+                           objects (birth-group siblings inside their no-collide window excepted):
+                           "reject" (default: an ``OverlapError`` naming the pairs) or "contact"
+                           (an ``OverlapWarning``, and each approaching pair gets a contact impulse
+                           at that time, the collision response of two touching bodies).
+    """
+
+    interval: float
+    margin: float = 1.0
+    mode: str = "collide"
+    conjunction_threshold: float = None
+    candidate_capacity: int = 1 << 16
+    event_capacity: int = 1 << 12
+    samples: int = 16
+    refine: int = 16
+    edges: bool = False
+    overlap: str = "reject"
+
+    def __post_init__(self):
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 (frozen)
+        set_("interval", positive(self.interval, "interval"))
+        if not INTERVAL_RANGE[0] <= self.interval <= INTERVAL_RANGE[1]:
+            raise ValueError(f"interval must be in [{INTERVAL_RANGE[0]:g}, {INTERVAL_RANGE[1]:g}] s, got {self.interval!r}")
+        set_("margin", positive(self.margin, "margin", allow_zero=True))
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if self.mode == "conjunction":
+            if self.conjunction_threshold is None:
+                raise ValueError("conjunction_threshold [m] is required in mode 'conjunction', got None")
+            set_("conjunction_threshold", positive(self.conjunction_threshold, "conjunction_threshold"))
+        elif self.conjunction_threshold is not None:
+            set_("conjunction_threshold", positive(self.conjunction_threshold, "conjunction_threshold"))
+        set_("candidate_capacity", _int_field(self.candidate_capacity, "candidate_capacity", 1))
+        set_("event_capacity", _int_field(self.event_capacity, "event_capacity", 1))
+        set_("samples", _int_field(self.samples, "samples", 1))
+        set_("refine", _int_field(self.refine, "refine", 1))
+        if not isinstance(self.edges, (bool, np.bool_)):
+            raise TypeError(f"edges must be True or False, got {self.edges!r}")
+        if self.overlap not in OVERLAP_POLICIES:
+            raise ValueError(f"overlap must be one of {OVERLAP_POLICIES}, got {self.overlap!r}")
+
+    @property
+    def threshold(self):
+        """Conjunction threshold [m] passed to the kernels (0 in "collide" mode)."""
+        return float(self.conjunction_threshold) if self.mode == "conjunction" else 0.0
+
+    @property
+    def mode_id(self):
+        return ids.COLLISION_MODES.index(self.mode)
+
+
+# -- inputs ------------------------------------------------------------------------------------------
+def _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config):
+    """Host times (m + 1,), count, and the (capacity, m + 1) shape after checking every field."""
+    if not isinstance(config, CollisionConfig):
+        raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
+    times = np.asarray(times, dtype=np.float64)
+    if times.ndim != 1 or times.size < 2 or not np.all(np.isfinite(times)):
+        raise ValueError(f"times must be a finite 1-D array of >= 2 sample times [s], got shape {times.shape}")
+    steps = np.diff(times)
+    if np.any(steps == 0.0) or not (np.all(steps > 0) or np.all(steps < 0)):
+        raise ValueError("times must be strictly monotonic")
+    if np.any(np.abs(np.abs(steps) - config.interval) > 1e-9 * config.interval + 1e-12 * np.abs(times[1:])):
+        raise ValueError(f"times must be spaced by config.interval = {config.interval} s, got steps "
+                         f"{np.abs(steps).min():.9g}..{np.abs(steps).max():.9g} s")
+    shape = None
+    for name, arr in (("dense_r", dense_r), ("dense_v", dense_v), ("dense_a", dense_a)):
+        s = tuple(arr.shape[:2])
+        if len(arr.shape) < 2 or s[1] != times.size:
+            raise ValueError(f"{name} must have shape (obj_capacity, {times.size}) (one column per time), "
+                             f"got {arr.shape}")
+        if shape is not None and s != shape:
+            raise ValueError(f"{name} must have the shape of dense_r {shape}, got {s}")
+        shape = s
+    count = _int_field(count, "count", 0)
+    if count > shape[0]:
+        raise ValueError(f"count must be <= obj_capacity of the dense arrays ({shape[0]}), got {count}")
+    for name, arr in (("bounding_radius", bounding_radius), ("active", active)):
+        if len(arr.shape) != 1 or arr.shape[0] < count:
+            raise ValueError(f"{name} must be 1-D with >= count ({count}) entries, got shape {arr.shape}")
+    return times, count, shape
+
+
+def _to_device(wp, arr, dtype, device, name):
+    """A Warp array of ``dtype`` on ``device`` (Warp arrays pass through; NumPy arrays are copied)."""
+    if isinstance(arr, wp.array):
+        if arr.dtype != dtype:
+            raise TypeError(f"{name} must have dtype {dtype.__name__}, got {arr.dtype.__name__}")
+        if arr.device != device:
+            return arr.to(device)
+        return arr
+    host = np.ascontiguousarray(arr, dtype=np.int32 if dtype is wp.int32 else np.float64)
+    if not np.issubdtype(host.dtype, np.integer) and not np.all(np.isfinite(host)):
+        raise ValueError(f"{name} must be finite")
+    return wp.array(host, dtype=dtype, device=device)
+
+
+def empty_records():
+    """A zero-length record array (``RECORD_DTYPE``)."""
+    return np.zeros(0, dtype=RECORD_DTYPE)
+
+
+def sort_records(rec):
+    """Records sorted by (time, id_a, id_b, interval_index): a reproducible order for the event layer."""
+    order = np.lexsort((rec["interval_index"], rec["id_b"], rec["id_a"], rec["time"]))
+    return rec[order]
+
+
+# -- the device screener -----------------------------------------------------------------------------
+class Screener:
+    """Swept broad phase + continuous closest approach on one Warp device; buffers persist across calls.
+
+    config: ``CollisionConfig``; device: Warp device (default: the device of the dense arrays).
+    local_origin: hash positions relative to the population's bounding-box corner (False only to
+    demonstrate what a global grid does at 7e6 m).
+
+    After ``screen``, ``stats`` holds: n_points, active, candidates (pairs after the exact sphere and
+    radial tests), visits (raw hash-grid neighbours visited), cell [m], dims, origin [m], radial_bins,
+    radial_bin_width [m], candidate_grows, event_grows, events.
+
+    Tuning attributes (chosen from LEO measurements, see docs/performance.md): ``cell_factor`` (cell
+    edge / typical swept radius), ``radial_bins`` (False: one shell, a sphere-only grid),
+    ``radial_bin_factor`` (shell width / typical radial width), ``max_radial_bins``,
+    ``sort_queries`` (issue grid queries in (group, cell) order; None: on CUDA only).
+    """
+
+    def __init__(self, config, device=None, *, local_origin=True):
+        if not isinstance(config, CollisionConfig):
+            raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
+        self.wp = init_warp()
+        from ..kernels import broadphase
+
+        self.k = broadphase
+        self.config = config
+        self.device = None if device is None else pick_device(device)
+        self.local_origin = bool(local_origin)
+        # cell edge / typical swept-sphere radius. Measured on LEO shells, one CPU thread: without radial
+        # shells, 8 beat 4 at 2e4 objects (20 s interval); with them few points share a (cell, shell), so
+        # larger cells (fewer binary searches per query) win: at 2e4 objects and a 60 s interval, 16
+        # takes 0.19 s of queries per 720 s against 0.24 s at 8.
+        self.cell_factor = 16.0
+        # radial shells (groups of the grid): bins of a few mean radial widths; ``radial_bins=False``
+        # gives the plain sphere grid (for comparison)
+        self.radial_bins = True
+        self.radial_bin_factor = 4.0
+        self.max_radial_bins = 4096
+        # queries in (group, cell) order: None = on CUDA only (on one CPU thread the sort did not pay:
+        # 2e4 LEO objects screened 1.2x slower with it)
+        self.sort_queries = None
+        self.cand_capacity = config.candidate_capacity
+        self.event_capacity = config.event_capacity
+        self.stats = {}
+        self._grid = None
+        self._grid_dims = None
+        self._buffers = {}
+        self._cand = None
+
+    # -- buffers ---------------------------------------------------------------------------------------
+    def _buffer(self, name, size, dtype):
+        """A device array of at least ``size`` entries, reused between calls."""
+        arr = self._buffers.get(name)
+        if arr is None or arr.shape[0] < size:
+            arr = self.wp.empty(max(size, 1), dtype=dtype, device=self.device)
+            self._buffers[name] = arr
+        return arr
+
+    def _counter(self, name, dtype=None):
+        c = self._buffer(name, 1, dtype or self.wp.int32)
+        c.zero_()
+        return c
+
+    # -- steps -----------------------------------------------------------------------------------------
+    def _spheres(self, times_d, r, v, a, active, n, m):
+        wp = self.wp
+        total = n * m
+        centre = self._buffer("centre", total, wp.vec3d)
+        hull = self._buffer("hull", total, wp.float64)
+        radial = self._buffer("radial", total, wp.vec2d)
+        wp.launch(self.k.swept_spheres, dim=(m, n), inputs=[times_d, r, v, a, active, n, centre, hull, radial],
+                  device=self.device)
+        return centre, hull, radial
+
+    def _population_stats(self, centre, hull, radial, bounding_radius, n, total):
+        wp = self.wp
+        block = max(256, -(-total // 2048))
+        n_blocks = -(-total // block)
+        blocks = self._buffers.get("stat_blocks")
+        n_stats = ids.STAT_COUNT
+        if blocks is None or blocks.shape[0] < n_blocks:
+            blocks = wp.empty((n_blocks, n_stats), dtype=wp.float64, device=self.device)
+            self._buffers["stat_blocks"] = blocks
+        stats = self._buffer("stats", n_stats, wp.float64)
+        wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
+                  inputs=[bounding_radius, centre, hull, radial, n, total, block, blocks], device=self.device)
+        wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
+        s = stats.numpy()[:n_stats]
+        active = max(s[ids.STAT_ACTIVE], 1.0)
+        return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
+                "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
+                "bounding_radius_max": s[ids.STAT_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
+                "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
+                "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
+
+    def _radial_bins(self, pop, m):
+        """Radial shells of the grid's groups: ``radial_bin_factor`` typical (geometric-mean) radial widths
+        wide and at least the largest pair reach (a query then spans a handful of shells even for a
+        large conjunction threshold); ranges wider than a bin go to the wide bin. At most
+        ``max_radial_bins``, and few enough that the group ids m (count + 1) fit in int32."""
+        max_count = min(self.max_radial_bins, (2**31 - 1) // m - 1)
+        if max_count < 1:
+            raise ValueError(f"too many collision intervals in one screen ({m}): at most {2**30 - 1}")
+        span = max(pop["radial_max"] - pop["radial_min"], 0.0)
+        reach = 2.0 * pop["bounding_radius_max"] + max(self.config.margin, self.config.threshold)
+        width = max(self.radial_bin_factor * pop["typical_radial_width"], reach, span / max_count, 1e-9)
+        if not self.radial_bins:
+            width = 2.0 * span + 1.0  # one bin: every range is narrower than the span
+        count = int(min(max_count, math.floor(span / width) + 1))
+        bins = self.k.RadialBins()
+        bins.r_min, bins.width, bins.count = float(pop["radial_min"]), float(width), count
+        return bins
+
+    def _grid_layout(self, pop, total_active):
+        """Cell [m] and dims from the population: cells ~ 2x a typical swept sphere, at most ~8 cells
+        per query radius, a cell index well inside int32, and about two cells per point."""
+        cfg = self.config
+        extra = max(cfg.margin, cfg.threshold)
+        typical = pop["mean_reach"] + 0.5 * extra
+        worst = 2.0 * (pop["hull_max"] + pop["bounding_radius_max"]) + extra
+        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
+        span = float(np.max(extent)) + worst
+        if not self.local_origin:
+            span = float(np.max(np.abs(np.concatenate([pop["lo"], pop["hi"]])))) + worst
+        cell = max(self.cell_factor * typical, worst / 8.0)
+        if self.local_origin:
+            cell = max(cell, span / 1.0e9)  # int32 cell coordinates with room to spare
+        if not cell > 0.0 or not math.isfinite(cell):
+            cell = 1.0
+        dims = np.maximum(np.ceil((extent + worst) / cell).astype(np.int64) + 1, 1)
+        target = int(min(max(2 * total_active, 4096), 1 << 24))
+        if int(np.prod(dims)) > target:
+            scale = (target / float(np.prod(dims))) ** (1.0 / 3.0)
+            dims = np.maximum(np.floor(dims * scale).astype(np.int64), 1)
+        return cell, tuple(int(d) for d in dims)
+
+    def _hash(self, centre, hull, radial, bins, n, total, pop):
+        """Build the grid over the points (relative to the local origin) and the order of the queries."""
+        wp = self.wp
+        cell, dims = self._grid_layout(pop, pop["active"])
+        origin = pop["lo"] if self.local_origin else np.zeros(3)
+        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
+        key_dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 2]  # unwrapped, for the order
+        points = self._buffer("points", total, wp.vec3d)
+        groups = self._buffer("groups", total, wp.int32)
+        keys = self._buffer("order_keys", 2 * total, wp.int64)  # radix sort needs 2x room
+        order = self._buffer("order", 2 * total, wp.int32)
+        wide = self._buffer("wide_count", total // n, wp.int32)
+        wide.zero_()
+        wp.launch(self.k.grid_inputs, dim=total, inputs=[centre, hull, radial, n, bins, wp.vec3d(*origin), cell,
+                                                         *key_dims, points, groups, keys, order, wide],
+                  device=self.device)
+        self._wide = wide
+        if self._grid is None or self._grid_dims != dims:
+            self._grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
+            self._grid_dims = dims
+        self._grid.build(points[:total], cell, groups=groups[:total])
+        sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
+        if sort:
+            wp.utils.radix_sort_pairs(keys, order, total)
+        self._order = order
+        self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
+        return points
+
+    def _candidates(self, method, bounding_radius, centre, hull, radial, bins, points, n, m, pop):
+        wp = self.wp
+        cfg = self.config
+        total = n * m
+        grows = 0
+        while True:
+            cap = self.cand_capacity
+            cand = [self._buffer(f"cand_{c}", cap, wp.int32) for c in ("a", "b", "interval")]
+            count = self._counter("cand_count")
+            visits = self._counter("cand_visits", wp.int64)
+            if method == "grid":
+                wp.launch(self.k.query_pairs, dim=total,
+                          inputs=[self._grid.id, bounding_radius, centre, hull, radial, points, self._order,
+                                  self._wide, n, bins,
+                                  float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold,
+                                  cfg.mode_id, cap, count, visits] + cand, device=self.device)
+            else:
+                wp.launch(self.k.all_pairs, dim=(m, n),
+                          inputs=[bounding_radius, centre, hull, radial, n, cfg.margin, cfg.threshold, cfg.mode_id, cap,
+                                  count] + cand,
+                          device=self.device)
+            found = int(count.numpy()[0])
+            if found <= cap:
+                break
+            self.cand_capacity = 1 << (found - 1).bit_length()  # grow and retry: never drop a pair
+            grows += 1
+        self.stats.update(candidates=found, visits=int(visits.numpy()[0]) if method == "grid" else None,
+                          candidate_grows=grows)
+        self._cand = (cand, found)
+        return cand, found
+
+    def _closest_approach(self, times_d, r, v, a, bounding_radius, cand, n_cand, m):
+        wp = self.wp
+        cfg = self.config
+        grows = 0
+        while True:
+            cap = self.event_capacity
+            ints = [self._buffer(f"ev_{c}", cap, wp.int32) for c in ("a", "b", "interval", "flags")]
+            floats = [self._buffer(f"ev_{c}", cap, wp.float64) for c in ("time", "tca", "miss", "toi", "contact")]
+            vecs = [self._buffer(f"ev_{c}", cap, wp.vec3d) for c in ("r_rel", "v_rel")]
+            count = self._counter("ev_count")
+            if n_cand:
+                wp.launch(self.k.screen_pairs, dim=n_cand,
+                          inputs=[bounding_radius, times_d, r, v, a] + cand
+                          + [m, cfg.margin, cfg.threshold, cfg.mode_id, int(cfg.edges), cfg.samples, cfg.refine, cap,
+                             count] + ints + floats + vecs,
+                          device=self.device)
+            found = int(count.numpy()[0])
+            if found <= cap:
+                break
+            self.event_capacity = 1 << (found - 1).bit_length()
+            grows += 1
+        self.stats.update(events=found, event_grows=grows)
+        return _records_from_buffers(ints, floats, vecs, found)
+
+    # -- public ----------------------------------------------------------------------------------------
+    @renamed_kwargs(radius="bounding_radius")
+    def screen(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, method="grid"):
+        """Screen every collision interval of the dense output; returns sorted ``RECORD_DTYPE`` records.
+
+        times (m + 1,) [s]; dense_r/v/a (obj_capacity, m + 1) vec3d Warp arrays (or (N, m + 1, 3) NumPy)
+        [m, m/s, m/s^2], simulation frame; bounding_radius (obj_capacity,) [m] (keyword ``radius=``
+        warns, one release); active (obj_capacity,) int32;
+        count: objects in slots [0, count). method: "grid" (hash grid) or "all_pairs" (reference).
+        """
+        if method not in ("grid", "all_pairs"):
+            raise ValueError(f"method must be 'grid' or 'all_pairs', got {method!r}")
+        wp = self.wp
+        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config)
+        if self.device is None:
+            self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
+        r, v, a = (_to_device(wp, x, wp.vec3d, self.device, name)
+                   for x, name in ((dense_r, "dense_r"), (dense_v, "dense_v"), (dense_a, "dense_a")))
+        bounding_radius = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius")
+        active = _to_device(wp, active, wp.int32, self.device, "active")
+        m = times.size - 1
+        self.stats = {"n_points": n * m, "candidates": 0, "events": 0, "active": 0}
+        self._cand = None
+        if n < 2:
+            return empty_records()
+        times_d = wp.array(times, dtype=wp.float64, device=self.device)
+        centre, hull, radial = self._spheres(times_d, r, v, a, active, n, m)
+        pop = self._population_stats(centre, hull, radial, bounding_radius, n, n * m)
+        self.stats["active"] = pop["active"]
+        if pop["active"] < 2:
+            return empty_records()
+        bins = self._radial_bins(pop, m)
+        points = self._hash(centre, hull, radial, bins, n, n * m, pop) if method == "grid" else None
+        cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop)
+        return self._closest_approach(times_d, r, v, a, bounding_radius, cand, n_cand, m)
+
+    def candidates(self):
+        """Candidate pairs of the last ``screen``: int64 array (K, 3) of (interval_index, id_a, id_b),
+        sorted."""
+        if self._cand is None:
+            return np.zeros((0, 3), dtype=np.int64)
+        cand, found = self._cand
+        a, b, interval_index = (np.asarray(c.numpy()[:found], dtype=np.int64) for c in cand)
+        out = np.stack([interval_index, a, b], axis=1)
+        return out[np.lexsort((b, a, interval_index))]
+
+    @renamed_kwargs(radius="bounding_radius")
+    def swept_spheres(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, radial=False):
+        """Enclosing spheres of each object's path per interval: (centre (m, N, 3) [m], radius (m, N) [m]:
+        control-point hull radius + the object's bounding radius; -1 for inactive objects), and with
+        ``radial=True`` also the bounds (m, N, 2) [m] of the path's distance from the frame origin."""
+        wp = self.wp
+        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config)
+        if self.device is None:
+            self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
+        arrs = [_to_device(wp, x, wp.vec3d, self.device, nm) for x, nm in ((dense_r, "dense_r"), (dense_v, "dense_v"),
+                                                                         (dense_a, "dense_a"))]
+        rad = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius").numpy()[:n]
+        act = _to_device(wp, active, wp.int32, self.device, "active")
+        m = times.size - 1
+        centre, hull, rng = self._spheres(wp.array(times, dtype=wp.float64, device=self.device), *arrs, act, n, m)
+        c = centre.numpy()[: n * m].reshape(m, n, 3)
+        h = hull.numpy()[: n * m].reshape(m, n)
+        spheres = (c, np.where(h >= 0.0, h + rad[None, :], -1.0))
+        return spheres + (rng.numpy()[: n * m].reshape(m, n, 2),) if radial else spheres
+
+
+def _records_from_buffers(ints, floats, vecs, found):
+    rec = np.zeros(found, dtype=RECORD_DTYPE)
+    if found == 0:
+        return rec
+    a, b, j, flags = (x.numpy()[:found] for x in ints)
+    time, tca, miss, toi, contact = (x.numpy()[:found] for x in floats)
+    r_rel, v_rel = (x.numpy()[:found] for x in vecs)
+    rec["time"], rec["id_a"], rec["id_b"], rec["interval_index"] = time, a, b, j
+    rec["tca"], rec["miss"], rec["toi"], rec["contact"] = tca, miss, toi, contact
+    rec["impact"] = (flags & _FLAG_IMPACT) != 0
+    rec["local_min"] = (flags & _FLAG_LOCAL_MIN) != 0
+    rec["start_overlap"] = (flags & _FLAG_START_OVERLAP) != 0
+    rec["r_rel"], rec["v_rel"] = r_rel, v_rel
+    rec["rel_speed"] = np.linalg.norm(v_rel, axis=1)
+    return sort_records(rec)
+
+
+@renamed_kwargs(radius="bounding_radius")
+def screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, config, device=None, method="grid"):
+    """One-call screening (a fresh ``Screener``; hold a ``Screener`` to reuse its buffers every step).
+
+    Arguments as ``Screener.screen``; returns ``RECORD_DTYPE`` records sorted by (time, id_a, id_b).
+    """
+    return Screener(config, device).screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count,
+                                           method=method)
+
+
+# -- all-pairs reference -----------------------------------------------------------------------------
+@renamed_kwargs(radius="bounding_radius")
+def brute_force_screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, config, device=None,
+                       method="exact"):
+    """All-pairs screening with the same records as ``screen``.
+
+    method "exact": NumPy, independent of the kernels: every pair's relative quintic, a rigorous
+    Lipschitz bound (sampled distance minus speed bound x half spacing) to discard pairs that cannot
+    come within the scan distance, then the exact real roots of d|dp|^2/ds (degree 9) and of
+    |dp|^2 - contact^2 (degree 10), polished by Newton steps. For tests, N up to a few thousand.
+    method "warp": an all-pairs Warp broad phase (no grid) feeding the same closest-approach kernel
+    (the benchmark's reference).
+    """
+    if method == "warp":
+        return screen(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config=config,
+                      device=device, method="all_pairs")
+    if method != "exact":
+        raise ValueError(f"method must be 'exact' or 'warp', got {method!r}")
+    times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config)
+    r, v, a, rad, act = (np.asarray(x.numpy() if not isinstance(x, np.ndarray) and hasattr(x, "numpy") else x)
+                         for x in (dense_r, dense_v, dense_a, bounding_radius, active))
+    rows = []
+    idx = np.nonzero(act[:n] != 0)[0]
+    ia_all, ib_all = np.triu_indices(idx.size, 1)
+    m = times.size - 1
+    for j in range(m):
+        collision_interval = times[j + 1] - times[j]
+        for start in range(0, ia_all.size, _REF_CHUNK):
+            ia, ib = idx[ia_all[start:start + _REF_CHUNK]], idx[ib_all[start:start + _REF_CHUNK]]
+            node = [x[ib, k] - x[ia, k] for k in (j, j + 1) for x in (r, v, a)]
+            contact = rad[ia] + rad[ib] + config.margin
+            scan = np.maximum(contact, config.threshold) if config.mode == "conjunction" else contact
+            keep = _ref_may_approach(node, collision_interval, scan)
+            for p in np.nonzero(keep)[0]:
+                row = _ref_pair([x[p] for x in node], collision_interval, contact[p], scan[p], j, m, config)
+                if row is not None:
+                    rows.append((times[j] + row[0] * collision_interval, ia[p], ib[p], j) + row[1:])
+    rec = np.zeros(len(rows), dtype=RECORD_DTYPE)
+    for k, (time, ia, ib, j, s_min, d_min, s_hit, flags, r_rel, v_rel, contact) in enumerate(rows):
+        t0 = times[j]
+        collision_interval = times[j + 1] - t0
+        t_hit = t0 + s_hit * collision_interval if s_hit >= 0 else np.nan
+        v_rel = v_rel / collision_interval
+        rec[k] = (time, ia, ib, j, t0 + s_min * collision_interval, d_min, t_hit, contact,
+                  bool(flags & _FLAG_IMPACT), bool(flags & _FLAG_LOCAL_MIN), bool(flags & _FLAG_START_OVERLAP),
+                  r_rel, v_rel, np.linalg.norm(v_rel), j)  # j twice: interval_index and its alias field
+    return sort_records(rec)
+
+
+_REF_CHUNK = 1 << 17  # pairs per NumPy batch of the reference
+
+
+def _ref_quintic(node, collision_interval):
+    """Monomial coefficients (P, 6, 3) (or (6, 3)) of relative paths from node data (r0, v0, a0, r1, v1, a1)."""
+    p0, v0, a0, p1, v1, a1 = node
+    ci, ci2 = collision_interval, collision_interval * collision_interval
+    d, hv0, hv1, ha0, ha1 = p0 - p1, ci * v0, ci * v1, ci2 * a0, ci2 * a1
+    c3 = -10.0 * d - 6.0 * hv0 - 4.0 * hv1 - 1.5 * ha0 + 0.5 * ha1
+    c4 = 15.0 * d + 8.0 * hv0 + 7.0 * hv1 + 1.5 * ha0 - ha1
+    c5 = -6.0 * d - 3.0 * hv0 - 3.0 * hv1 - 0.5 * ha0 + 0.5 * ha1
+    return np.stack([p0, hv0, 0.5 * ha0, c3, c4, c5], axis=-2)
+
+
+def _ref_may_approach(node, collision_interval, scan):
+    """Pairs whose distance may fall to ``scan``: sampled minimum - (speed bound) x (half spacing) <= scan,
+    a rigorous bound (|dp/ds| <= largest Bernstein control point of dp/ds); refined on a finer grid."""
+    p0, v0, a0, p1, v1, a1 = node
+    ci, ci2 = collision_interval, collision_interval * collision_interval
+    ctrl = [p0, p0 + ci * v0 / 5, p0 + 2 * ci * v0 / 5 + ci2 * a0 / 20, p1 - 2 * ci * v1 / 5 + ci2 * a1 / 20,
+            p1 - ci * v1 / 5, p1]
+    rate = 5.0 * np.max([np.linalg.norm(b - a, axis=-1) for a, b in zip(ctrl[:-1], ctrl[1:])], axis=0)
+    keep = np.ones(p0.shape[0], dtype=bool)
+    for k in (8, 64):
+        sel = np.nonzero(keep)[0]
+        c = _ref_quintic([x[sel] for x in node], collision_interval)
+        d_min = np.full(sel.size, np.inf)
+        for s in np.arange(k + 1) / k:
+            d_min = np.minimum(d_min, np.linalg.norm(_ref_eval(c, s), axis=-1))
+        keep[sel] = d_min - rate[sel] / (2 * k) <= scan[sel]
+    return keep
+
+
+def _ref_eval(c, s):
+    out = c[..., 5, :]
+    for k in range(4, -1, -1):
+        out = out * s + c[..., k, :]
+    return out
+
+
+def _ref_roots(coef):
+    """Real roots in (0, 1] of the polynomial with ascending coefficients, polished by Newton steps."""
+    from numpy.polynomial import polynomial as P
+
+    coef = np.trim_zeros(np.asarray(coef, dtype=np.float64), "b")
+    if coef.size < 2:
+        return np.zeros(0)
+    der = P.polyder(coef)
+    out = []
+    for z in P.polyroots(coef):
+        if abs(z.imag) > 1e-6 * max(1.0, abs(z)) or not -1e-6 <= z.real <= 1.0 + 1e-6:
+            continue
+        s = z.real
+        for _ in range(8):
+            slope = P.polyval(s, der)
+            if slope == 0.0:
+                break
+            s -= P.polyval(s, coef) / slope
+        if 0.0 < s <= 1.0:
+            out.append(s)
+    return np.unique(out)
+
+
+def _ref_pair(node, collision_interval, contact, scan, j, m, config):
+    """Exact closest approach of one pair (roots of its polynomials); None when nothing is reported."""
+    from numpy.polynomial import polynomial as P
+
+    c = _ref_quintic(node, collision_interval)
+    dist2 = np.zeros(11)
+    for k in range(6):
+        for l in range(6):
+            dist2[k + l] += c[k] @ c[l]
+    rate = P.polyder(dist2) / 2.0  # g = dp . dp/ds
+    p0, w0, p1, w1 = node[0], collision_interval * node[1], node[3], collision_interval * node[4]
+    d0, d1, g0, g1 = np.linalg.norm(p0), np.linalg.norm(p1), p0 @ w0, p1 @ w1
+    first, last = j == 0, j == m - 1
+    s_min, d_min, flags, s_hit = -1.0, np.inf, 0, -1.0
+    if first and config.edges and g0 >= 0.0:
+        s_min, d_min = 0.0, d0
+    if last and config.edges and g1 < 0.0 and d1 < d_min:
+        s_min, d_min = 1.0, d1
+    for s in _ref_roots(rate):
+        d = np.linalg.norm(_ref_eval(c, s))  # from the vector: |dp|^2's expansion cancels near 0
+        if P.polyval(s, P.polyder(rate)) > 0.0 and d <= scan and d < d_min:
+            s_min, d_min = s, d
+    if s_min >= 0.0:
+        flags |= _FLAG_LOCAL_MIN
+    else:
+        s_min, d_min = (1.0, d1) if d1 < d0 else (0.0, d0)
+    if first and d0 <= contact and g0 < 0.0:
+        s_hit, flags = 0.0, flags | _FLAG_START_OVERLAP
+    else:
+        crossing = dist2.copy()
+        crossing[0] -= contact * contact
+        down = [s for s in _ref_roots(crossing) if P.polyval(s, rate) < 0.0]
+        if down:
+            s_hit = down[0]
+    if s_hit >= 0.0:
+        flags |= _FLAG_IMPACT
+    report = bool(flags & _FLAG_IMPACT) or (config.mode == "conjunction" and bool(flags & _FLAG_LOCAL_MIN)
+                                            and d_min < config.threshold)
+    if not report:
+        return None
+    s_at = s_hit if s_hit >= 0.0 else s_min
+    r_rel = p0 if s_at == 0.0 else p1 if s_at == 1.0 else _ref_eval(c, s_at)
+    dc = c[1:] * np.arange(1, 6)[:, None]
+    rate_at = (((dc[4] * s_at + dc[3]) * s_at + dc[2]) * s_at + dc[1]) * s_at + dc[0]
+    v_rel = w0 if s_at == 0.0 else w1 if s_at == 1.0 else rate_at
+    return (s_at, s_min, d_min, s_hit, flags, r_rel, v_rel, contact)
+
+
+# -- collision log -----------------------------------------------------------------------------------
+COLLISION_FIELDS = {
+    # name: (trailing shape, dtype, units, meaning)
+    "time": ((), np.float64, "s", "time of contact since the epoch"),
+    "id_a": ((), np.int64, "1", "object id (index) of the first body"),
+    "id_b": ((), np.int64, "1", "object id (index) of the second body"),
+    "point": ((3,), np.float64, "m", "contact point, simulation frame"),
+    "normal": ((3,), np.float64, "1", "unit contact normal from a to b, simulation frame"),
+    "impulse": ((), np.float64, "N s", "magnitude of the normal impulse"),
+    "rel_speed": ((), np.float64, "m/s", "relative speed at contact"),
+    "energy_lost": ((), np.float64, "J", "kinetic energy dissipated (negative: a break-up added energy)"),
+}
+"""Fields of a collision response: ``CollisionLog`` rows, ``Recorder.log_collisions`` records and the
+``/collisions`` datasets of a run file (defined here, where collisions are made; sinks import it)."""
+LOG_FIELDS = COLLISION_FIELDS
+
+
+class CollisionLog:
+    """Collision responses appended by the event layer; ``to_numpy()`` feeds ``Recorder.log_collisions``."""
+
+    def __init__(self):
+        self._rows = {name: [] for name in LOG_FIELDS}
+
+    def append(self, time, id_a, id_b, point, normal, impulse, rel_speed, energy_lost):
+        """One collision: time [s], ids, point [m] and unit normal a -> b (simulation frame), normal
+        impulse magnitude [N s], relative speed [m/s], kinetic energy lost [J] (>= 0)."""
+        self.extend({"time": [time], "id_a": [id_a], "id_b": [id_b], "point": [point], "normal": [normal],
+                     "impulse": [impulse], "rel_speed": [rel_speed], "energy_lost": [energy_lost]})
+
+    def extend(self, records):
+        """Append many: a dict of equal-length arrays with every key of ``LOG_FIELDS``."""
+        if not isinstance(records, dict):
+            raise TypeError(f"records must be a dict of arrays, got {type(records).__name__}")
+        missing = sorted(set(LOG_FIELDS) - set(records))
+        if missing:
+            raise ValueError(f"records is missing the field(s) {missing}")
+        values, size = {}, None
+        for name, (trailing, dtype, _, _) in LOG_FIELDS.items():
+            arr = np.asarray(records[name], dtype=dtype).reshape((-1,) + trailing)
+            if size is not None and arr.shape[0] != size:
+                raise ValueError(f"records[{name!r}] must have {size} rows, got {arr.shape[0]}")
+            if arr.dtype == np.float64 and not np.all(np.isfinite(arr)):
+                raise ValueError(f"records[{name!r}] must be finite")
+            size = arr.shape[0]
+            values[name] = arr
+        if np.any(values["id_a"] == values["id_b"]):
+            raise ValueError("records id_a and id_b must differ")
+        for name, arr in values.items():
+            self._rows[name].append(arr)
+
+    def __len__(self):
+        return int(sum(len(a) for a in self._rows["time"]))
+
+    def to_numpy(self):
+        """Dict of arrays: time (M,) [s], id_a, id_b (M,) int64, point (M, 3) [m], normal (M, 3), impulse
+        (M,) [N s], rel_speed (M,) [m/s], energy_lost (M,) [J], in order of appending."""
+        out = {}
+        for name, (trailing, dtype, _, _) in LOG_FIELDS.items():
+            parts = self._rows[name]
+            out[name] = np.concatenate(parts) if parts else np.zeros((0,) + trailing, dtype=dtype)
+        return out

@@ -1,0 +1,82 @@
+"""Initial states against the Earth's surface: positions below a minimum altitude and orbits that meet it.
+
+A state added to a simulation is refused (``ValueError`` naming the row) when
+
+- its geodetic altitude over the WGS84 ellipsoid is below ``min_altitude`` [m], or
+- (unless the caller opts in with ``suborbital=True``) its osculating two-body orbit reaches below
+  ``min_altitude`` before it escapes: the altitude tested is that of the periapsis point (for a
+  circular orbit, the equatorial radius, where an orbit of constant radius is lowest). The lowest
+  geodetic point of a conic lies within the ellipsoid's 21 km of flattening of its periapsis, which is
+  the accuracy of this screen; it is meant to catch a state given in the wrong unit, frame or sign,
+  not to predict a re-entry.
+
+Latitude and altitude do not depend on the rotation about z, so a position in ECI and in ECF gives
+the same altitude; the orbit uses the inertial velocity (v + omega x r in ECF: ``frames.inertial_velocity``).
+
+Device twin of the periapsis altitude: kernels/kepler.py (the exact two-body arc's surface test).
+"""
+
+import numpy as np
+
+from ..coords.geodetic import Ellipsoid, ecf_to_geodetic_position
+from ..constants import WGS84_A
+from ..frames import Earth, inertial_velocity
+
+_WGS84 = Ellipsoid()
+_CIRCULAR_E = 1e-10  # below this eccentricity the periapsis direction is undefined: use the equator
+
+
+def geodetic_altitude(r):
+    """Geodetic altitude [m] over WGS84 of positions ``r`` (N, 3) [m] in ECI or ECF."""
+    return ecf_to_geodetic_position(np.asarray(r, dtype=np.float64).reshape(-1, 3), _WGS84)[:, 2]
+
+
+def periapsis_altitude(r, v_inertial, mu):
+    """Geodetic altitude [m] of the lowest point each osculating orbit (N, 3 position [m] and inertial
+    velocity [m/s] in one frame) still has ahead of it: its periapsis, or the current position for an
+    orbit leaving on an escape path (non-negative energy, past periapsis)."""
+    r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
+    v = np.asarray(v_inertial, dtype=np.float64).reshape(-1, 3)
+    rn = np.linalg.norm(r, axis=1)
+    rv = np.einsum("ij,ij->i", r, v)
+    e_vec = ((np.einsum("ij,ij->i", v, v) - mu / rn)[:, None] * r - rv[:, None] * v) / mu
+    e = np.linalg.norm(e_vec, axis=1)
+    h2 = np.einsum("ij,ij->i", *(2 * [np.cross(r, v)]))
+    r_p = h2 / (mu * (1.0 + e))
+    direction = np.where((e > _CIRCULAR_E)[:, None], e_vec / np.maximum(e, _CIRCULAR_E)[:, None], 0.0)
+    altitude = geodetic_altitude(r_p[:, None] * direction)
+    altitude = np.where(e > _CIRCULAR_E, altitude, r_p - WGS84_A)
+    # escape is decided by the energy, not by e >= 1: a bound radial climb (e = 1 exactly, or rounded
+    # above it) falls back into the Earth
+    unbound = 0.5 * np.einsum("ij,ij->i", v, v) - mu / rn >= 0.0
+    escaping = unbound & (rv >= 0.0)
+    return np.where(escaping, geodetic_altitude(r), altitude)
+
+
+def check_states(r, v, *, frame, earth_omega, mu, min_altitude, suborbital, names):
+    """ValueError naming the first offending row (and how many there are) of states ``r`` [m], ``v``
+    [m/s] (N, 3) in ``frame`` ("ECI"/"ECF"); ``names(i)`` gives row i's name. ``mu`` None skips the
+    orbit test (a uniform field has no orbit); ``min_altitude`` None skips both tests."""
+    if min_altitude is None:
+        return
+    altitude = geodetic_altitude(r)
+    _refuse(altitude < min_altitude, altitude, names, min_altitude,
+            "is at a geodetic altitude of {:.6g} m, below min_altitude = {:g} m (inside the Earth?); check "
+            "the unit (m) and frame of r, or lower Simulation(min_altitude=...)")
+    if suborbital or mu is None:
+        return
+    v_in = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    if frame == "ECF":
+        v_in = inertial_velocity(Earth(omega=float(earth_omega)), r, v_in)
+    low = periapsis_altitude(r, v_in, mu)
+    _refuse(low < min_altitude, low, names, min_altitude,
+            "has an orbit whose periapsis is at a geodetic altitude of {:.6g} m, below min_altitude = {:g} m: "
+            "it meets the Earth; pass suborbital=True for a sub-orbital start (launch, missile, re-entry)")
+
+
+def _refuse(bad, values, names, limit, text):
+    rows = np.nonzero(bad)[0]
+    if rows.size:
+        i = int(rows[0])
+        more = f" ({rows.size} rows in all)" if rows.size > 1 else ""
+        raise ValueError(f"object {names(i)!r} (row {i}) " + text.format(float(values[i]), limit) + more)

@@ -1,0 +1,314 @@
+"""Scenario files: a TOML document -> a frozen, validated ``Scenario`` in SI units -> a ``Simulation``.
+
+Units: SI everywhere (m, s, kg, rad). A key that holds an angle may instead be written with a
+``_deg`` suffix (``i_deg = 51.6``, ``position_deg = [28.5, -80.6, 3.0]`` for LLA, ``omega_deg``):
+then its angular components are in degrees (rates in deg/s) and its lengths still in metres. Giving
+both forms of one key is an error. Every key is checked: unknown keys, wrong types and values out of
+range raise ``ScenarioError`` naming the file, the dotted key (``bodies[2].shape.radius``) and the
+accepted values. Overrides (``-o key=value`` on the command line) are applied before validation.
+
+Layout (every table optional except ``duration`` and at least one body or population)::
+
+    name = "demo"                       # label (default: the file's stem)
+    epoch = 2024-03-20T12:00:00Z        # ISO 8601 UTC (TOML datetime or string): Earth rotation angle
+    frame = "ECI"                       # simulation frame: "ECI" or "ECF"
+    duration = 5400.0                   # [s], non-zero (negative: backwards)
+    attitude = true                     # 6DOF (false: 3DOF, attitudes held)
+    seed = 0                            # every random draw derives from it (int >= 0)
+    min_altitude = 0.0                  # [m] geodetic (WGS84), >= -6356752 m; false: no check. A body or
+                                        # population row below it, or on an orbit reaching below it
+                                        # (unless suborbital = true), is refused
+
+    [earth]      rotating = true, omega = 7.292115e-5 [rad/s]
+    [gravity]    kind = "point" | "zonal" | "harmonics" | "uniform"; degree, order, model ("EGM2008",
+                 "EGM96"), symmetric, gradient_torque, mu [m^3/s^2] (point), g [m/s^2] and down_ecf
+                 or down_site(_deg) = [lat, lon, h] (uniform)
+    [forces]     reserved for force terms beyond gravity (none is built in yet: any entry is an error)
+    [integrator] method = "dop853" | "rk4", rtol, atol, dt [s] (rk4 step / dop853 largest step),
+                 max_steps (defaults and ranges: ``avid_warp.dynamics.integrators.DOP853`` / ``RK4``),
+                 backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
+    [collisions] enabled, and the ``avid_warp.collision.screen.CollisionConfig`` fields under their own names:
+                 interval [s] (default 10 s), margin [m] (default 1 m), mode ("collide",
+                 "conjunction"), conjunction_threshold [m] (required in mode "conjunction"), samples,
+                 refine, edges, overlap ("reject", "contact"); energy_loss = the fixed fraction [0, 1]
+                 or a table of ``avid_warp.collision.contact.EnergyLoss`` fields (distribution, fraction, a, b,
+                 seed, tangential_share); cascade = true (with cascade_lc_min [m]) or a table of
+                 ``avid_warp.collision.step.Cascade`` fields (lc_min, specific_energy, no_collide_s,
+                 sphere_contact). Defaults, ranges and messages are those classes'. Changed in issue 12:
+                 the margin default was 0 m and conjunction_threshold defaulted to 1000 m
+    [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
+                 (default: no re-entry check); event draws are seeded from ``seed``
+    [output]     path (.h5, relative to the working directory), record_every [s], system (the output
+                 coordinate system: any ``avid_warp.coords.SYSTEMS`` name, ``OUTPUT_SYSTEMS``; default:
+                 the simulation frame; the ENU-based ones need ``site`` or ``site_deg`` = [lat, lon, h],
+                 the FACE-based ones ``face = {r_ecf, q_face_to_ecf}``, as in a state), usd
+                 (.usd/.usda/.usdc), chunk_times, compression
+
+    [[bodies]]   name, mass [kg], shape = {kind = "sphere", radius = 1.0} (kinds and keys in
+                 ``SHAPE_KEYS``; kind = "mesh" takes file = path relative to the scenario file),
+                 inertia (3 principal moments or a 3x3 tensor [kg m^2]), surface_points [[x, y, z], ...],
+                 state = {...}, q = [x, y, z, w] (body -> simulation frame), omega [rad/s] (inertial,
+                 body axes; or omega_deg [deg/s]),
+                 suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry)
+
+    [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
+                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital,
+                 generator = {kind = "cloud", parent = {state}, sigma_position [m], sigma_velocity [m/s]}
+                           | {kind = "shell", alt_min [m], alt_max [m], ecc_max}
+                           | {kind = "file", file = "x.npz" | "x.csv", system = "ECI"}
+
+States (``state``, ``generator.parent``): ``system`` is any ``avid_warp.coords.SYSTEMS`` name with
+``position`` and ``velocity`` (the system's coordinates and their rates, at t = 0; ``site`` or
+``site_deg`` = [lat, lon, h] for ENU-based systems, ``face = {r_ecf, q_face_to_ecf}`` for FACE-based
+ones), or "KEPLER" with a [m], e [0, 1), i, raan, argp, nu [rad] (or ``_deg``) and optional mu
+(default: the gravity model's GM), giving an inertial (ECI) state.
+
+Population files: .npz with arrays ``position`` and ``velocity`` (N, 3) and optional ``q`` (N, 4),
+``omega`` (N, 3); or .csv with a header naming the columns x, y, z, vx, vy, vz and optionally qx, qy,
+qz, qw, wx, wy, wz. Values in SI in the generator's ``system``.
+
+Renamed keys (issue 12, one noun per quantity; the old spelling is read for one release with a
+``ScenarioKeyDeprecationWarning`` naming the file and the dotted key, and giving both is an error):
+``bodies[].quaternion`` -> ``q``, ``bodies[].omega_body(_deg)`` -> ``omega(_deg)``, ``output.frame`` ->
+``output.system`` (the top-level ``frame`` is the simulation frame and stays), and the .npz arrays
+``quaternion`` -> ``q``, ``omega_body`` -> ``omega``.
+
+Checked before any array of a population is generated: that every object fits in memory
+(``avid_warp.population.check_memory``, on the device given to ``load_scenario``, else the default
+one). Checked once the states exist: ``min_altitude`` and ``suborbital`` (``avid_warp.dynamics.surface``, the
+test ``Simulation.add`` applies), so an underground body fails at validation naming its key.
+"""
+
+import contextlib
+from dataclasses import dataclass
+import datetime as _dt
+import os
+import tomllib
+
+from ..constants import EGM2008_GM
+from ..frames import FRAMES, Earth
+from ..io.output_files import same_file
+# the error types and the override helpers live in scenario_schema; imported here, they stay public here
+from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table, _toml_text,
+    apply_overrides, parse_override)
+from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
+# the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
+from .specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec, OutputSpec,
+    PopulationSpec)
+
+__all__ = ["Scenario", "ScenarioError", "ScenarioKeyDeprecationWarning", "BodySpec", "PopulationSpec",
+           "IntegratorSpec", "CollisionSpec", "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario",
+           "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS"]
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario in SI units (see the module docstring for the file format).
+
+    source: file path (or "<string>"); text: the TOML text; overrides: the ``key=value`` strings applied;
+    epoch: UTC datetime or None; earth: ``Earth``; gravity: ``GravityModel``; frame: "ECI"/"ECF";
+    duration [s]; attitude: 6DOF; seed; integrator, collisions, output: the specs above; bodies,
+    populations: tuples of ``BodySpec`` / ``PopulationSpec``; min_altitude [m] over WGS84 (None: no
+    check); events: ``EventsSpec``.
+    """
+
+    source: str
+    text: str
+    overrides: tuple
+    name: str
+    epoch: object
+    frame: str
+    earth: Earth
+    gravity: object
+    duration: float
+    attitude: bool
+    seed: int
+    integrator: IntegratorSpec
+    collisions: CollisionSpec
+    output: OutputSpec
+    bodies: tuple
+    populations: tuple
+    min_altitude: float = 0.0
+    events: EventsSpec = EventsSpec()
+
+    @property
+    def obj_count(self):
+        """Number of objects at the start."""
+        return len(self.bodies) + sum(p.count for p in self.populations)
+
+    @property
+    def recorded_text(self):
+        """The scenario text with the overrides appended as TOML comments (stored by the recorder)."""
+        if not self.overrides:
+            return self.text
+        lines = "".join(f"# {item}\n" for item in self.overrides)
+        return f"{self.text.rstrip()}\n\n# command-line overrides, applied before validation:\n{lines}"
+
+    def build(self, device=None):
+        """A ``Simulation`` holding every body and population of the scenario, on ``device``; an error of
+        ``Simulation.add`` / ``add_many`` becomes a ``ScenarioError`` naming the body or population."""
+        from ..sim import Simulation
+
+        kwargs = {}
+        if self.collisions.enabled:
+            kwargs.update(self.collisions.simulation_kwargs())
+        integ = self.integrator
+        sim = Simulation(self.frame, self.gravity, earth=self.earth, device=device, attitude=self.attitude,
+                         capacity=max(self.obj_count, 1), rotation=integ.rotation, exact=integ.exact,
+                         rotation_substep=integ.rotation_substep, min_altitude=self.min_altitude,
+                         events=self.events.event_layer(self.seed), **kwargs)
+        for i, spec in enumerate(self.bodies):
+            with self._naming(f"bodies[{i}]", spec.body.name):
+                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega,
+                        suborbital=spec.suborbital)
+        for i, pop in enumerate(self.populations):
+            with self._naming(f"populations[{i}]", pop.name):
+                sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.q, omega=pop.omega, name=pop.name,
+                             suborbital=pop.suborbital)
+        return sim
+
+    @contextlib.contextmanager
+    def _naming(self, key, name):
+        """Re-raise a ValueError/TypeError of adding ``name`` as a ScenarioError at ``key``."""
+        try:
+            yield
+        except ScenarioError:
+            raise
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(self.source, key, f"{name!r} could not be added: {exc}") from exc
+
+    def run_kwargs(self):
+        """Keyword arguments of ``Simulation.run`` (duration included)."""
+        return {"duration": self.duration, "integrator": self.integrator.integrator,
+                "record_every": self.output.record_every, "backprop_check": self.integrator.backprop_check}
+
+    def run(self, sim=None, *, device=None, sinks=(), store=True, progress=False):
+        """Build (unless ``sim`` is given) and run; returns (sim, Trajectory)."""
+        sim = self.build(device) if sim is None else sim
+        return sim, sim.run(sinks=sinks, store=store, progress=progress, **self.run_kwargs())
+
+
+# ---------------------------------------------------------------------------------------------
+# loading
+
+
+def load_scenario(path, overrides=None, *, device=None):
+    """Read, override and validate the scenario file ``path``; returns a ``Scenario``. ``device`` (Warp
+    device name, default: the one ``build`` picks) is the one the populations' memory is checked for."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"path must be a str or os.PathLike, got {type(path).__name__}")
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ScenarioError(path, "", "scenario file not found")
+    with open(path, encoding="utf-8") as fh:
+        text = fh.read()
+    return loads_scenario(text, source=path, base_dir=os.path.dirname(os.path.abspath(path)), overrides=overrides,
+                          device=device)
+
+
+def timing_overrides(duration=None, record_every=None):
+    """Overrides for a run of ``duration`` [s] recorded every ``record_every`` [s] (None: the file's);
+    a new duration without a cadence records only its start and end."""
+    overrides = {}
+    if duration is not None:
+        overrides["duration"] = float(duration)
+        overrides["output.record_every"] = float(record_every if record_every is not None else duration)
+    elif record_every is not None:
+        overrides["output.record_every"] = float(record_every)
+    return overrides
+
+
+def recorder_sinks(scenario, out, *, overwrite=False):
+    """[Recorder(out, ...)] with the scenario's output settings (``OutputSpec.recorder``: system, chunk_times,
+    compression, system_options) and its text as metadata; [] for no ``out``. An existing ``out`` is
+    refused unless ``overwrite``; the scenario's own file never (ValueError, even with ``overwrite``)."""
+    if not out:
+        return []
+    if os.path.isfile(scenario.source) and same_file(out, scenario.source):
+        raise ValueError(f"out {os.fspath(out)!r} is the scenario file: the output must go elsewhere")
+    return [scenario.output.recorder(out, scenario_text=scenario.recorded_text, overwrite=overwrite)]
+
+
+def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, device=None):
+    """Validate scenario ``text`` (TOML); file paths in it are relative to ``base_dir``; ``device`` as in
+    ``load_scenario``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "", f"not valid TOML: {exc}") from exc
+    items = ()
+    if overrides:
+        items = tuple(f"{k}={_toml_text(v)}" for k, v in overrides.items()) if isinstance(overrides, dict) \
+            else tuple(overrides)
+        try:
+            apply_overrides(data, overrides, source)
+        except ValueError as exc:
+            if isinstance(exc, ScenarioError):
+                raise
+            raise ScenarioError(source, "", str(exc)) from exc
+    ctx = _Context(source, base_dir, device=device)
+    return _scenario(_Table(data, "", ctx), text, items)
+
+
+def _scenario(root, text, overrides):
+    ctx = root.ctx
+    default_name = os.path.splitext(os.path.basename(ctx.source))[0] if not ctx.source.startswith("<") else "scenario"
+    name = root.string("name", default_name)
+    root.string("description", "")
+    seed = root.integer("seed", 0, lo=0)
+    epoch = _epoch(root)
+    ctx.frame = root.string("frame", "ECI", choices=FRAMES, upper=True)
+    duration = root.number("duration", unit="s")
+    if duration == 0.0:
+        root.fail("duration", "must be non-zero [s] (negative integrates backwards)")
+    attitude = root.boolean("attitude", True)
+    ctx.min_altitude = _min_altitude(root)
+    ctx.earth = _earth(root.table("earth", {}), epoch)
+    gravity = _gravity(root.table("gravity", {}))
+    ctx.mu = gravity.mu if gravity.mu > 0.0 else EGM2008_GM
+    ctx.orbit_mu = None if gravity.kind == "uniform" else gravity.mu  # a uniform field has no orbit
+    forces = root.table("forces", {})
+    for key in sorted(forces.data):  # reserved: no term beyond gravity (and its gradient torque) exists yet
+        forces.fail(key, "unknown force term: the built-in terms are gravity ([gravity]) and its gradient "
+                         "torque (gravity.gradient_torque); other terms cannot be named in a scenario yet")
+    integ = _integrator(root.table("integrator", {}))
+    collisions = _collisions(root.table("collisions", {}))
+    events = _events(root.table("events", {}))
+    output = _output(root.table("output", {}), duration, integ, ctx, name)
+    bodies = tuple(_body(t) for t in root.tables("bodies"))
+    populations = []
+    for i, table in enumerate(root.tables("populations")):
+        before = len(bodies) + sum(p.count for p in populations)
+        populations.append(_population(table, seed, i, before))
+    populations = tuple(populations)
+    root.finish()
+    if not bodies and not populations:
+        root.fail("", "needs at least one [[bodies]] or [[populations]] entry")
+    _unique_names(root, bodies, populations)
+    return Scenario(ctx.source, text, overrides, name, epoch, ctx.frame, ctx.earth, gravity, duration, attitude,
+                    seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events)
+
+
+def _unique_names(root, bodies, populations):
+    seen = {}
+    entries = [(f"bodies[{i}]", b.body.name) for i, b in enumerate(bodies)]
+    entries += [(f"populations[{i}]", p.name) for i, p in enumerate(populations)]
+    for key, name in entries:
+        if name in seen:
+            root.fail(f"{key}.name", f"{name!r} is already used by {seen[name]}; names must be unique")
+        seen[name] = key
+
+
+def _epoch(root):
+    value = root.raw("epoch", None)
+    if value is None:
+        return None
+    if isinstance(value, str):
+        try:
+            value = _dt.datetime.fromisoformat(value)
+        except ValueError:
+            root.fail("epoch", f"must be an ISO 8601 UTC date-time (e.g. 2024-03-20T12:00:00Z), got {value!r}")
+    if not isinstance(value, _dt.datetime):
+        root.fail("epoch", f"must be an ISO 8601 UTC date-time (e.g. 2024-03-20T12:00:00Z), got {value!r}", True)
+    if value.tzinfo is None:
+        return value.replace(tzinfo=_dt.timezone.utc)  # a local date-time is taken as UTC
+    return value.astimezone(_dt.timezone.utc)
