@@ -454,7 +454,7 @@ class Population:
     def update_rows(self, field, ids, values):
         """Overwrite ``field`` at object indices ``ids`` (host arrays) with ``values``, on the device."""
         wp = self.wp
-        from .kernels.population import scatter_rows
+        from .kernels.population import scatter_rows  # lazy: Warp kernels (0.3-0.5 s)
 
         field = field_name(field, stacklevel=5)  # called through renamed_kwargs
         ids = np.asarray(ids, dtype=np.int32).ravel()

@@ -9,20 +9,21 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from . import attitude as att
-from .dynamics import surface
+from . import population as population_arrays
 from ._deprecated import renamed_kwargs, warn_renamed
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
 from .constants import WGS84_A, WGS84_B, WGS84_F
 from .device import init_warp, pick_device
-from .events import EventLayer
+from .dynamics import surface
 from .dynamics.forces import ForceTerm, kernels_for
-from .frames import Earth, check_frame
 from .dynamics.gravity import GravityModel
 from .dynamics.integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
-from .kernels import ids
-from .population import STATE_FIELDS, Population
+from .events import EventLayer
+from .frames import Earth, check_frame
 from .io.run_file import RENAMED_VARIABLES, VARIABLES
+from .kernels import ids
+from .population import STATE_FIELDS, Population, gib_text
 from .validation import as_float_array, positive
 
 # Two kinds of import stay in the functions that need them, on purpose:
@@ -557,10 +558,8 @@ class Simulation:
     def _check_collision_memory(self):
         """ValueError, with the numbers, when the collision stepper's buffers will not fit (checked
         before they are allocated, so before any output exists)."""
-        from .population import available_memory, gib_text
-
         need = self.collider.memory_bytes(self.population.obj_capacity)
-        free_dev, free_host = available_memory(self.device)
+        free_dev, free_host = population_arrays.available_memory(self.device)  # one seam for the memory query
         free = free_dev if self.device.is_cuda else free_host
         if free is not None and need > free:
             where = f"device memory on {self.device}" if self.device.is_cuda else "host memory"

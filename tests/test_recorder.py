@@ -311,7 +311,7 @@ def test_collision_log_and_input_checks(device, tmp_path):
     assert run.meta["collision_units"]["energy_lost"] == "J"
     with pytest.raises(RuntimeError, match="open run"):
         rec.log_collisions({})
-    with pytest.raises(ValueError, match="frame"):
+    with pytest.raises(ValueError, match="system"):
         Recorder(tmp_path / "x.h5", system="GALACTIC")
     with pytest.raises(ValueError, match="chunk_times"):
         Recorder(tmp_path / "x.h5", chunk_times=0)

@@ -10,9 +10,12 @@ import time
 
 import numpy as np
 
+from .. import GravityModel
+from ..device import pick_device
+from ..dynamics.gravity import load_coefficients
+from ..generators import leo_shell
 from . import collide as bench_collide, device as bench_device
 from .common import leo_simulation, parse_specs
-from ..generators import leo_shell
 
 DAY = 86400.0
 
@@ -82,10 +85,6 @@ def _reference(gravity, r, v, span, *, device):
 def bench_propagate(sizes, specs, *, device=None, days=1.0, degree=6, sample=16, baseline_dt=10.0,
                     baseline_span=1800.0, attitude_modes=(False, True), out=print):
     """Print and return the work-precision table (list of dict rows)."""
-    from .. import GravityModel
-    from ..device import pick_device
-    from ..dynamics.gravity import load_coefficients
-
     dev = pick_device(device)
     gravity = GravityModel.zonal(degree)
     c_nm, _ = load_coefficients(gravity.model, degree)

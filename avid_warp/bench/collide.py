@@ -13,13 +13,14 @@ ratio for the plain sphere grid (no radial shells: the previous version). Compil
 
 import time
 
+from .. import Body, GravityModel, Simulation, Sphere
+from ..collision.screen import CollisionConfig, Screener
+from ..device import pick_device
+from ..frames import Earth
 from ..generators import leo_shell
 
 
 def _simulation(r, v, *, degree, radius, device):
-    from .. import Body, GravityModel, Simulation, Sphere
-    from ..frames import Earth
-
     sim = Simulation("ECI", GravityModel.zonal(degree), earth=Earth.non_rotating(), device=device, attitude=False,
                      capacity=max(len(r), 1))
     sim.add_many(Body("debris", 1.0, shape=Sphere(radius)), r=r, v=v)
@@ -53,9 +54,6 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
 def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, radius=1.0, mode="collide",
                   threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, sort_queries=None, out=print):
     """Print and return the table (list of dict rows); times in seconds, see the module docstring."""
-    from ..collision.screen import CollisionConfig, Screener
-    from ..device import pick_device
-
     dev = pick_device(device)
     cfg = CollisionConfig(interval=interval, margin=margin, mode=mode, conjunction_threshold=threshold)
     chunk = float(chunk) if chunk is not None else min(float(span), 6.0 * interval)
@@ -108,8 +106,6 @@ def _all_pairs(sim, screener, last, screen_per_chunk):
 def _plain_grid(sim, cfg, dev, last, screen_per_chunk):
     """Screen time of the plain sphere grid (one radial shell) on the last chunk over the binned grid's
     mean chunk time (a warm-up call sizes its buffers first); both must report the same events."""
-    from ..collision.screen import Screener
-
     (dense, rec) = last
     pop = sim.population
     plain = Screener(cfg, dev)

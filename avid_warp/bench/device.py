@@ -12,6 +12,9 @@ import time
 
 import numpy as np
 
+from .. import Body, GravityModel, Simulation, Sphere
+from ..device import init_warp, pick_device
+from ..frames import Earth
 from .common import leo_simulation, parse_specs
 
 DAY = 86400.0
@@ -51,9 +54,6 @@ def _timed(wp, sim, span, method):
 
 def run_table(sizes, methods, *, device=None, span=DAY, gravity_specs=("zonal:6", "harmonics:20"), sample=64,
               cpu_ratio=None, out=print):
-    from .. import GravityModel
-    from ..device import init_warp, pick_device
-
     wp = init_warp()
     dev = pick_device(device)
     bw = copy_bandwidth(wp, dev) if dev.is_cuda else float("nan")
@@ -91,9 +91,6 @@ def run_table(sizes, methods, *, device=None, span=DAY, gravity_specs=("zonal:6"
 
 def _error(gravity, start, end, span, sample, dev):
     """Largest position error [m] after ``span`` on the first ``sample`` objects vs DOP853 at rtol 1e-13."""
-    from .. import Body, Simulation, Sphere
-    from ..frames import Earth
-
     k = min(sample, len(start["r"]))
     ref = Simulation("ECI", gravity, device=dev, attitude=False, earth=Earth.non_rotating())
     ref.add_many(Body("ref", 1.0, shape=Sphere(0.1)), r=start["r"][:k], v=start["v"][:k])
@@ -114,8 +111,6 @@ def _memory_per_object(sim):
 
 def _cpu_ratio(wp, dev, n, method, out, span=600.0):
     """Same code, same N, on the GPU and on Warp's CPU device, in this process."""
-    from .. import GravityModel
-
     gravity = GravityModel.zonal(6)
     rates = {}
     for name in (str(dev), "cpu"):

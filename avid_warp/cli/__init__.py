@@ -6,21 +6,18 @@ Exit codes are those of the sub-command: 0 done, 1 run failed, 2 bad input, 3 ou
 
 import argparse
 
-from .. import __version__
+from .. import __version__, bench
+from ..device import available_devices, init_warp
+from ..io import usd
+from .run import add_run_arguments, run_main
 
 
 def build_parser():
-    from .. import bench
-
     parser = argparse.ArgumentParser(prog="avid-warp", description="GPU 6DOF simulation of space objects")
     parser.add_argument("--version", action="version", version=f"avid_warp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     bench.add_arguments(sub.add_parser("bench", help="benchmarks (throughput and accuracy)"))
-    from ..io import usd
-
     usd.add_usd_arguments(sub.add_parser("usd", help="export a recorded run (HDF5) to USD"))
-    from .run import add_run_arguments
-
     add_run_arguments(sub.add_parser("run", help="run a scenario file (TOML)"))
     info = sub.add_parser("info", help="print versions and the Warp devices found")
     info.set_defaults(command="info")
@@ -30,20 +27,12 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     if args.command == "bench":
-        from .. import bench
-
         bench.main(args)
     elif args.command == "run":
-        from .run import run_main
-
         return run_main(args)
     elif args.command == "usd":
-        from ..io import usd
-
         return usd.usd_main(args) or 0
     elif args.command == "info":
-        from ..device import available_devices, init_warp
-
         wp = init_warp()
         print(f"avid_warp {__version__}, warp {wp.config.version}, devices: {', '.join(available_devices())}")
     return 0

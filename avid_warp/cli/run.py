@@ -38,7 +38,12 @@ import sys
 import time
 import warnings
 
+from ..device import pick_device
 from ..io.output_files import same_file
+from ..io.recorder import check_free_space, check_output_path, format_bytes, OutputError
+from ..io.usd import UsdSink
+from ..scenario import load_scenario, ScenarioError, ScenarioKeyDeprecationWarning
+from ..sim import SimulationError
 
 EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_OUTPUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 DEFAULT_PROGRESS_EVERY = 3600.0
@@ -134,8 +139,6 @@ def _fail(message):
 
 def _check_targets(args, out, usd):
     """The output paths checked before anything is written (ValueError / FileExistsError)."""
-    from ..io.recorder import check_output_path
-
     for path, what in ((out, _OUT), (usd, _USD)):
         if path is not None and same_file(path, args.scenario):
             raise ValueError(f"{what} is the scenario file {path!r}: choose another name (the scenario is "
@@ -153,11 +156,6 @@ def _check_targets(args, out, usd):
 
 def _prepare(args):
     """(scenario, device, sinks, estimated bytes) with everything validated; no file is created here."""
-    from ..device import pick_device
-    from ..io.recorder import check_free_space
-    from ..scenario import load_scenario
-    from ..io.usd import UsdSink
-
     scenario = _load_showing_renamed_keys(load_scenario, args)
     out = args.out or scenario.output.path
     usd = args.usd or scenario.output.usd
@@ -177,8 +175,6 @@ def _load_showing_renamed_keys(load_scenario, args):
     """``load_scenario`` of the command's file; each deprecated key it uses (``ScenarioKeyDeprecationWarning``:
     the file, the dotted key and the new spelling) is printed on stderr, which a DeprecationWarning is
     not by default. Other warnings go on as they came."""
-    from ..scenario import ScenarioKeyDeprecationWarning
-
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScenarioKeyDeprecationWarning)
         scenario = load_scenario(args.scenario, overrides=list(args.overrides or ()), device=args.device)
@@ -204,9 +200,6 @@ def run_main(args):
 
 def _setup(args):
     """(scenario, sim, sinks) ready to run, or the exit code of bad input (reported on stderr)."""
-    from ..io.recorder import format_bytes
-    from ..scenario import ScenarioError
-
     if not args.progress_every >= 0.0:  # NaN included; checked before the (possibly long) preparation
         return _fail(f"--progress-every must be >= 0 s (0: never split), got {args.progress_every!r}")
     print(f"avid-warp run: preparing {args.scenario}", file=sys.stderr, flush=True)
@@ -233,9 +226,6 @@ def _setup(args):
 
 
 def _run(args, scenario, sim, sinks):
-    from ..io.recorder import OutputError
-    from ..sim import SimulationError
-
     progress = ProgressLine(scenario.duration, events=lambda: _event_count(sim), show=not args.no_progress)
     wall = time.perf_counter()
     try:

@@ -26,6 +26,7 @@ import numpy as np
 
 from .._deprecated import alias_attr, alias_dict, renamed_kwargs
 from ..bodies import Body, kinetic_energy  # kinetic_energy: re-exported (its home is bodies)
+from ..device import init_warp, pick_device
 from ..kernels import ids
 from ..shapes import Mesh, Shape
 from ..validation import as_float_array, positive, unit_quaternions
@@ -250,8 +251,6 @@ def narrow_phase(shapes, r, q, pair_a, pair_b, *, device=None):
     shapes: sequence of Shape/Body (M objects); r: (M, 3) positions [m]; q: (M, 4) body -> frame;
     pair_a, pair_b: (N,) object indices. The witness points are point -/+ distance/2 * normal.
     """
-    from ..device import init_warp, pick_device
-
     geom = pack_geometry(shapes)
     m = len(geom["shape_id"])
     r = as_float_array(r, "r", shape=(m, 3))
@@ -261,7 +260,7 @@ def narrow_phase(shapes, r, q, pair_a, pair_b, *, device=None):
     pa, pb = _pairs(pair_a, pair_b, m)
     wp = init_warp()
     dev = pick_device(device)
-    from avid_warp.kernels import contact as kc
+    from ..kernels import contact as kc  # lazy: Warp kernels (0.3-0.5 s)
 
     n = len(pa)
     dist = wp.full(n, np.nan, dtype=wp.float64, device=dev)
@@ -300,8 +299,6 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
     tolerance: distance counted as contact [m]; default TOI_REL_TOL x (sum of bounding radii).
     Returns ``TimeOfImpact``; a pair already within the tolerance at t0 returns t0.
     """
-    from ..device import init_warp, pick_device
-
     t0 = float(as_float_array(t0, "t0", shape=()))
     t1 = float(as_float_array(t1, "t1", shape=()))
     if not t1 >= t0:
@@ -320,7 +317,7 @@ def time_of_impact(shape_a, motion_a, shape_b, motion_b, t0, t1, *, tolerance=No
     cols["q"] = np.stack([unit_quaternions(motion_a.q, "motion_a.q"), unit_quaternions(motion_b.q, "motion_b.q")])
     wp = init_warp()
     dev = pick_device(device)
-    from avid_warp.kernels import contact as kc
+    from ..kernels import contact as kc  # lazy: Warp kernels (0.3-0.5 s)
 
     out = [wp.full(1, np.nan, dtype=wp.float64, device=dev), wp.full(1, -1, dtype=wp.int32, device=dev),
            wp.full(1, np.nan, dtype=wp.float64, device=dev),
@@ -358,8 +355,6 @@ def resolve_collisions(mass, inertia, r, v, q, omega, *, id_a, id_b, point, norm
     elastic), event (N,) optional ints mixed into the random draws.
     Returns (v_new (M, 3), omega_new (M, 3), ``CollisionResults``).
     """
-    from ..device import init_warp, pick_device
-
     mass = as_float_array(mass, "mass", shape=(-1,))
     m = len(mass)
     if np.any(mass <= 0.0):
@@ -389,7 +384,7 @@ def resolve_collisions(mass, inertia, r, v, q, omega, *, id_a, id_b, point, norm
 
     wp = init_warp()
     dev = pick_device(device)
-    from avid_warp.kernels import impulse as ki
+    from ..kernels import impulse as ki  # lazy: Warp kernels (0.3-0.5 s)
 
     vec = lambda x: wp.array(np.ascontiguousarray(x), dtype=wp.vec3d, device=dev)  # noqa: E731
     f64 = lambda x: wp.array(np.ascontiguousarray(x), dtype=wp.float64, device=dev)  # noqa: E731

@@ -92,7 +92,7 @@ def sphere_overlaps(population, t, *, margin=0.0, ids=None, capacity=1 << 12):
     cloud of millimetre fragments around a metre-size remnant costs a few cells per query and level:
     near-linear work. Returns (id_a, id_b) int64 arrays, sorted.
     """
-    from ..kernels import broadphase as kb
+    from ..kernels import broadphase as kb  # lazy: Warp kernels (0.3-0.5 s)
 
     wp = init_warp()
     n = population.obj_count

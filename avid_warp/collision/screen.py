@@ -52,9 +52,9 @@ import numpy as np
 from .._deprecated import renamed_kwargs
 from ..device import init_warp, pick_device
 from ..kernels import ids
+from ..validation import positive
 from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning,
     empty_overlaps, sphere_overlaps)
-from ..validation import positive
 
 MODES = ids.COLLISION_MODES
 INTERVAL_RANGE = (1e-3, 86400.0)
@@ -241,7 +241,7 @@ class Screener:
         if not isinstance(config, CollisionConfig):
             raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
         self.wp = init_warp()
-        from ..kernels import broadphase
+        from ..kernels import broadphase  # lazy: Warp kernels (0.3-0.5 s)
 
         self.k = broadphase
         self.config = config

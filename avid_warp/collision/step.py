@@ -21,8 +21,13 @@ import warnings
 import numpy as np
 
 from ..bodies import kinetic_energy
+from ..dynamics.integrators import DOP853
+from ..events import body_of
 from ..events.breakup import CATASTROPHIC_SPECIFIC_ENERGY, is_catastrophic
 from ..validation import positive
+from .contact import EnergyLoss, Motion, narrow_phase, resolve_collisions, time_of_impact, TOI_REL_TOL
+from .screen import (CollisionConfig, CollisionLog, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport,
+    OverlapWarning, Screener, sphere_overlaps)
 
 
 @dataclass(frozen=True)
@@ -51,9 +56,6 @@ class CollisionStepper:
     """Owns the screeners, the collision log and the conjunction records of one simulation."""
 
     def __init__(self, sim, config, *, energy_loss=None, cascade=None, max_samples=16):
-        from .screen import CollisionConfig, CollisionLog
-        from .contact import EnergyLoss
-
         if not isinstance(config, CollisionConfig):
             raise TypeError(f"collisions must be an avid_warp.collision.screen.CollisionConfig, got {type(config).__name__}")
         if energy_loss is not None and not isinstance(energy_loss, EnergyLoss):
@@ -79,8 +81,6 @@ class CollisionStepper:
         return len(self.log)
 
     def _screener(self, collision_interval):
-        from .screen import Screener
-
         key = round(collision_interval, 9)
         if key not in self._screeners:
             self._screeners[key] = Screener(replace(self.config, interval=collision_interval), device=self.sim.device)
@@ -89,8 +89,6 @@ class CollisionStepper:
     # -- the propagation loop ------------------------------------------------------------------------
     def advance(self, integ, t_a, t_b):
         """Propagate from t_a to t_b [s] (forward) with collisions; returns accepted steps per object."""
-        from ..dynamics.integrators import DOP853
-
         if not isinstance(integ, DOP853) or t_b < t_a:
             raise ValueError("collisions need the adaptive integrator ('dop853') and forward time")
         self._send_held()
@@ -181,9 +179,6 @@ class CollisionStepper:
     def _collide(self, integ, a, b, t_c, rel_speed):
         """Bounding spheres of a and b touch at t_c: find the shapes' contact and apply it; returns the time
         propagation resumes from."""
-        from .contact import Motion, narrow_phase, time_of_impact
-        from ..events import body_of
-
         sim = self.sim
         pop = sim.population
         if self.cascade is not None and self.cascade.sphere_contact:
@@ -241,8 +236,6 @@ class CollisionStepper:
     def _contact_impulses(self, a, b, t, point, normal, to_sinks=True):
         """Impulses of the contacts (a[k], b[k]) at time t [s] (points [m], unit normals a -> b), applied in
         (a, b) order; pairs separating at their contact point get none. Returns (K,) bool: applied."""
-        from .contact import resolve_collisions
-
         pop = self.sim.population
         ids, local = np.unique(np.concatenate([a, b]), return_inverse=True)
         la, lb = local[: a.size], local[a.size:]
@@ -286,7 +279,7 @@ class CollisionStepper:
             normal[centre == 0.0] = (1.0, 0.0, 0.0)  # concentric: any direction
             dist = centre - (radius[a] + radius[b] + self.config.margin)
             return dist, normal, r[a] + normal * (radius[a] + 0.5 * self.config.margin)[:, None]
-        from ..kernels import contact as kc
+        from ..kernels import contact as kc  # lazy: Warp kernels (0.3-0.5 s)
 
         dev = self.sim.device
         no_points = wp.zeros(pop.obj_capacity, dtype=wp.int32, device=dev)
@@ -303,8 +296,6 @@ class CollisionStepper:
         """Contacts at the stretch start t [s] of the records ``start`` (inside their contact distance and
         approaching): pairs whose shapes touch get their contact (a break-up in cascade mode above the
         threshold, else impulses; separating ones are left alone); True if any pair touched."""
-        from .contact import TOI_REL_TOL
-
         pop = self.sim.population
         a, b = start["id_a"].astype(np.int64), start["id_b"].astype(np.int64)
         dist, normal, point = self._pair_contacts(a, b)
@@ -342,8 +333,6 @@ class CollisionStepper:
         of the run" without ids, else "after a spawn"). Broad phase: ``collisions.sphere_overlaps``
         (near-linear); narrow phase: the shapes' signed distance (< -1e-9 x the sum of radii counts).
         """
-        from .screen import OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning, sphere_overlaps
-
         sim = self.sim
         pop = sim.population
         t = float(sim.t)

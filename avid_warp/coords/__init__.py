@@ -44,11 +44,12 @@ coords_frames.py, the spheroid and the exact geodetic inverse in coords_geodetic
 
 import numpy as np
 
-from .charts import make_chart
-from .cartesian import Face, Site, frame_from_ecf, frame_to_ecf
-from .geodetic import WGS84, Ellipsoid
+from .. import device as _device
 from ..frames import Earth
 from ..validation import as_float_array
+from .cartesian import Face, Site, frame_from_ecf, frame_to_ecf
+from .charts import make_chart
+from .geodetic import WGS84, Ellipsoid
 
 __all__ = [
     "SYSTEMS", "Ellipsoid", "WGS84", "Site", "Face", "convert",
@@ -291,8 +292,7 @@ def cylindrical_to_cartesian(cyl, *, cov=None):
 # Large-N geodetic conversion on a Warp device (positions only; kernels/coords.py).
 
 def _launch_geodetic(kernel_name, values, field, ellipsoid, device):
-    from .. import device as _device
-    from ..kernels import coords as _kernels
+    from ..kernels import coords as _kernels  # lazy: Warp kernels (0.3-0.5 s)
 
     wp = _device.init_warp()
     if not isinstance(ellipsoid, Ellipsoid):

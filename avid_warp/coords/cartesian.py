@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..attitude import quat_to_matrix
-from .geodetic import WGS84, ecf_to_geodetic_position, geodetic_to_ecf_position
 from ..frames import ecf_from_eci, eci_from_ecf
 from ..validation import as_float_array, unit_quaternions
+from .geodetic import WGS84, ecf_to_geodetic_position, geodetic_to_ecf_position
 
 ROTATION_ORTHONORMAL_TOL = 1e-9
 """Largest accepted |M^T M - I| entry of a user rotation matrix [-]."""

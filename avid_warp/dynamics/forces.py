@@ -42,7 +42,7 @@ class ForceTerm:
 
     def __post_init__(self):
         init_warp()
-        from ..kernels.dynamics import zero_wrench
+        from ..kernels.dynamics import zero_wrench  # lazy: Warp kernels (0.3-0.5 s)
 
         if not isinstance(self.func, type(zero_wrench)):
             raise TypeError(f"ForceTerm.func must be a @wp.func, got {type(self.func).__name__}")
@@ -68,7 +68,7 @@ def kernels_for(terms):
     init_warp()
     key = tuple(term.func for term in terms)
     if key not in _KERNEL_CACHE:
-        from ..kernels import dynamics, integrate
+        from ..kernels import dynamics, integrate  # lazy: Warp kernels (0.3-0.5 s)
 
         composed = dynamics.compose_terms([term.func for term in terms])
         derivative, angular_kick = dynamics.make_derivative(composed)

@@ -17,6 +17,7 @@ import numpy as np
 
 from .._paths import asset_path
 from ..constants import EGM2008_A, EGM2008_GM, EGM96_A, EGM96_GM, STANDARD_GRAVITY
+from ..device import init_warp, pick_device
 from ..kernels import ids
 from ..validation import as_float_array, positive
 
@@ -189,15 +190,13 @@ class GravityModel:
 
     def field(self, device=None):
         """The device ``GravityField`` struct of this model on ``device`` (cached per device)."""
-        from ..device import init_warp, pick_device
-
         wp = init_warp()
         dev = pick_device(device)
         key = str(dev)
         cached = self._fields.get(key)
         if cached is not None:
             return cached
-        from ..kernels import gravity as kg
+        from ..kernels import gravity as kg  # lazy: Warp kernels (0.3-0.5 s)
 
         f = kg.GravityField()
         f.kind = ids.GRAVITY_KINDS.index(self.kind)
@@ -219,8 +218,7 @@ def _harmonics_model(degree, order, model, symmetric):
 
 def _launch(kernel, model, device, arrays):
     """Launch ``kernel(*inputs, field, out)`` over (N, 3) numpy ``arrays``; return (N, 3) numpy."""
-    from ..device import init_warp, pick_device
-    from ..kernels import gravity as kg  # noqa: F401  (kernel module)
+    from ..kernels import gravity as kg  # noqa: F401  # lazy: Warp kernels (0.3-0.5 s)
 
     wp = init_warp()
     dev = pick_device(device)
@@ -276,6 +274,6 @@ def _positions(value, name):
 
 
 def _kernels():
-    from ..kernels import gravity as kg
+    from ..kernels import gravity as kg  # lazy: Warp kernels (0.3-0.5 s)
 
     return kg

@@ -25,6 +25,7 @@ The Warp version (``avid_warp.kernels.kepler``) implements the same algorithm st
 import numpy as np
 
 from ..constants import EGM2008_GM
+from ..device import init_warp, pick_device
 from ..validation import as_float_array, positive
 
 KEPLER_MAX_ITER = 200
@@ -239,13 +240,11 @@ def propagate_device(r, v, dt, mu=EGM2008_GM, device=None):
     Same arguments, units, shapes and errors as ``propagate``; ``device`` is "cpu", "cuda:0" or
     None (CUDA when present). Returns NumPy arrays (r [m], v [m/s]).
     """
-    from ..device import init_warp, pick_device
-
     single = np.ndim(r) == 1
     r0, v0, dt, mu = _check_inputs(r, v, dt, mu)
     wp = init_warp()
     dev = pick_device(device)
-    from ..kernels.kepler import kepler_propagate_kernel
+    from ..kernels.kepler import kepler_propagate_kernel  # lazy: Warp kernels (0.3-0.5 s)
 
     n = r0.shape[0]
     r_in = wp.array(np.ascontiguousarray(r0), dtype=wp.vec3d, device=dev)

@@ -18,8 +18,8 @@ Device twin of the periapsis altitude: kernels/kepler.py (the exact two-body arc
 
 import numpy as np
 
-from ..coords.geodetic import Ellipsoid, ecf_to_geodetic_position
 from ..constants import WGS84_A
+from ..coords.geodetic import Ellipsoid, ecf_to_geodetic_position
 from ..frames import Earth, inertial_velocity
 
 _WGS84 = Ellipsoid()

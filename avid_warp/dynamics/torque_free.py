@@ -34,6 +34,7 @@ import numpy as np
 
 from .._deprecated import renamed_kwargs
 from ..attitude import qaxis, qconj, qexp, qmul, rotate
+from ..device import init_warp, pick_device
 from ..validation import as_float_array, unit_quaternions
 
 LANDEN_LEVELS = 6
@@ -347,13 +348,11 @@ def propagate_device(q, omega, inertia, dt, device=None):
     rows; ``dt`` a scalar [s]). The kernel is ``avid_warp.kernels.torque_free.torque_free_kernel``;
     inside other kernels use the ``torque_free_step`` @wp.func directly.
     """
-    from ..device import init_warp, pick_device
-
     t = float(as_float_array(dt, "dt", shape=()))
     q, w, inert, _, single = _inputs(q, omega, inertia, t)
     wp = init_warp()
     dev = pick_device(device)
-    from avid_warp.kernels import torque_free as ktf
+    from ..kernels import torque_free as ktf  # lazy: Warp kernels (0.3-0.5 s)
 
     n = q.shape[0]
     q_in = wp.array(q, dtype=wp.quatd, device=dev)

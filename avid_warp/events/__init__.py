@@ -19,7 +19,13 @@ import re
 import numpy as np
 
 from .._deprecated import warn_renamed
+from ..bodies import Body
 from ..kernels import ids
+from ..shapes import shape_from_params
+from ..validation import as_float_array, positive
+from . import breakup
+from .breakup import breakup_collision, breakup_explosion
+from .separation import _children_arrays, Impulse, random_impulses, RigidState, separate
 
 KINDS = ids.EVENT_KINDS
 """Event kinds with a built-in handler (more can be registered with ``EventLayer.register``);
@@ -279,9 +285,6 @@ def _apply_spawn(sim, event, _rng):
 def body_of(sim, index):
     """A ``Body`` rebuilt from population row ``index`` (``shapes.shape_from_params``: a mesh becomes its
     bounding box)."""
-    from ..bodies import Body
-    from ..shapes import shape_from_params
-
     pop = sim.population
     shape = shape_from_params(int(pop.obj_shape_id.numpy()[index]), pop.obj_shape_params.numpy()[index])
     return Body(pop.name(index), float(pop.obj_mass.numpy()[index]), shape=shape,
@@ -290,8 +293,6 @@ def body_of(sim, index):
 
 def state_of(sim, index):
     """``RigidState`` of population row ``index`` in the simulation frame."""
-    from .separation import RigidState
-
     pop = sim.population
     return RigidState(pop.obj_r.numpy()[index].copy(), pop.obj_v.numpy()[index].copy(),
                       pop.obj_q.numpy()[index].copy(), pop.obj_omega.numpy()[index].copy())
@@ -307,8 +308,6 @@ def _spawn(sim, event, spawn_set, name):
 
 def _apply_explosion(sim, event, _rng):
     """params: kind ("spacecraft" | "rocket_body"), lc_min [m], scale (the model's S factor)."""
-    from .breakup import breakup_explosion
-
     (parent,) = event.ids
     frags = breakup_explosion(body_of(sim, parent), state_of(sim, parent), seed=sim.events.seed,
                               event_id=event.seq, **event.params)
@@ -317,8 +316,6 @@ def _apply_explosion(sim, event, _rng):
 
 def _apply_collision_breakup(sim, event, _rng):
     """ids: (a, b), the colliding pair; params: lc_min [m] and the breakup_collision options."""
-    from .breakup import breakup_collision
-
     a, b = event.ids
     frags = breakup_collision(body_of(sim, a), state_of(sim, a), body_of(sim, b), state_of(sim, b),
                               seed=sim.events.seed, event_id=event.seq, **event.params)
@@ -328,8 +325,6 @@ def _apply_collision_breakup(sim, event, _rng):
 def _apply_separation(sim, event, _rng):
     """params: children (ChildPose list, in the parent's body frame), impulses (Impulse list) or
     random_impulses (dict of ``separation.random_impulses`` options, seeded by the event), names."""
-    from .separation import random_impulses, separate
-
     (parent,) = event.ids
     params = dict(event.params)
     children = params.pop("children")
@@ -406,8 +401,6 @@ def _check_no_params(params, ids, where):
 
 
 def _check_mass_change(params, ids, where):
-    from ..validation import as_float_array
-
     _only(params, ("mass", "inertia"), where, required=("mass",))
     mass = _wrapped(where, as_float_array, params["mass"], "mass [kg]")
     if mass.shape not in ((), (len(ids),)):
@@ -441,8 +434,6 @@ def _renamed_params(params, renamed, where):
 
 
 def _check_spawn(params, ids, where):
-    from ..validation import as_float_array
-
     _only(params, _SPAWN_REQUIRED + ("user", "name", "group", "no_collide_until"), where, required=_SPAWN_REQUIRED)
     r = _wrapped(where, as_float_array, params["r"], "r [m]", shape=(-1, 3))
     n = r.shape[0]
@@ -463,23 +454,16 @@ def _keyword_options(function, exclude):
 
 
 def _check_explosion(params, ids, where):
-    from . import breakup
-
     _only(params, _keyword_options(breakup.breakup_explosion, ("seed", "event_id")), where)
     _wrapped(where, breakup.check_explosion_options, **params)
 
 
 def _check_collision_breakup(params, ids, where):
-    from . import breakup
-
     _only(params, _keyword_options(breakup.breakup_collision, ("seed", "event_id")), where)
     _wrapped(where, breakup.check_collision_options, **params)
 
 
 def _check_separation(params, ids, where):
-    from .separation import Impulse, _children_arrays, random_impulses
-    from ..validation import positive
-
     _only(params, ("children", "impulses", "random_impulses", "no_collide_s"), where, required=("children",))
     children = _wrapped(where, _children_arrays, params["children"])[0]
     for k, imp in enumerate(params.get("impulses", ())):
@@ -519,8 +503,6 @@ def _check_fragment_names(pop, prefix, where):
 
 def _check_explosion_count(sim, event, where):
     """The explosion's expected fragment count within its max_fragments (the parent as it is now)."""
-    from . import breakup
-
     parent = body_of(sim, event.ids[0])
     p = event.params
     expected = _wrapped(where, breakup.explosion_fragments_expected, parent, lc_min=p.get("lc_min", 0.05),

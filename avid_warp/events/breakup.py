@@ -53,9 +53,10 @@ import numpy as np
 
 from ..attitude import quat_to_matrix
 from ..bodies import Body, angular_momentum
-from .separation import SpawnSet, as_state, point_mass_tensor, seeded_rng
+from ..device import init_warp
 from ..shapes import SHAPE_BOX, Box, Cone, Cylinder, Ellipsoid, Mesh, Sphere
 from ..validation import positive
+from .separation import SpawnSet, as_state, point_mass_tensor, seeded_rng
 
 CATASTROPHIC_SPECIFIC_ENERGY = 40.0e3
 """Threshold of projectile kinetic energy per target mass [J/kg] (40 J/g), Johnson et al. 2001."""
@@ -294,8 +295,7 @@ def _place_all_pairs(centre, dirs, rho0, radii):
 def _place_grid(dirs, rho0, radii, progress, offset, total):
     """``_place`` about the origin by ``kernels.broadphase.place_on_rays`` on the CPU: placed spheres are
     hashed by size level (radii within a factor 2 share a grid), so each query visits a few cells."""
-    from ..device import init_warp
-    from ..kernels import broadphase as kb
+    from ..kernels import broadphase as kb  # lazy: Warp kernels (0.3-0.5 s)
 
     wp = init_warp()
     dev = wp.get_device("cpu")

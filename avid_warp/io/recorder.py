@@ -77,13 +77,14 @@ import os
 
 import numpy as np
 
-from .. import attitude as att
+from .. import __version__, attitude as att
+from .._deprecated import renamed_kwargs
 from ..collision.screen import COLLISION_FIELDS
+from ..coords import convert, SYSTEMS
 from ..frames import FRAMES, ecf_from_eci, eci_from_ecf
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
     require_h5py as _require_h5py, never_release as _never_release, os_error as _os_error,
     remove_stale as _remove_stale, reserve_space as _reserve_space)
-from .._deprecated import renamed_kwargs
 from .run_file import FORMAT, FORMAT_VERSION, RENAMED_VARIABLES, VARIABLES, RunData, open_run_file, read_run
 
 
@@ -124,12 +125,8 @@ def _system_of(name):
     key = str(name).upper()
     if key in FRAMES:
         return key, key
-    try:
-        from ..coords import SYSTEMS
-    except ImportError:  # pragma: no cover - coords ships with the package
-        SYSTEMS = {}
     if key not in SYSTEMS:
-        raise ValueError(f"frame must be 'ECI', 'ECF' or one of avid_warp.coords.SYSTEMS "
+        raise ValueError(f"system must be 'ECI', 'ECF' or one of avid_warp.coords.SYSTEMS "
                          f"{sorted(SYSTEMS)}, got {name!r}")
     return key, ("ECI" if key.endswith("_ECI") else "ECF")
 
@@ -155,8 +152,6 @@ def convert_sample(sample, t, *, src, dst, earth, system_options=None):
         move = eci_from_ecf if src == "ECF" else ecf_from_eci
         out["position"], out["velocity"], out["acceleration"] = move(earth, t, r, v, a)
         return out
-    from ..coords import convert
-
     rows = convert(np.concatenate([r, v, a], axis=1), src, system, t=t, earth=earth, **(system_options or {}))
     out["position"], out["velocity"], out["acceleration"] = rows[:, 0:3], rows[:, 3:6], rows[:, 6:9]
     return out
@@ -176,8 +171,6 @@ def _vector_units(system):
 
 def _versions():
     from importlib import metadata
-
-    from .. import __version__
 
     out = {"avid_warp": __version__}
     for key, dist in (("warp", "warp-lang"), ("numpy", "numpy"), ("h5py", "h5py")):

@@ -37,11 +37,11 @@ import sys
 import numpy as np
 
 from .._deprecated import warn_renamed
+from ..shapes import SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE, Mesh, Shape
 from .output_files import OutputError, check_output_path, partial_path
 from .output_files import os_error as _os_error, remove_stale as _remove_stale
 from .recorder import convert_sample
 from .run_file import open_run_file
-from ..shapes import SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE, Mesh, Shape
 
 DEFAULT_NAMED = 8
 """Number of objects drawn as named Xforms when ``named`` is not given (the first ones)."""

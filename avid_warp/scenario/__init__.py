@@ -93,6 +93,7 @@ from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeE
     apply_overrides, parse_override)
 from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
 # the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
+from ..sim import Simulation
 from .specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec, OutputSpec,
     PopulationSpec)
 
@@ -146,8 +147,6 @@ class Scenario:
     def build(self, device=None):
         """A ``Simulation`` holding every body and population of the scenario, on ``device``; an error of
         ``Simulation.add`` / ``add_many`` becomes a ``ScenarioError`` naming the body or population."""
-        from ..sim import Simulation
-
         kwargs = {}
         if self.collisions.enabled:
             kwargs.update(self.collisions.simulation_kwargs())

@@ -12,16 +12,25 @@ import os
 
 import numpy as np
 
-from ..collision.step import Cascade
-from ..collision.screen import CollisionConfig
-from ..constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
+from .. import shapes
+from ..bodies import Body
 from ..collision.contact import EnergyLoss
-from ..frames import Earth, earth_rotation_angle
+from ..collision.screen import CollisionConfig
+from ..collision.step import Cascade
+from ..constants import EARTH_OMEGA, EGM2008_GM, WGS84_B
+from ..coords import convert, SYSTEMS
+from ..device import pick_device
+from ..dynamics.gravity import GravityModel, MAX_DEGREE
 from ..dynamics.integrators import DOP853, RK4
+from ..dynamics.surface import check_states
+from ..frames import Earth, earth_rotation_angle
+from ..generators import elements_to_cartesian, leo_shell
+from ..population import check_memory
+from ..sim import Simulation
+from ..validation import QUATERNION_UNIT_TOL
 from .schema import _REQUIRED, _range_text, config_from_table, warn_renamed_key
 from .specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
     IntegratorSpec, OutputSpec, PopulationSpec)
-from ..sim import Simulation
 
 # angular components of each coordinate system's position (for the `_deg` keys)
 _ANGLES = {"SPH": (1, 2), "CYL": (1,), "RAE": (1, 2), "LLA": (0, 1)}
@@ -46,8 +55,6 @@ def _min_altitude(root):
 def _surface(table, key, r, v, suborbital, names):
     """ScenarioError at ``key`` when a state is below the minimum altitude or (unless ``suborbital``) on an
     orbit that reaches below it: the test ``Simulation.add`` applies, run here so the run never starts."""
-    from ..dynamics.surface import check_states
-
     ctx = table.ctx
     options = {"frame": ctx.frame, "earth_omega": float(ctx.earth.omega), "mu": ctx.orbit_mu,
                "min_altitude": ctx.min_altitude, "names": names}
@@ -83,8 +90,6 @@ _GRAVITY_KEYS = {"point": ("mu",), "zonal": ("degree", "model"), "uniform": ("g"
 
 
 def _gravity(table):
-    from ..dynamics.gravity import MAX_DEGREE, GravityModel
-
     kind = table.string("kind", "point", choices=tuple(_GRAVITY_KEYS))
     torque = table.boolean("gradient_torque", False)
     models = ("EGM2008", "EGM96")
@@ -226,8 +231,6 @@ def _output(table, duration, integ, ctx, name):
 
 
 def _shape(table):
-    from .. import shapes
-
     kind = table.string("kind", choices=tuple(SHAPE_KEYS))
     if kind == "mesh":
         path = table.path_to_file("file")
@@ -244,8 +247,6 @@ def _shape(table):
 
 
 def _make_body(table, name):
-    from ..bodies import Body
-
     mass = table.number("mass", lo=0.0, lo_open=True, unit="kg")
     shape = _shape(table.table("shape"))
     inertia = None
@@ -273,8 +274,6 @@ def _body(table):
 
 
 def _quaternion(table, name, shape):
-    from ..validation import QUATERNION_UNIT_TOL
-
     default = np.array([0.0, 0.0, 0.0, 1.0])
     q = table.array(name, shape, None)
     if q is None:
@@ -298,8 +297,6 @@ def _rates(table, name, shape):
 
 def _state(table):
     """(r, v) (3,) in the simulation frame at t = 0, and the system name, of a ``state`` table."""
-    from ..coords import SYSTEMS
-
     ctx = table.ctx
     system = table.string("system", choices=tuple(SYSTEMS) + ("KEPLER",), upper=True)
     if system == "KEPLER":
@@ -312,8 +309,6 @@ def _state(table):
         rows = np.concatenate([pos, vel])
         src, options = system, _system_options(table, system)
     table.finish()
-    from ..coords import convert
-
     if src == ctx.frame:
         return rows[:3].copy(), rows[3:].copy(), system  # no round trip through ECF: keep the digits
     try:
@@ -339,8 +334,6 @@ def _component_array(table, name, system, required):
 
 
 def _system_options(table, system):
-    from ..coords import SYSTEMS
-
     base = SYSTEMS[system][0]
     if base == "ENU":
         return {"site": _site_lla(table, "site")}
@@ -355,8 +348,6 @@ def _system_options(table, system):
 
 def _kepler(table):
     """Inertial (r, v) of classical elements (the gravity model's GM unless ``mu`` is given)."""
-    from ..generators import elements_to_cartesian
-
     a = table.number("a", lo=0.0, lo_open=True, unit="m")
     e = table.number("e", lo=0.0)
     if e >= 1.0:
@@ -416,9 +407,6 @@ def _population(table, seed, index, before):
 def _check_memory(table, key, n_total, before):
     """ScenarioError at ``key``, with the numbers, when ``n_total`` objects will not fit in memory on the
     scenario's device (``avid_warp.population.check_memory``)."""
-    from ..device import pick_device
-    from ..population import check_memory
-
     device = pick_device(table.ctx.device)  # a bad device name is its own error, not a memory one
     try:
         check_memory(n_total, device=device, what="the scenario's objects")
@@ -434,8 +422,6 @@ def _frozen(arr):
 
 
 def _to_frame(r, v, src, ctx):
-    from ..coords import convert
-
     if src == ctx.frame:
         return r, v
     rows = convert(np.concatenate([r, v], axis=1), src, ctx.frame, t=0.0, earth=ctx.earth)
@@ -451,8 +437,6 @@ def _cloud(gen, n, rng):
 
 
 def _shell(gen, n, entropy):
-    from ..generators import leo_shell
-
     alt_min = gen.number("alt_min", 300e3, lo=0.0, lo_open=True, unit="m")
     alt_max = gen.number("alt_max", 1200e3, lo=alt_min, unit="m")
     ecc_max = gen.number("ecc_max", 0.01, lo=0.0, hi=0.5)
@@ -469,8 +453,6 @@ _RENAMED_ARRAYS = {"quaternion": "q", "omega_body": "omega"}
 
 def _read_population_file(gen):
     """(r, v, {q, omega}, system) of a .npz or .csv population file."""
-    from ..coords import SYSTEMS
-
     path = gen.path_to_file("file")
     system = gen.string("system", gen.ctx.frame, choices=tuple(SYSTEMS), upper=True)
     if SYSTEMS[system][0] in ("ENU", "FACE"):

@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._deprecated import alias_attr, renamed_kwargs
-from ..collision.step import Cascade
-from ..collision.screen import CollisionConfig
 from ..collision.contact import EnergyLoss
+from ..collision.screen import CollisionConfig
+from ..collision.step import Cascade
 from ..coords import SYSTEMS
 
 SHAPE_KEYS = {"sphere": ("radius",), "ellipsoid": ("a", "b", "c"), "cylinder": ("radius", "length"),
