@@ -317,7 +317,7 @@ STAT_LO = wp.constant(ids.STAT_LO)
 STAT_HI = wp.constant(ids.STAT_HI)
 STAT_REACH_SUM = wp.constant(ids.STAT_REACH_SUM)
 STAT_HULL_MAX = wp.constant(ids.STAT_HULL_MAX)
-STAT_RADIUS_MAX = wp.constant(ids.STAT_RADIUS_MAX)
+STAT_BOUNDING_RADIUS_MAX = wp.constant(ids.STAT_BOUNDING_RADIUS_MAX)
 STAT_ACTIVE = wp.constant(ids.STAT_ACTIVE)
 STAT_RADIAL_MIN = wp.constant(ids.STAT_RADIAL_MIN)
 STAT_RADIAL_MAX = wp.constant(ids.STAT_RADIAL_MAX)
@@ -373,7 +373,7 @@ def sphere_stats_blocks(
         stats_out[b, STAT_HI + c] = hi[c]
     stats_out[b, STAT_REACH_SUM] = s_sum
     stats_out[b, STAT_HULL_MAX] = h_max
-    stats_out[b, STAT_RADIUS_MAX] = r_max
+    stats_out[b, STAT_BOUNDING_RADIUS_MAX] = r_max
     stats_out[b, STAT_ACTIVE] = cnt
     stats_out[b, STAT_RADIAL_MIN] = rad_lo
     stats_out[b, STAT_RADIAL_MAX] = rad_hi
@@ -404,7 +404,7 @@ def sphere_stats_reduce(
             stats_out[STAT_HI + c] = wp.max(stats_out[STAT_HI + c], blocks[b, STAT_HI + c])
         stats_out[STAT_REACH_SUM] = stats_out[STAT_REACH_SUM] + blocks[b, STAT_REACH_SUM]
         stats_out[STAT_HULL_MAX] = wp.max(stats_out[STAT_HULL_MAX], blocks[b, STAT_HULL_MAX])
-        stats_out[STAT_RADIUS_MAX] = wp.max(stats_out[STAT_RADIUS_MAX], blocks[b, STAT_RADIUS_MAX])
+        stats_out[STAT_BOUNDING_RADIUS_MAX] = wp.max(stats_out[STAT_BOUNDING_RADIUS_MAX], blocks[b, STAT_BOUNDING_RADIUS_MAX])
         stats_out[STAT_ACTIVE] = stats_out[STAT_ACTIVE] + blocks[b, STAT_ACTIVE]
         stats_out[STAT_RADIAL_MIN] = wp.min(stats_out[STAT_RADIAL_MIN], blocks[b, STAT_RADIAL_MIN])
         stats_out[STAT_RADIAL_MAX] = wp.max(stats_out[STAT_RADIAL_MAX], blocks[b, STAT_RADIAL_MAX])

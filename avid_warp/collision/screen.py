@@ -310,7 +310,7 @@ class Screener:
         active = max(s[ids.STAT_ACTIVE], 1.0)
         return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
                 "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
-                "bounding_radius_max": s[ids.STAT_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
+                "bounding_radius_max": s[ids.STAT_BOUNDING_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
                 "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
                 "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
 
