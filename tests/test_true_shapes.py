@@ -1,0 +1,190 @@
+"""True shapes inside a Simulation (issue 13 item 3): a Mesh body and a body with surface points collide as
+the stand-alone contact API says they do, not as their bounding box.
+
+Geometry of both cases: a target A (id 0) on a circular LEO orbit and a ball B (id 1) crossing it at
+~7.5 km/s; both states are set at the meeting time T_MEET and taken back by Kepler (an independent
+closed form), so the relative state there is exact. Over the few tenths of a millisecond of the
+encounter the relative motion is a straight line (relative gravity ~1e-5 m/s^2 moves it by < 1e-12 m),
+which gives the closed forms. The target does not turn (attitude off), and its attitude is chosen so
+that the ball's relative velocity runs along a body axis of our choice.
+"""
+
+import numpy as np
+import pytest
+
+from avid_warp import Body, GravityModel, Simulation, Sphere
+from avid_warp.attitude import matrix_to_quat
+from avid_warp.collision.contact import Motion, narrow_phase, time_of_impact
+from avid_warp.collision.screen import CollisionConfig
+from avid_warp.dynamics import kepler
+from avid_warp.shapes import Box, Mesh
+
+from helpers import MU, elements_to_state
+
+T_MEET = 60.0  # s: the ball's centre passes the target's centre plus the offset then
+BALL_RADIUS = 1.5  # m
+
+
+def octahedron(a=2.0, b=1.5, c=1.0):
+    """Closed octahedron with vertices (+-a, 0, 0), (0, +-b, 0), (0, 0, +-c), a > b > c: its principal
+    axes are x, y, z in that order of ascending inertia, so its body frame is the mesh frame."""
+    trimesh = pytest.importorskip("trimesh")
+    v = np.array([[a, 0, 0], [-a, 0, 0], [0, b, 0], [0, -b, 0], [0, 0, c], [0, 0, -c]], dtype=np.float64)
+    faces = []
+    for sx, x in ((1, 0), (-1, 1)):
+        for sy, y in ((1, 2), (-1, 3)):
+            for sz, z in ((1, 4), (-1, 5)):
+                f = [x, y, z]
+                if sx * sy * sz < 0:  # keep every face wound outward
+                    f = [x, z, y]
+                faces.append(f)
+    return Mesh(trimesh.Trimesh(v, np.array(faces), process=False))
+
+
+def encounter(target, body_to_ref, offset_body, ball=None, config=None, device=None):
+    """Simulation of target A and a ball B crossing it. The reference axes F (columns in ECI): x along B's
+    velocity relative to A, z along x cross r_A. ``body_to_ref`` (3, 3) takes A's body components to
+    reference components (A's attitude is F @ body_to_ref); B's centre passes A's centre plus
+    ``offset_body`` (body frame) [m] at T_MEET.
+
+    Returns (sim, relative speed [m/s], F (3, 3), R = F @ body_to_ref (3, 3), body -> ECI)."""
+    r_a, v_a = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
+    _, v_b = elements_to_state(7000e3, 0.0, 1.3, 0.0, 0.0, 0.0)  # same point, orbit turned by 1 rad
+    rel = v_b - v_a
+    x = rel / np.linalg.norm(rel)
+    z = np.cross(x, r_a)
+    z /= np.linalg.norm(z)
+    ref = np.stack([x, np.cross(z, x), z], axis=1)
+    rot = ref @ np.asarray(body_to_ref, dtype=np.float64)  # columns: target body axes in ECI
+    r_b = r_a + rot @ np.asarray(offset_body, dtype=np.float64)
+    (ra0, va0), (rb0, vb0) = (kepler.propagate(r, v, -T_MEET, mu=MU) for r, v in ((r_a, v_a), (r_b, v_b)))
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config)
+    sim.add(target, r=ra0, v=va0, q=matrix_to_quat(rot))
+    sim.add(ball or Body("ball", 10.0, shape=Sphere(BALL_RADIUS)), r=rb0, v=vb0)
+    return sim, float(np.linalg.norm(rel)), ref, rot
+
+
+def run_logged(sim):
+    sim.run(2 * T_MEET, record_every=2 * T_MEET)
+    return sim.collision_log
+
+
+def standalone(bodies, sim_free, t0, window, tolerance=None):
+    """The stand-alone contact API's time_of_impact of ``bodies`` from the free (collision-free) states at
+    t0 over [t0, t0 + window]."""
+    st = sim_free.state()
+    motions = [Motion(r=st["r"][k], v=st["v"][k], q=st["q"][k], a=-MU * st["r"][k] / np.linalg.norm(st["r"][k]) ** 3)
+               for k in range(2)]
+    return time_of_impact(bodies[0], motions[0], bodies[1], motions[1], t0, t0 + window,
+                                  tolerance=tolerance)
+
+
+def config():
+    return CollisionConfig(interval=10.0, margin=0.0)
+
+
+def face_frame(a, b, c):
+    """Unit normal (body) of the octahedron's face x/a + y/b + z/c = 1 and its distance h from the centre."""
+    n = np.array([1 / a, 1 / b, 1 / c])
+    h = 1.0 / np.linalg.norm(n)
+    return n * h, h
+
+
+def test_mesh_octahedron_and_ball_collide_on_the_face_not_the_bounding_box(device):
+    a, b, c = 2.0, 1.5, 1.0
+    n_body, h = face_frame(a, b, c)
+    # body -> reference taking the face normal to reference -x: the ball, moving along +x, meets the face
+    # head-on (rows: the reference axes in body components)
+    e1 = -n_body
+    e2 = np.cross([0.0, 0.0, 1.0], e1)
+    e2 /= np.linalg.norm(e2)
+    m = np.stack([e1, e2, np.cross(e1, e2)], axis=0)
+    target = Body("octahedron", 200.0, shape=octahedron(a, b, c))
+    ball = Body("ball", 10.0, shape=Sphere(BALL_RADIUS))
+    sim, speed, ref, rot = encounter(target, m, np.zeros(3), ball=ball, config=config(), device=device)
+    log = run_logged(sim)
+    assert sim.collision_count == 1 and (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    # closed form: the ball's centre reaches h + R from the centre along the face's perpendicular
+    t_hit = T_MEET - (h + BALL_RADIUS) / speed
+    normal = rot @ n_body  # A -> B, ECI
+    assert np.allclose(normal, -ref[:, 0], atol=1e-12)
+    assert log["time"][0] == pytest.approx(t_hit, abs=1e-6)  # 1e-6 s = 7.5 mm along the path
+    assert np.allclose(log["normal"][0], normal, atol=1e-6)
+    free, _, _, _ = encounter(target, m, np.zeros(3), ball=ball, device=device)
+    free.run(t_hit)
+    st = free.state()
+    # the contact point is the foot of the perpendicular, inside the face, h from the target's centre
+    assert np.linalg.norm(log["point"][0] - (st["r"][0] + h * normal)) < 1e-3
+    # the bounding box (half-extents a, b, c) reaches 3h along the normal (its corner): 1.54 m sooner
+    assert float(np.dot(n_body, [a, b, c])) - h > 1.5
+    # the stand-alone contact API on the free states agrees
+    free2, _, _, _ = encounter(target, m, np.zeros(3), ball=ball, device=device)
+    t0 = t_hit - 2e-3
+    free2.run(t0)
+    toi = standalone([target, ball], free2, t0, 4e-3)
+    assert toi.status == "hit"
+    assert log["time"][0] == pytest.approx(toi.time, abs=1e-7)
+    assert np.allclose(log["normal"][0], toi.contact.normal, atol=1e-6)
+    assert np.linalg.norm(log["point"][0] - toi.contact.point) < 1e-3
+    dist, nrm, _ = narrow_phase([target, ball], st["r"], st["q"], [0], [1])
+    assert abs(dist[0]) < 1e-2 and np.allclose(nrm[0], normal, atol=1e-6)
+
+
+def test_antenna_tip_inside_a_passing_ball_collides(device):
+    """A 1 m cube with an antenna tip at body (0, 0, 3): the ball's centre passes 0.5 m above the tip, so the
+    tip is 1 m inside the ball; the cube alone (top at z = 0.5) stays 1.5 m clear of it."""
+    tip = np.array([0.0, 0.0, 3.0])
+    height = 0.5  # m above the tip
+    target = Body("sat", 500.0, shape=Box(1.0, 1.0, 1.0), surface_points=[tip])
+    ball = Body("ball", 10.0, shape=Sphere(BALL_RADIUS))
+    offset = tip + [0.0, 0.0, height]
+    sim, speed, ref, rot = encounter(target, np.eye(3), offset, ball=ball, config=config(), device=device)
+    log = run_logged(sim)
+    assert sim.collision_count == 1 and (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    # closed form: contact when the centre, at body (x, 0, 3.5), is R from the tip: x = -sqrt(R^2 - height^2);
+    # the tip is the hull's nearest point there: (w - tip) . (x, 0, height) <= 0 for every top corner w
+    # (w - tip = (+-0.5, +-0.5, -2.5)) while |x| <= 5 height
+    x = -np.sqrt(BALL_RADIUS**2 - height**2)
+    assert abs(x) <= 5.0 * height
+    t_hit = T_MEET + x / speed
+    normal = rot @ (np.array([x, 0.0, height]) / BALL_RADIUS)
+    assert log["time"][0] == pytest.approx(t_hit, abs=1e-6)
+    assert np.allclose(log["normal"][0], normal, atol=1e-6)
+    free, _, _, _ = encounter(target, np.eye(3), offset, ball=ball, device=device)
+    free.run(t_hit)
+    st = free.state()
+    assert np.linalg.norm(log["point"][0] - (st["r"][0] + rot @ tip)) < 1e-3
+    free2, _, _, _ = encounter(target, np.eye(3), offset, ball=ball, device=device)
+    t0 = t_hit - 2e-3
+    free2.run(t0)
+    toi = standalone([target, ball], free2, t0, 4e-3)
+    assert toi.status == "hit" and log["time"][0] == pytest.approx(toi.time, abs=1e-7)
+    assert np.allclose(log["normal"][0], toi.contact.normal, atol=1e-6)
+    # the bare cube (all a bounding-box rebuild keeps) stays > 1 m from the ball at the contact time
+    dist, _, _ = narrow_phase([target.shape, ball], st["r"], st["q"], [0], [1])
+    assert dist[0] > 1.0
+
+
+def test_a_ball_missing_the_real_octahedron_but_inside_its_bounding_box_logs_nothing(device):
+    """The ball's centre passes 0.7 m off the face plane, parallel to the face, straight over the bounding
+    box's corner: the true shape gives no collision; the box would (the centre passes inside it)."""
+    a, b, c = 2.0, 1.5, 1.0
+    radius = 0.5
+    n_body, h = face_frame(a, b, c)
+    e1 = np.cross(n_body, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)  # the path runs parallel to the face
+    m = np.stack([e1, np.cross(n_body, e1), n_body], axis=0)
+    corner = np.array([a, b, c])
+    depth = float(np.dot(n_body, corner)) - (h + radius + 0.2)  # corner beyond the centre's path
+    offset = corner - depth * n_body  # on the path, nearest the corner: inside the box
+    assert depth > 0.3 and np.all(np.abs(offset) < corner)
+    target = Body("octahedron", 200.0, shape=octahedron(a, b, c))
+    ball = Body("ball", 1.0, shape=Sphere(radius))
+    sim, _, _, _ = encounter(target, m, offset, ball=ball, config=config(), device=device)
+    run_logged(sim)
+    assert sim.collision_count == 0
+    # the bounding box is hit on the same path
+    boxed = Body("box", 200.0, shape=Box(2 * a, 2 * b, 2 * c))
+    sim_box, _, _, _ = encounter(boxed, m, offset, ball=ball, config=config(), device=device)
+    run_logged(sim_box)
+    assert sim_box.collision_count == 1
