@@ -1,30 +1,32 @@
 """The simulator: owns the population, the clock, the launch order of a step and the output cadence."""
 
 import math
-import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from . import attitude as att
-from . import population as population_arrays
-from ._deprecated import renamed_kwargs, warn_renamed
 from ._signals import deferred_interrupt
 from .bodies import Body, bodies_to_arrays
-from .constants import WGS84_A, WGS84_B, WGS84_F
+from .constants import WGS84_B
 from .device import init_warp, pick_device
 from .dynamics import surface
 from .dynamics.forces import ForceTerm, kernels_for
 from .dynamics.gravity import GravityModel
-from .dynamics.integrators import DOP853, RK4, STATUS_MEETS_SURFACE, STATUS_TEXT, make_integrator
+from .dynamics.integrators import DOP853, RK4, make_integrator
 from .events import EventLayer
+from .events.lineage import Lineage
 from .frames import Earth, check_frame
-from .io.run_file import RENAMED_VARIABLES, VARIABLES
-from .kernels import ids
-from .population import STATE_FIELDS, Population, gib_text
+from .geometry import GeometryTable
+from .population import Population
+from .run_checks import RK4_MAX_TURN, RunChecks
+from .stepping import Stepping, cpu_threads
+from .trajectory import OUTCOME_KINDS, SimulationError, StepOutcome, Trajectory
 from .validation import as_float_array, positive
+
+__all__ = ["Simulation", "Trajectory", "SimulationError", "StepOutcome", "OUTCOME_KINDS", "cpu_threads",
+           "RK4_MAX_TURN"]
 
 # Two kinds of import stay in the functions that need them, on purpose:
 # - the Warp kernel modules (avid_warp.kernels.dynamics, .kepler, .population), so that
@@ -32,97 +34,8 @@ from .validation import as_float_array, positive
 # - avid_warp.collision.step, needed only with collisions=: it pulls in breakup and separation
 #   (16 ms of the 70 ms `import avid_warp.sim` costs beyond numpy, measured with -X importtime).
 
-RK4_MAX_TURN = 1.0
-"""Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts. Past ~2.8 rad a step
-RK4 is unstable for the rotation (a 3.2 rad/step tumble collapsed to a pure spin, finite and wrong);
-below the limit the accuracy is the user's choice of dt, as for any fixed step."""
-_CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
-
-def cpu_threads():
-    """Threads for CPU launches: $AVID_WARP_CPU_THREADS if set, else the number of cores."""
-    value = os.environ.get("AVID_WARP_CPU_THREADS", "")
-    if value:
-        if not value.isdigit() or int(value) < 1:
-            raise ValueError(f"AVID_WARP_CPU_THREADS must be an integer >= 1, got {value!r}")
-        return int(value)
-    return os.cpu_count() or 1
-
-
-class SimulationError(RuntimeError):
-    """An object's integration failed; ``partial`` holds the trajectory recorded up to the failure."""
-
-    def __init__(self, message, partial=None, objects=None):
-        super().__init__(message)
-        self.partial = partial
-        self.objects = objects
-
-
-class Trajectory:
-    """Per-output-time ground truth, numpy arrays with a leading time axis.
-
-    t: (T,) [s] since the epoch. For N objects, in the simulation frame (``frame``):
-    position (T, N, 3) [m], velocity (T, N, 3) [m/s], acceleration (T, N, 3) [m/s^2],
-    euler_321 (T, N, 3) (roll, pitch, yaw) [rad] of body -> frame, euler_rates (T, N, 3) [rad/s],
-    angular_acceleration (T, N, 3) [rad/s^2] in body axes, q (T, N, 4) body -> frame
-    (x, y, z, w), omega (T, N, 3) [rad/s] inertial rate in body axes, active (T, N) bool.
-    The version-1 names ``quaternion`` and ``omega_body`` still read, with a deprecation warning.
-    The first 18 variables (position .. angular_acceleration) are the ground truth of the issue's
-    "18-variable state". ``propagator`` (N,) names the method each object used; ``steps`` (N,)
-    counts accepted steps; ``backprop_error`` (N, 2) the worst |dr| [m], |dv| [m/s] of the
-    back-propagation check (None when off) and ``backprop_ok`` (N,) whether it met the threshold.
-    """
-
-    VARIABLES = VARIABLES  # the per-row datasets of a run file, in its order (one tuple: run_file.VARIABLES)
-
-    def __init__(self, frame, names):
-        self.frame = frame
-        self.names = names
-        self._rows = {name: [] for name in ("t",) + self.VARIABLES}
-        self.propagator = None
-        self.steps = None
-        self.backprop_error = None
-        self.backprop_ok = None
-
-    def append(self, t, **values):
-        self._rows["t"].append(t)
-        for name in self.VARIABLES:
-            self._rows[name].append(values[name])
-
-    def __getattr__(self, name):
-        rows = self.__dict__.get("_rows", {})
-        if name in RENAMED_VARIABLES:
-            warn_renamed(f"Trajectory.{name}", f"Trajectory.{RENAMED_VARIABLES[name]}")
-            name = RENAMED_VARIABLES[name]
-        if name not in rows:
-            raise AttributeError(name)
-        if name == "t":
-            return np.asarray(rows[name])
-        if not rows[name]:
-            return np.empty((0,))
-        return _stack_padded(rows[name])
-
-    def __getitem__(self, name):
-        return getattr(self, name)
-
-    def __len__(self):
-        return len(self._rows["t"])
-
-
-def _stack_padded(rows):
-    """Stack per-time arrays whose object count may grow (fragments): later objects are NaN (False for
-    the active flag) at the times before they existed."""
-    n = max(row.shape[0] for row in rows)
-    if all(row.shape[0] == n for row in rows):
-        return np.stack(rows)
-    fill = False if rows[0].dtype == bool else np.nan
-    out = np.full((len(rows), n) + rows[0].shape[1:], fill, dtype=rows[0].dtype)
-    for k, row in enumerate(rows):
-        out[k, : row.shape[0]] = row
-    return out
-
-
-class Simulation:
+class Simulation(Stepping, RunChecks):
     """Many rigid bodies under gravity and user terms, integrated on one Warp device.
 
     frame:    "ECI" or "ECF": the frame of positions, velocities and attitudes.
@@ -197,6 +110,8 @@ class Simulation:
             raise TypeError(f"events must be an avid_warp.events.EventLayer, got {type(events).__name__}")
         n_user = sum(term.n_user for term in self.terms)
         self.population = Population(self.device, capacity=capacity, n_user=n_user)
+        self.geometry = GeometryTable()  # each object's real Body (meshes, surface points): the narrow phase's
+        self.lineage = Lineage()  # parent, generation, birth event and time of every object
         self.t = 0.0
         self._params = {}
         self._pool = None
@@ -252,151 +167,10 @@ class Simulation:
             label = name or "obj"
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
-        return self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model)
-
-    # -- device parameters and launches ----------------------------------------------------------
-    def _dyn_params(self, split=False):
-        if split not in self._params:
-            from .kernels.dynamics import DynParams  # lazy: Warp (see the module imports)
-
-            p = DynParams()
-            p.frame = ids.FRAMES.index(self.frame)
-            p.earth_omega = float(self.earth.omega)
-            p.earth_theta_epoch = float(self.earth.theta_epoch)
-            p.attitude = 1 if self.attitude else 0
-            p.rotation_split = 1 if split else 0
-            p.gradient_torque = 1 if getattr(self.gravity, "gradient_torque", False) else 0
-            p.has_torque = 1 if (p.gradient_torque or self.terms) else 0
-            p.rotation_substep = float(self.rotation_substep)
-            p.gravity = self.gravity.field(self.device)
-            self._params[split] = p
-        return self._params[split]
-
-    def _uses_exact(self, integ):
-        """Closed forms apply: point mass, no terms, no torque, ECI, adaptive integrator requested."""
-        return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
-                and self.collider is None
-                and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
-
-    def propagator_name(self, integ):
-        """Name of the method ``integ`` resolves to for this simulation (reported per object)."""
-        rot = "+torque_free" if self.attitude else ""
-        if self._uses_exact(integ):
-            return "kepler" + rot
-        if isinstance(integ, DOP853):
-            return "dop853" + (rot if self.rotation == "split" else "")
-        return "rk4"
-
-    def _launch(self, kernel, inputs):
-        """Launch ``kernel(*inputs)`` over the live objects; on the CPU, disjoint slices run in parallel
-        threads (one Warp CPU launch uses one core): every wp.array of ``inputs`` whose first dimension
-        covers the live objects is sliced, structs and scalars pass unchanged."""
-        wp = self.wp
-        n = self.population.obj_count
-        if n == 0:
-            return
-        workers = cpu_threads()
-        if self.device.is_cuda or workers == 1 or n < 2 * _CPU_CHUNK_MIN:
-            wp.launch(kernel, dim=n, inputs=list(inputs), device=self.device)
-            return
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(max_workers=workers)
-        bounds = np.linspace(0, n, workers + 1).astype(int)
-        sliced = [isinstance(x, wp.array) and x.shape[0] >= n for x in inputs]
-
-        def run(a, b):
-            wp.launch(kernel, dim=b - a, inputs=[x[a:b] if c else x for x, c in zip(inputs, sliced)], device=self.device)
-
-        futures = [self._pool.submit(run, a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-        for f in futures:
-            f.result()
-
-    def _state_arrays(self):
-        return [getattr(self.population, f) for f in STATE_FIELDS]
-
-    def _no_dense(self):
-        if getattr(self, "_dense_off", None) is None or self._dense_off.shape[0] != self.population.obj_capacity:
-            self._dense_off = self.wp.zeros((self.population.obj_capacity, 1), dtype=self.wp.vec3d, device=self.device)
-        return self._dense_off
-
-    def _advance(self, integ, t_a, t_b, state, h, dense=None):
-        """Advance ``state`` (list of r, v, q, omega arrays) from t_a to t_b [s] in place.
-
-        dense: None, or (collision_interval, dense_r, dense_v, dense_a) with (obj_capacity, m + 1) vec3d
-        arrays that receive r, v, a at t_a + j collision_interval (DOP853 only).
-        """
-        pop = self.population
-        dop853, rk4, _, exact = kernels_for(self.terms)
-        model = [pop.obj_mass, pop.obj_inertia, pop.obj_user, pop.obj_active]  # model, then state in
-        if dense is None and self._uses_exact(integ):
-            self._launch(exact, [pop.obj_inertia, pop.obj_active] + state
-                         + [self._dyn_params(), float(t_a), float(t_b), pop.obj_status])
-            pop.obj_steps_accepted.fill_(1)
-            self._flag_surface_arcs(t_b - t_a, state)
-        elif isinstance(integ, DOP853):
-            h_max = integ.h_max if integ.h_max is not None else 0.0
-            if dense is None:
-                off = self._no_dense()
-                dense = (0.0, off, off, off)
-            params = [self._dyn_params(self.rotation == "split"), float(t_a), float(t_b), float(integ.rtol),
-                      float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0])]
-            self._launch(dop853, model + state + [h] + params + [pop.obj_status, pop.obj_steps_accepted,
-                                                                  pop.obj_steps_rejected] + list(dense[1:]))
-        else:
-            n_steps = int(round((t_b - t_a) / integ.dt))
-            dt = (t_b - t_a) / n_steps
-            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, pop.obj_status])
-
-    def _flag_surface_arcs(self, dt, state):
-        """Mark (status 4) the objects whose exact two-body arc of the last ``dt`` [s] went below
-        ``min_altitude`` (state: the arrays just propagated)."""
-        if self.min_altitude is None:
-            return
-        from .kernels.kepler import flag_surface_arcs  # lazy: Warp (see the module imports)
-
-        pop = self.population
-        # with a re-entry altitude, an arc dipping below it is a re-entry even when both ends are above
-        floor = max(self.min_altitude, self.events.reentry_altitude or -math.inf)
-        self._launch(flag_surface_arcs, [pop.obj_active, state[0], state[1], pop.obj_status,
-                                         float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F])
-
-    def _check_status(self, t, traj, t_end=None):
-        """Raise SimulationError for objects whose last interval [t, t_end] failed. Objects whose exact
-        arc met the surface are re-entries at t_end instead, when the event layer detects re-entries."""
-        pop = self.population
-        if not self._any_failed():
-            return
-        status = pop.numpy("obj_status")
-        active = pop.numpy("obj_active")
-        bad = np.nonzero((status != 0) & (active != 0))[0]
-        met = bad[status[bad] == STATUS_MEETS_SURFACE]
-        if met.size and self.events.reentry_altitude is not None and t_end is not None:
-            for i in met:
-                self.events.detected(self, t_end, "reentry", [int(i)])
-            pop.update_rows("obj_status", met, np.zeros(met.size, dtype=np.int32))
-            bad = np.setdiff1d(bad, met)
-        if bad.size:
-            code = int(status[bad[0]])
-            names = ", ".join(pop.name(int(i)) for i in bad[:5])
-            raise SimulationError(
-                f"integration failed at t = {t:.6g} s for {bad.size} object(s) ({names}...): {STATUS_TEXT[code]}",
-                partial=traj, objects=bad)
-
-    def _any_failed(self):
-        """Count the failed objects on the device and read back one int: on CUDA, copying the status and
-        active arrays (8 MB at 1e6 objects) cost about a millisecond per collision chunk. One launch, not
-        sliced over CPU threads (its atomic counter is shared)."""
-        from .kernels import population as pop_kernels  # lazy: Warp (see the module imports)
-
-        wp = self.wp
-        pop = self.population
-        if getattr(self, "_failed", None) is None:
-            self._failed = wp.zeros(1, dtype=wp.int32, device=self.device)
-        self._failed.zero_()
-        if pop.obj_count:
-            wp.launch(pop_kernels.count_failed, dim=pop.obj_count, inputs=[pop.obj_active, pop.obj_status, self._failed],
-                      device=self.device)
-        return int(self._failed.numpy()[0]) > 0
+        sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model)
+        self.geometry.register(sl.start, bodies, n=n if isinstance(bodies, Body) else None)
+        self.lineage.add_roots(sl.start, n, self.t)
+        return sl
 
     # -- outputs ---------------------------------------------------------------------------------
     def _sample(self):
@@ -407,7 +181,7 @@ class Simulation:
         _, _, rates, _ = kernels_for(self.terms)
         acc = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
         omega_dot = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
-        self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self._state_arrays()
+        self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self.state_arrays()
                      + [self._dyn_params(), float(self.t), acc, omega_dot])
         q = pop.numpy("obj_q")
         w = pop.numpy("obj_omega")
@@ -542,39 +316,6 @@ class Simulation:
         self._close_sinks(opened, True)
         return traj
 
-    def _check_rk4_turn(self, dt):
-        """ValueError when a fixed RK4 step turns a body by more than RK4_MAX_TURN (see there): the result
-        would be finite but wrong, with nothing to tell the user."""
-        pop = self.population
-        if not self.attitude or pop.obj_count == 0:
-            return
-        rate = np.linalg.norm(pop.numpy("obj_omega"), axis=1) * (pop.numpy("obj_active") != 0)
-        worst = int(np.argmax(rate))
-        if rate[worst] * dt > RK4_MAX_TURN:
-            raise ValueError(f"RK4 dt = {dt:g} s turns {pop.name(worst)!r} ({rate[worst]:.3g} rad/s) by "
-                             f"{rate[worst] * dt:.3g} rad per step; a stable step needs <= {RK4_MAX_TURN} rad: use dt <= "
-                             f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
-
-    def _check_collision_memory(self):
-        """ValueError, with the numbers, when the collision stepper's buffers will not fit (checked
-        before they are allocated, so before any output exists)."""
-        need = self.collider.memory_bytes(self.population.obj_capacity)
-        free_dev, free_host = population_arrays.available_memory(self.device)  # one seam for the memory query
-        free = free_dev if self.device.is_cuda else free_host
-        if free is not None and need > free:
-            where = f"device memory on {self.device}" if self.device.is_cuda else "host memory"
-            raise ValueError(f"collisions: the screening buffers of {self.population.obj_capacity} object slots need "
-                             f"{gib_text(need)} of {where}; {gib_text(free)} is available (fewer objects, or a GPU "
-                             f"with more memory)")
-
-    def _check_before_run(self, duration):
-        """Checks of the events and the initial overlaps that need the whole population (before any
-        sink opens, so that a refusal leaves no file)."""
-        self.events.validate(self, duration=duration)
-        if self.collider is not None:
-            self._check_collision_memory()
-            self.collider.check_overlaps()
-
     def _record_partial(self, traj, sinks):
         """After a Ctrl-C inside an output interval: the state at the last finished piece as a final row.
         Not with collisions: the collision stepper may be between its save and restore (rows up to the
@@ -612,7 +353,7 @@ class Simulation:
         for k in range(n_intervals):
             t_a = t0 + sign * k * interval
             t_b = t0 + sign * (k + 1) * interval
-            start = [self.wp.clone(a) for a in self._state_arrays()] if worst is not None else None
+            start = [self.wp.clone(a) for a in self.state_arrays()] if worst is not None else None
             steps = self._advance_with_events(integ, t_a, t_b, report, steps)
             if worst is not None:
                 worst = np.maximum(worst, self._backprop_errors(integ, t_a, t_b, start, report))
@@ -645,8 +386,8 @@ class Simulation:
             else:
                 for c_a, c_b in self._pieces(integ, t, t_next):
                     with deferred_interrupt():  # threads of one piece finish together: the state stays whole
-                        self._advance(integ, c_a, c_b, self._state_arrays(), pop.obj_h)
-                        self._check_status(c_a, report, t_end=c_b)
+                        self._advance(integ, c_a, c_b, self.state_arrays(), pop.obj_h)
+                        self.check_integration(c_a, report, t_end=c_b)
                         self.t = c_b
                         if isinstance(integ, DOP853):
                             steps = steps + pop.numpy("obj_steps_accepted")[: steps.size]
@@ -655,7 +396,7 @@ class Simulation:
                         if c_b != t_next:
                             self._check_underground(report)
                             self._settled_t = c_b  # a whole state: a Ctrl-C may write it as the last row
-                    self._tell_progress(c_b != t_b)
+                    self.report_progress(c_b != t_b)
             self.t = t_next
             with deferred_interrupt():  # events and the ground check of one instant apply together
                 self._check_underground(report)
@@ -684,7 +425,7 @@ class Simulation:
         edges[-1] = t_b
         return list(zip(edges[:-1], edges[1:]))
 
-    def _tell_progress(self, inside):
+    def report_progress(self, inside):
         """Tell the sinks that follow progress (and the ``progress`` line) that a piece ended."""
         if not inside:
             return  # the interval's end: the sample itself tells them
@@ -695,6 +436,13 @@ class Simulation:
         if self._progress:
             sys.stderr.write(f"\r t = {self.t:12.1f} s  objects {self.population.obj_count}")
             sys.stderr.flush()
+
+    _tell_progress = report_progress  # old private name (collision/step.py), until it uses the public one
+
+    @property
+    def sinks(self):
+        """The sinks of the run in progress (empty outside ``run``)."""
+        return self._sinks
 
     def _detect_reentries(self):
         """Remove objects below the event layer's re-entry altitude (checked at output times)."""
@@ -723,73 +471,6 @@ class Simulation:
                               f"went below min_altitude = {self.min_altitude:g} m: they hit the Earth (set a re-entry "
                               f"altitude on the event layer to remove such objects instead)", partial=report,
                               objects=low)
-
-    def _objects_below(self, altitude):
-        """Sorted indices of the active objects whose height over the spheroid is below ``altitude`` [m]."""
-        pop = self.population
-        if pop.obj_count == 0:
-            return np.zeros(0, dtype=np.int64)
-        from .kernels.population import detect_reentry  # lazy: Warp (see the module imports)
-
-        wp = self.wp
-        count = wp.zeros(1, dtype=wp.int32, device=self.device)
-        found = wp.zeros(pop.obj_count, dtype=wp.int32, device=self.device)
-        overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
-        wp.launch(detect_reentry, dim=pop.obj_count,
-                  inputs=[pop.obj_active, pop.obj_r, float(altitude), WGS84_A, WGS84_F, pop.obj_count,
-                          count, found, overflow], device=self.device)
-        n = int(count.numpy()[0])
-        return np.sort(found.numpy()[:n]).astype(np.int64)  # atomic order is arbitrary: sort for reproducibility
-
-    @renamed_kwargs(dense_dt="collision_interval")
-    def advance_dense(self, duration, collision_interval, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
-        """Advance the state by ``duration`` [s] with DOP853 and return its dense output on device.
-
-        Returns (times (m + 1,) [s], dense_r, dense_v, dense_a): Warp arrays of shape
-        (obj_capacity, m + 1), vec3d, holding position [m], velocity [m/s] and acceleration [m/s^2] in
-        the simulation frame at times t + j collision_interval, from each step's quintic Hermite interpolant
-        (the integrator's steps are not shortened to land on them): what the collision pipeline screens.
-        ``duration`` must be a whole multiple of ``collision_interval`` (``dense_dt=``: deprecated).
-
-        out: optional (dense_r, dense_v, dense_a) arrays of that shape to fill instead of allocating
-        new ones (a loop of equal chunks then reuses its buffers: on the CPU, fresh 0.5 GB arrays per
-        chunk at 1e6 objects cost their page faults every time).
-        """
-        wp = self.wp
-        duration = float(duration)
-        step = positive(collision_interval, "collision_interval")
-        m = int(round(abs(duration) / step))
-        if m < 1 or abs(m * step - abs(duration)) > 1e-9 * abs(duration):
-            raise ValueError(f"duration ({duration} s) must be a whole multiple of collision_interval ({step} s)")
-        integ = DOP853(rtol=rtol, atol=atol, h_max=h_max)
-        cap = self.population.obj_capacity
-        if out is None:
-            arrays = [wp.empty((cap, m + 1), dtype=wp.vec3d, device=self.device) for _ in range(3)]
-        else:
-            arrays = list(out)
-            for name, arr in zip(("dense_r", "dense_v", "dense_a"), arrays):
-                if tuple(arr.shape) != (cap, m + 1) or arr.dtype != wp.vec3d or arr.device != self.device:
-                    raise ValueError(f"out {name} must be a vec3d array of shape ({cap}, {m + 1}) on {self.device}, "
-                                     f"got {arr.dtype.__name__} {tuple(arr.shape)} on {arr.device}")
-        t_a, t_b = self.t, self.t + duration
-        self._advance(integ, t_a, t_b, self._state_arrays(), self.population.obj_h, dense=(step, *arrays))
-        self._check_status(t_a, None)
-        self.t = t_b
-        times = t_a + math.copysign(1.0, duration) * step * np.arange(m + 1)
-        return (times, *arrays)
-
-    def _backprop_errors(self, integ, t_a, t_b, start, traj):
-        """Integrate a copy of the end state back to t_a; |dr| [m], |dv| [m/s] per object."""
-        wp = self.wp
-        pop = self.population
-        back = [wp.clone(a) for a in self._state_arrays()]
-        h = wp.clone(pop.obj_h)
-        self._advance(integ, t_b, t_a, back, h)
-        self._check_status(t_b, traj)
-        n = pop.obj_count
-        dr = np.linalg.norm(back[0].numpy()[:n] - start[0].numpy()[:n], axis=1)
-        dv = np.linalg.norm(back[1].numpy()[:n] - start[1].numpy()[:n], axis=1)
-        return np.stack([dr, dv], 1)
 
     def _print_progress(self, done, total, wall):
         elapsed = time.perf_counter() - wall

@@ -24,6 +24,45 @@ def scatter_rows(
 
 
 @wp.kernel
+def gather_rows(
+    # params
+    ids: wp.array(dtype=wp.int32),
+    values: wp.array(dtype=Any),
+    # out
+    dest_out: wp.array(dtype=Any),
+):
+    """dest_out[k] = values[ids[k]]: the rows of some objects copied into a compact array."""
+    k = wp.tid()
+    dest_out[k] = values[ids[k]]
+
+
+@wp.kernel
+def gather_rows_2d(
+    # params
+    ids: wp.array(dtype=wp.int32),
+    values: wp.array2d(dtype=Any),
+    # out
+    dest_out: wp.array2d(dtype=Any),
+):
+    """dest_out[k, j] = values[ids[k], j] (2-d tables: user parameters, dense output)."""
+    k, j = wp.tid()
+    dest_out[k, j] = values[ids[k], j]
+
+
+@wp.kernel
+def scatter_rows_2d(
+    # params
+    ids: wp.array(dtype=wp.int32),
+    values: wp.array2d(dtype=Any),
+    # out
+    dest_out: wp.array2d(dtype=Any),
+):
+    """dest_out[ids[k], j] = values[k, j]; the other rows of dest_out are left as they are."""
+    k, j = wp.tid()
+    dest_out[ids[k], j] = values[k, j]
+
+
+@wp.kernel
 def detect_reentry(
     # state in
     active: wp.array(dtype=wp.int32),

@@ -1,0 +1,49 @@
+"""The checks ``Simulation.run`` makes before any sink opens (so that a refused run leaves no file):
+integrator settings, the RK4 turn limit, events, collision memory and initial overlaps."""
+
+import numpy as np
+
+from . import population as population_arrays
+from .population import gib_text
+
+RK4_MAX_TURN = 1.0
+"""Largest rotation [rad] of a body in one fixed RK4 step that ``run`` accepts. Past ~2.8 rad a step
+RK4 is unstable for the rotation (a 3.2 rad/step tumble collapsed to a pure spin, finite and wrong);
+below the limit the accuracy is the user's choice of dt, as for any fixed step."""
+
+
+class RunChecks:
+    """The pre-run checks of ``Simulation`` (a mixin)."""
+
+    def _check_rk4_turn(self, dt):
+        """ValueError when a fixed RK4 step turns a body by more than RK4_MAX_TURN (see there): the result
+        would be finite but wrong, with nothing to tell the user."""
+        pop = self.population
+        if not self.attitude or pop.obj_count == 0:
+            return
+        rate = np.linalg.norm(pop.numpy("obj_omega"), axis=1) * (pop.numpy("obj_active") != 0)
+        worst = int(np.argmax(rate))
+        if rate[worst] * dt > RK4_MAX_TURN:
+            raise ValueError(f"RK4 dt = {dt:g} s turns {pop.name(worst)!r} ({rate[worst]:.3g} rad/s) by "
+                             f"{rate[worst] * dt:.3g} rad per step; a stable step needs <= {RK4_MAX_TURN} rad: use dt <= "
+                             f"{RK4_MAX_TURN / rate[worst]:.3g} s, or 'dop853' (its rotation is exact)")
+
+    def _check_collision_memory(self):
+        """ValueError, with the numbers, when the collision stepper's buffers will not fit (checked
+        before they are allocated, so before any output exists)."""
+        need = self.collider.memory_bytes(self.population.obj_capacity)
+        free_dev, free_host = population_arrays.available_memory(self.device)  # one seam for the memory query
+        free = free_dev if self.device.is_cuda else free_host
+        if free is not None and need > free:
+            where = f"device memory on {self.device}" if self.device.is_cuda else "host memory"
+            raise ValueError(f"collisions: the screening buffers of {self.population.obj_capacity} object slots need "
+                             f"{gib_text(need)} of {where}; {gib_text(free)} is available (fewer objects, or a GPU "
+                             f"with more memory)")
+
+    def _check_before_run(self, duration):
+        """Checks of the events and the initial overlaps that need the whole population (before any
+        sink opens, so that a refusal leaves no file)."""
+        self.events.validate(self, duration=duration)
+        if self.collider is not None:
+            self._check_collision_memory()
+            self.collider.check_overlaps()

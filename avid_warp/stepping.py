@@ -1,0 +1,336 @@
+"""How ``Simulation`` advances its objects: the public stepping API (``advance_all``, ``advance_subset``,
+``check_integration``, ``state_arrays``) and the launches behind it (integrator choice, CPU threads,
+dense output, the integration status of every object)."""
+
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ._deprecated import renamed_kwargs
+from .constants import WGS84_A, WGS84_F
+from .dynamics.forces import kernels_for
+from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
+from .kernels import ids as kernel_ids
+from .population import STATE_FIELDS
+from .trajectory import SimulationError
+from .validation import positive
+
+_CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
+
+SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_active") + STATE_FIELDS + (
+    "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected")
+"""The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
+
+SUBSET_WRITES = STATE_FIELDS + ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected")
+"""The per-object arrays an integration launch writes (scattered back by ``advance_subset``)."""
+
+
+def cpu_threads():
+    """Threads for CPU launches: $AVID_WARP_CPU_THREADS if set, else the number of cores."""
+    value = os.environ.get("AVID_WARP_CPU_THREADS", "")
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise ValueError(f"AVID_WARP_CPU_THREADS must be an integer >= 1, got {value!r}")
+        return int(value)
+    return os.cpu_count() or 1
+
+
+class _Rows:
+    """The arrays one integration launch reads and writes, by population field name: the population
+    itself (every object) or gathered copies of some of its rows (``advance_subset``)."""
+
+    def __init__(self, arrays):
+        self.__dict__.update(arrays)
+
+
+class Stepping:
+    """The stepping half of ``Simulation`` (a mixin: it uses ``self.population``, ``self.wp``,
+    ``self.device``, the dynamics settings and ``self.events``)."""
+
+    # -- device parameters -----------------------------------------------------------------------
+    def _dyn_params(self, split=False):
+        if split not in self._params:
+            from .kernels.dynamics import DynParams  # lazy: Warp (see avid_warp.sim's imports)
+
+            p = DynParams()
+            p.frame = kernel_ids.FRAMES.index(self.frame)
+            p.earth_omega = float(self.earth.omega)
+            p.earth_theta_epoch = float(self.earth.theta_epoch)
+            p.attitude = 1 if self.attitude else 0
+            p.rotation_split = 1 if split else 0
+            p.gradient_torque = 1 if getattr(self.gravity, "gradient_torque", False) else 0
+            p.has_torque = 1 if (p.gradient_torque or self.terms) else 0
+            p.rotation_substep = float(self.rotation_substep)
+            p.gravity = self.gravity.field(self.device)
+            self._params[split] = p
+        return self._params[split]
+
+    def _uses_exact(self, integ):
+        """Closed forms apply: point mass, no terms, no torque, ECI, adaptive integrator requested."""
+        return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
+                and self.collider is None
+                and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
+
+    def propagator_name(self, integ):
+        """Name of the method ``integ`` resolves to for this simulation (reported per object)."""
+        rot = "+torque_free" if self.attitude else ""
+        if self._uses_exact(integ):
+            return "kepler" + rot
+        if isinstance(integ, DOP853):
+            return "dop853" + (rot if self.rotation == "split" else "")
+        return "rk4"
+
+    # -- launches ---------------------------------------------------------------------------------
+    def _launch(self, kernel, inputs, n=None):
+        """Launch ``kernel(*inputs)`` over the ``n`` first rows (default: the live objects); on the CPU,
+        disjoint slices run in parallel threads (one Warp CPU launch uses one core): every wp.array of
+        ``inputs`` whose first dimension covers the rows is sliced, structs and scalars pass unchanged."""
+        wp = self.wp
+        n = self.population.obj_count if n is None else int(n)
+        if n == 0:
+            return
+        workers = cpu_threads()
+        if self.device.is_cuda or workers == 1 or n < 2 * _CPU_CHUNK_MIN:
+            wp.launch(kernel, dim=n, inputs=list(inputs), device=self.device)
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=workers)
+        bounds = np.linspace(0, n, workers + 1).astype(int)
+        sliced = [isinstance(x, wp.array) and x.shape[0] >= n for x in inputs]
+
+        def run(a, b):
+            wp.launch(kernel, dim=b - a, inputs=[x[a:b] if c else x for x, c in zip(inputs, sliced)], device=self.device)
+
+        futures = [self._pool.submit(run, a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        for f in futures:
+            f.result()
+
+    def state_arrays(self):
+        """The device arrays of the integrated state, [obj_r, obj_v, obj_q, obj_omega] (advanced in place)."""
+        return [getattr(self.population, f) for f in STATE_FIELDS]
+
+    _state_arrays = state_arrays  # old private name (collision/step.py), until it uses the public one
+
+    def _no_dense(self, rows=None):
+        cap = self.population.obj_capacity if rows is None else rows
+        if getattr(self, "_dense_off", None) is None or self._dense_off.shape[0] < cap:
+            self._dense_off = self.wp.zeros((max(cap, 1), 1), dtype=self.wp.vec3d, device=self.device)
+        return self._dense_off
+
+    def advance_all(self, integ, t_a, t_b, dense=None):
+        """Advance every active object from t_a to t_b [s] in place (``integ``: a DOP853 or RK4).
+
+        dense: None, or (collision_interval, dense_r, dense_v, dense_a) with (obj_capacity, m + 1) vec3d
+        arrays that receive r, v, a at t_a + j collision_interval (DOP853 only). The statuses are left
+        for ``check_integration``; ``sim.t`` is not moved.
+        """
+        self._advance(integ, t_a, t_b, self.state_arrays(), self.population.obj_h, dense=dense)
+
+    def _advance(self, integ, t_a, t_b, state, h, dense=None):
+        """Advance ``state`` (list of r, v, q, omega arrays) of every object from t_a to t_b [s] in place
+        (the primitive under ``advance_all``; the backward check passes copies)."""
+        self._integrate(self.population, self.population.obj_count, integ, t_a, t_b, state, h, dense)
+
+    def _integrate(self, rows, n, integ, t_a, t_b, state, h, dense):
+        """One integration launch over rows [0, n) of ``rows`` (the population or gathered rows)."""
+        dop853, rk4, _, exact = kernels_for(self.terms)
+        model = [rows.obj_mass, rows.obj_inertia, rows.obj_user, rows.obj_active]  # model, then state in
+        if dense is None and self._uses_exact(integ):
+            self._launch(exact, [rows.obj_inertia, rows.obj_active] + state
+                         + [self._dyn_params(), float(t_a), float(t_b), rows.obj_status], n)
+            rows.obj_steps_accepted.fill_(1)
+            self._flag_surface_arcs(rows, n, t_b - t_a, state)
+        elif isinstance(integ, DOP853):
+            h_max = integ.h_max if integ.h_max is not None else 0.0
+            if dense is None:
+                off = self._no_dense(n)
+                dense = (0.0, off, off, off)
+            params = [self._dyn_params(self.rotation == "split"), float(t_a), float(t_b), float(integ.rtol),
+                      float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0])]
+            self._launch(dop853, model + state + [h] + params + [rows.obj_status, rows.obj_steps_accepted,
+                                                                  rows.obj_steps_rejected] + list(dense[1:]), n)
+        else:
+            n_steps = int(round((t_b - t_a) / integ.dt))
+            dt = (t_b - t_a) / n_steps
+            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, rows.obj_status],
+                         n)
+
+    def advance_subset(self, integ, ids, t_a, t_b, dense=None):
+        """Advance only the objects ``ids`` from t_a to t_b [s] in place; the others are not touched.
+
+        The rows of ``ids`` are gathered into scratch arrays, integrated by the same kernel as
+        ``advance_all`` (so each object's result is bit for bit the one ``advance_all`` gives it) and
+        scattered back: the cost is O(len(ids)), whatever the population size. ``dense``: as for
+        ``advance_all`` ((collision_interval, dense_r, dense_v, dense_a), arrays of obj_capacity rows);
+        only the rows of ``ids`` are written. Their statuses are left for ``check_integration(ids=)``.
+        """
+        from .kernels import population as pop_kernels  # lazy: Warp (see avid_warp.sim's imports)
+
+        wp = self.wp
+        pop = self.population
+        idx = self._checked_ids(ids)
+        k = idx.size
+        if k == 0:
+            return
+        where = wp.array(idx.astype(np.int32), dtype=wp.int32, device=self.device)
+        arrays = {}
+        for field in SUBSET_FIELDS:
+            src = getattr(pop, field)
+            arrays[field] = wp.empty(k, dtype=src.dtype, device=self.device)
+            wp.launch(pop_kernels.gather_rows, dim=k, inputs=[where, src, arrays[field]], device=self.device)
+        user = pop.obj_user
+        arrays["obj_user"] = wp.empty((k, user.shape[1]), dtype=user.dtype, device=self.device)
+        wp.launch(pop_kernels.gather_rows_2d, dim=(k, user.shape[1]), inputs=[where, user, arrays["obj_user"]],
+                  device=self.device)
+        rows = _Rows(arrays)
+        scratch_dense = None
+        if dense is not None:
+            width = dense[1].shape[1]
+            scratch_dense = (dense[0],) + tuple(wp.empty((k, width), dtype=wp.vec3d, device=self.device)
+                                                for _ in range(3))
+        self._integrate(rows, k, integ, t_a, t_b, [arrays[f] for f in STATE_FIELDS], arrays["obj_h"], scratch_dense)
+        for field in SUBSET_WRITES:
+            wp.launch(pop_kernels.scatter_rows, dim=k, inputs=[where, arrays[field], getattr(pop, field)],
+                      device=self.device)
+        if dense is not None:
+            for src, dst in zip(scratch_dense[1:], dense[1:]):
+                wp.launch(pop_kernels.scatter_rows_2d, dim=src.shape, inputs=[where, src, dst], device=self.device)
+
+    def _checked_ids(self, ids):
+        """``ids`` as an int64 array of distinct live object indices (ValueError otherwise)."""
+        idx = np.asarray(ids).reshape(-1)
+        if idx.size and not np.issubdtype(idx.dtype, np.integer):
+            raise TypeError(f"ids must be integer object indices, got dtype {idx.dtype}")
+        idx = idx.astype(np.int64)
+        n = self.population.obj_count
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            bad = idx[(idx < 0) | (idx >= n)][0]
+            raise ValueError(f"ids must be object indices in [0, {n}), got {int(bad)}")
+        if np.unique(idx).size != idx.size:
+            raise ValueError("ids must be distinct (each object is advanced once)")
+        return idx
+
+    def _flag_surface_arcs(self, rows, n, dt, state):
+        """Mark (status 4) the objects whose exact two-body arc of the last ``dt`` [s] went below
+        ``min_altitude`` (state: the arrays just propagated)."""
+        if self.min_altitude is None:
+            return
+        from .kernels.kepler import flag_surface_arcs  # lazy: Warp (see avid_warp.sim's imports)
+
+        # with a re-entry altitude, an arc dipping below it is a re-entry even when both ends are above
+        floor = max(self.min_altitude, self.events.reentry_altitude or -math.inf)
+        self._launch(flag_surface_arcs, [rows.obj_active, state[0], state[1], rows.obj_status,
+                                         float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F], n)
+
+    # -- integration status -----------------------------------------------------------------------
+    def check_integration(self, t_from, traj=None, t_end=None):
+        """After an advance from ``t_from``: raise SimulationError for objects whose integration failed.
+        Objects whose exact arc met the surface are re-entries at ``t_end`` instead, when the event layer
+        detects re-entries."""
+        pop = self.population
+        if not self._any_failed():
+            return
+        status = pop.numpy("obj_status")
+        active = pop.numpy("obj_active")
+        bad = np.nonzero((status != 0) & (active != 0))[0]
+        met = bad[status[bad] == STATUS_MEETS_SURFACE]
+        if met.size and self.events.reentry_altitude is not None and t_end is not None:
+            for i in met:
+                self.events.detected(self, t_end, "reentry", [int(i)])
+            pop.update_rows("obj_status", met, np.zeros(met.size, dtype=np.int32))
+            bad = np.setdiff1d(bad, met)
+        if bad.size:
+            code = int(status[bad[0]])
+            names = ", ".join(pop.name(int(i)) for i in bad[:5])
+            raise SimulationError(
+                f"integration failed at t = {t_from:.6g} s for {bad.size} object(s) ({names}...): {STATUS_TEXT[code]}",
+                partial=traj, objects=bad)
+
+    _check_status = check_integration  # old private name (collision/step.py), until it uses the public one
+
+    def _any_failed(self):
+        """Count the failed objects on the device and read back one int: on CUDA, copying the status and
+        active arrays (8 MB at 1e6 objects) cost about a millisecond per collision chunk. One launch, not
+        sliced over CPU threads (its atomic counter is shared)."""
+        from .kernels import population as pop_kernels  # lazy: Warp (see avid_warp.sim's imports)
+
+        wp = self.wp
+        pop = self.population
+        if getattr(self, "_failed", None) is None:
+            self._failed = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self._failed.zero_()
+        if pop.obj_count:
+            wp.launch(pop_kernels.count_failed, dim=pop.obj_count, inputs=[pop.obj_active, pop.obj_status, self._failed],
+                      device=self.device)
+        return int(self._failed.numpy()[0]) > 0
+
+    def _objects_below(self, altitude):
+        """Sorted indices of the active objects whose height over the spheroid is below ``altitude`` [m]."""
+        pop = self.population
+        if pop.obj_count == 0:
+            return np.zeros(0, dtype=np.int64)
+        from .kernels.population import detect_reentry  # lazy: Warp (see avid_warp.sim's imports)
+
+        wp = self.wp
+        count = wp.zeros(1, dtype=wp.int32, device=self.device)
+        found = wp.zeros(pop.obj_count, dtype=wp.int32, device=self.device)
+        overflow = wp.zeros(1, dtype=wp.int32, device=self.device)
+        wp.launch(detect_reentry, dim=pop.obj_count,
+                  inputs=[pop.obj_active, pop.obj_r, float(altitude), WGS84_A, WGS84_F, pop.obj_count,
+                          count, found, overflow], device=self.device)
+        n = int(count.numpy()[0])
+        return np.sort(found.numpy()[:n]).astype(np.int64)  # atomic order is arbitrary: sort for reproducibility
+
+    # -- dense output and the backward check ------------------------------------------------------
+    @renamed_kwargs(dense_dt="collision_interval")
+    def advance_dense(self, duration, collision_interval, *, rtol=1e-10, atol=1e-9, h_max=None, out=None):
+        """Advance the state by ``duration`` [s] with DOP853 and return its dense output on device.
+
+        Returns (times (m + 1,) [s], dense_r, dense_v, dense_a): Warp arrays of shape
+        (obj_capacity, m + 1), vec3d, holding position [m], velocity [m/s] and acceleration [m/s^2] in
+        the simulation frame at times t + j collision_interval, from each step's quintic Hermite interpolant
+        (the integrator's steps are not shortened to land on them): what the collision pipeline screens.
+        ``duration`` must be a whole multiple of ``collision_interval`` (``dense_dt=``: deprecated).
+
+        out: optional (dense_r, dense_v, dense_a) arrays of that shape to fill instead of allocating
+        new ones (a loop of equal chunks then reuses its buffers: on the CPU, fresh 0.5 GB arrays per
+        chunk at 1e6 objects cost their page faults every time).
+        """
+        wp = self.wp
+        duration = float(duration)
+        step = positive(collision_interval, "collision_interval")
+        m = int(round(abs(duration) / step))
+        if m < 1 or abs(m * step - abs(duration)) > 1e-9 * abs(duration):
+            raise ValueError(f"duration ({duration} s) must be a whole multiple of collision_interval ({step} s)")
+        integ = DOP853(rtol=rtol, atol=atol, h_max=h_max)
+        cap = self.population.obj_capacity
+        if out is None:
+            arrays = [wp.empty((cap, m + 1), dtype=wp.vec3d, device=self.device) for _ in range(3)]
+        else:
+            arrays = list(out)
+            for name, arr in zip(("dense_r", "dense_v", "dense_a"), arrays):
+                if tuple(arr.shape) != (cap, m + 1) or arr.dtype != wp.vec3d or arr.device != self.device:
+                    raise ValueError(f"out {name} must be a vec3d array of shape ({cap}, {m + 1}) on {self.device}, "
+                                     f"got {arr.dtype.__name__} {tuple(arr.shape)} on {arr.device}")
+        t_a, t_b = self.t, self.t + duration
+        self._advance(integ, t_a, t_b, self.state_arrays(), self.population.obj_h, dense=(step, *arrays))
+        self.check_integration(t_a, None)
+        self.t = t_b
+        times = t_a + math.copysign(1.0, duration) * step * np.arange(m + 1)
+        return (times, *arrays)
+
+    def _backprop_errors(self, integ, t_a, t_b, start, traj):
+        """Integrate a copy of the end state back to t_a; |dr| [m], |dv| [m/s] per object."""
+        wp = self.wp
+        pop = self.population
+        back = [wp.clone(a) for a in self.state_arrays()]
+        h = wp.clone(pop.obj_h)
+        self._advance(integ, t_b, t_a, back, h)
+        self.check_integration(t_b, traj)
+        n = pop.obj_count
+        dr = np.linalg.norm(back[0].numpy()[:n] - start[0].numpy()[:n], axis=1)
+        dv = np.linalg.norm(back[1].numpy()[:n] - start[1].numpy()[:n], axis=1)
+        return np.stack([dr, dv], 1)
+
