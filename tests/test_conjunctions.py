@@ -148,14 +148,32 @@ def test_bad_inputs_are_refused_naming_the_field():
     with pytest.raises(ValueError, match=r"records\[0\].tca = 20.0 s must lie in the span of t_nodes"):
         conjunction_rows(rec, t_nodes, dense, dense, dense)
     rec["tca"], rec["id_b"] = 5.0, 2
-    with pytest.raises(ValueError, match=r"records\[0\] ids \(0, 2\) must be object indices in \[0, 2\)"):
+    with pytest.raises(ValueError, match=r"record ids must be object indices in \[0, 2\) of dense_r, got 2"):
         conjunction_rows(rec, t_nodes, dense, dense, dense)
     with pytest.raises(TypeError, match="RECORD_DTYPE"):
         conjunction_rows(np.zeros(1), t_nodes, dense, dense, dense)
-    with pytest.raises(ValueError, match=r"dense_r must have shape \(n_obj, m \+ 1, 3\)"):
+    with pytest.raises(ValueError, match=r"dense_r must have shape \(n_obj, 2, 3\), got \(2, 2\)"):
         conjunction_rows(rec, t_nodes, np.zeros((2, 2)), dense, dense)
     with pytest.raises(ValueError, match="frame 'ECF' needs earth="):
         conjunction_rows(rec, t_nodes, dense, dense, dense, frame="ECF")
     with pytest.raises(ValueError, match="t_nodes must be"):
         conjunction_rows(rec, [0.0, 0.0], dense, dense, dense)
     assert conjunction_rows(rec[:0], t_nodes, dense, dense, dense).size == 0
+
+
+def test_warp_dense_arrays_give_the_numpy_rows():
+    wp = pytest.importorskip("warp")
+    d, inc = 150.0, np.radians(40.0)
+    r0, v0 = crossing_orbits(d, inc)
+    # 40 objects: the pair plus 38 far ones (ids 2..39), so only the pair's rows are copied
+    extra_r = r0[0] * np.linspace(1.1, 1.5, 38)[:, None]
+    extra_v = v0[0] / np.sqrt(np.linspace(1.1, 1.5, 38))[:, None]
+    t_nodes = np.arange(0.0, 2 * T0 + 0.5 * SPACING, SPACING)
+    records, r, v, a, _ = screened(np.vstack([r0, extra_r]), np.vstack([v0, extra_v]), t_nodes, threshold=5e3)
+    local = records[records["local_min"]]
+    assert local.size == 1
+    ref = conjunction_rows(local, t_nodes, r, v, a)
+    dev = [wp.array(x, dtype=wp.vec3d, device="cpu") for x in (r, v, a)]
+    rows = conjunction_rows(local, t_nodes, *dev)
+    for name in CONJUNCTION_DTYPE.names:
+        np.testing.assert_array_equal(rows[name], ref[name], err_msg=name)

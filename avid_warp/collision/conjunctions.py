@@ -15,6 +15,10 @@ RTN frame of a at tca, from a's inertial position r and velocity v:
 relative vectors expressed in a's RTN axes (the CCSDS conjunction data message convention, no
 transport term of the turning frame). A simulation in the ECF frame is converted to ECI first
 (``frame="ECF"`` with its ``earth``), so the frame is the one of the orbit.
+
+Where they go: the collision stepper sends each stretch's rows to every sink that has
+``log_conjunctions(rows)`` (the ``Recorder`` writes them to the file's ``/conjunctions``, whole rows
+as it writes ``/collisions``), as it sends collisions to ``log_collisions``.
 """
 
 import numpy as np
@@ -46,11 +50,28 @@ def empty_rows():
     return np.zeros(0, dtype=CONJUNCTION_DTYPE)
 
 
-def _host(x, name):
-    arr = np.asarray(x.numpy() if not isinstance(x, np.ndarray) and hasattr(x, "numpy") else x, dtype=np.float64)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise ValueError(f"{name} must have shape (n_obj, m + 1, 3), got {arr.shape}")
-    return arr
+def _rows_of(x, ids, name, m1):
+    """Rows ``ids`` (sorted, unique) of a dense-output array as NumPy (K, m + 1, 3): indexed directly for
+    NumPy input; a Warp array (obj_capacity, m + 1) vec3d is copied row by row when few rows are needed
+    (a conjunction touches two objects of a million), else whole."""
+    if isinstance(x, np.ndarray) or not hasattr(x, "numpy"):
+        arr = np.asarray(x, dtype=np.float64)
+        if arr.ndim != 3 or arr.shape[1:] != (m1, 3):
+            raise ValueError(f"{name} must have shape (n_obj, {m1}, 3), got {arr.shape}")
+        n = arr.shape[0]
+    else:
+        n = x.shape[0]
+        if len(x.shape) != 2 or x.shape[1] != m1:
+            raise ValueError(f"{name} must have shape (n_obj, {m1}) of vec3d, got {tuple(x.shape)}")
+    bad = ids >= n
+    if bad.any():
+        raise ValueError(f"record ids must be object indices in [0, {n}) of {name}, got {int(ids[bad][0])}")
+    if isinstance(x, np.ndarray) or not hasattr(x, "numpy"):
+        return arr[ids]
+    if ids.size * 8 < n:
+        return np.stack([np.asarray(x[int(i): int(i) + 1].numpy(), dtype=np.float64)[0] for i in ids]) \
+            if ids.size else np.zeros((0, m1, 3))
+    return np.asarray(x.numpy(), dtype=np.float64)[ids]
 
 
 def hermite_state(t_nodes, dense_r, dense_v, dense_a, ids, t):
@@ -95,8 +116,9 @@ def conjunction_rows(records, t_nodes, dense_r, dense_v, dense_a, *, frame="ECI"
     """Conjunction rows (``CONJUNCTION_DTYPE``, in the order of ``records``) of conjunction-mode screening
     ``records`` (``screen.RECORD_DTYPE``) found on the dense output at ``t_nodes`` (m + 1,) [s].
 
-    dense_r / dense_v / dense_a: (n_obj, m + 1, 3) [m, m/s, m/s^2] in the simulation frame (NumPy; a
-    Warp array is copied to the host); frame: the simulation frame, "ECI" or "ECF" (then ``earth``, an
+    dense_r / dense_v / dense_a: (n_obj, m + 1, 3) NumPy [m, m/s, m/s^2] in the simulation frame, or the
+    stepper's Warp arrays (obj_capacity, m + 1) vec3d (only the records' objects are copied to the host
+    when they are few); frame: the simulation frame, "ECI" or "ECF" (then ``earth``, an
     ``avid_warp.frames.Earth``, converts the states at tca to ECI). Each row's time is the record's
     ``tca``; its states come from the interpolant (module docstring), so ``miss`` is |r_rtn|.
     """
@@ -110,13 +132,7 @@ def conjunction_rows(records, t_nodes, dense_r, dense_v, dense_a, *, frame="ECI"
     t_nodes = np.asarray(t_nodes, dtype=np.float64)
     if t_nodes.ndim != 1 or t_nodes.size < 2 or not np.all(np.diff(t_nodes) > 0.0):
         raise ValueError(f"t_nodes must be (m + 1,) increasing times [s] with m >= 1, got {t_nodes!r}")
-    r, v, a = _host(dense_r, "dense_r"), _host(dense_v, "dense_v"), _host(dense_a, "dense_a")
-    if not r.shape == v.shape == a.shape or r.shape[1] != t_nodes.size:
-        raise ValueError(f"dense_r, dense_v, dense_a must have one shape (n_obj, {t_nodes.size}, 3), got "
-                         f"{r.shape}, {v.shape}, {a.shape}")
     out = np.zeros(records.size, dtype=CONJUNCTION_DTYPE)
-    if records.size == 0:
-        return out
     tca = records["tca"].astype(np.float64)
     lo, hi = t_nodes[0], t_nodes[-1]
     slack = 1e-9 * max(abs(lo), abs(hi), hi - lo)
@@ -126,13 +142,18 @@ def conjunction_rows(records, t_nodes, dense_r, dense_v, dense_a, *, frame="ECI"
         raise ValueError(f"records[{k}].tca = {float(tca[k])!r} s must lie in the span of t_nodes "
                          f"[{float(lo)!r}, {float(hi)!r}] s")
     ids_a, ids_b = records["id_a"].astype(np.int64), records["id_b"].astype(np.int64)
-    bad = (ids_a < 0) | (ids_b < 0) | (ids_a >= r.shape[0]) | (ids_b >= r.shape[0])
+    bad = (ids_a < 0) | (ids_b < 0)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"records[{k}] ids ({ids_a[k]}, {ids_b[k]}) must be object indices in [0, {r.shape[0]})")
+        raise ValueError(f"records[{k}] ids ({ids_a[k]}, {ids_b[k]}) must be object indices >= 0")
+    uniq, local = np.unique(np.concatenate([ids_a, ids_b]), return_inverse=True)
+    r, v, a = (_rows_of(x, uniq, name, t_nodes.size)
+               for x, name in ((dense_r, "dense_r"), (dense_v, "dense_v"), (dense_a, "dense_a")))
+    if records.size == 0:
+        return out
     tca = np.clip(tca, lo, hi)
-    ra, va = hermite_state(t_nodes, r, v, a, ids_a, tca)
-    rb, vb = hermite_state(t_nodes, r, v, a, ids_b, tca)
+    ra, va = hermite_state(t_nodes, r, v, a, local[: ids_a.size], tca)
+    rb, vb = hermite_state(t_nodes, r, v, a, local[ids_a.size:], tca)
     if frame == "ECF":
         ra, va, _ = eci_from_ecf(earth, tca, ra, va)
         rb, vb, _ = eci_from_ecf(earth, tca, rb, vb)

@@ -116,10 +116,15 @@ class Lineage:
         gen[has] = self._cols["generation"][parents[has]] + 1
         self._append(n, parents, gen, event, t)
 
-    def arrays(self):
-        """Copies of the columns over all registered ids: parent (int64), generation (int32),
-        birth_event (int64, -1 for roots), birth_time (float64) [s]."""
-        return {name: arr[: self._n].copy() for name, arr in self._cols.items()}
+    def arrays(self, start=0, stop=None):
+        """Copies of the columns over the registered ids (``start`` .. ``stop`` - 1; default all): parent
+        (int64), generation (int32), birth_event (int64, -1 for roots), birth_time (float64) [s]."""
+        stop = self._n if stop is None else _count(stop, "stop")
+        start = _count(start, "start")
+        if not start <= stop <= self._n:
+            raise ValueError(f"start, stop must satisfy 0 <= start <= stop <= {self._n} (the registered ids), "
+                             f"got {start}, {stop}")
+        return {name: arr[start:stop].copy() for name, arr in self._cols.items()}
 
     def __repr__(self):
         return f"Lineage({self._n} objects)"
