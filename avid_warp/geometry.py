@@ -271,6 +271,88 @@ class GeometryTable:
         return out
 
 
+    # -- file --------------------------------------------------------------------------------------------
+    def file_arrays(self, count=None):
+        """What a run file needs to draw (and rebuild) every registered body, as NumPy arrays (the
+        ``FILE_GROUP`` datasets), CSR-packed per distinct body g in [0, G):
+
+        obj_geom (count,) int32: per object the g of its Body, ``BARE`` (-1) without one (or past len);
+        body_name (G,) bytes (UTF-8); shape_id (G,) int32; shape_params (G, 3) float64 [m];
+        mesh_vertex_offset (G + 1,) int64 and mesh_vertices (V, 3) float64: a Mesh body's vertices in
+        its BODY frame [m] (rows offset[g]:offset[g + 1]; none for other shapes);
+        mesh_face_offset (G + 1,) int64 and mesh_faces (F, 3) int64: its triangles, indices into its own
+        vertex rows, wound outward; point_offset (G + 1,) int64 and surface_points (K, 3) float64 [m],
+        body frame.
+        """
+        count = self._count if count is None else _id(count, "count")
+        obj_geom = np.full(count, BARE, dtype=np.int32)
+        m = min(count, self._count)
+        obj_geom[:m] = self._index[:m]
+        verts, faces, points = [], [], []
+        for body in self._bodies:
+            mesh = body.shape if body.shape_id == ids.SHAPE_MESH else None
+            verts.append(np.zeros((0, 3)) if mesh is None else np.asarray(mesh.vertices_body, dtype=np.float64))
+            faces.append(np.zeros((0, 3), np.int64) if mesh is None else np.asarray(mesh.faces, dtype=np.int64))
+            points.append(np.zeros((0, 3)) if body.surface_points is None else np.asarray(body.surface_points))
+
+        def csr(parts, dtype):
+            offset = np.zeros(len(parts) + 1, dtype=np.int64)
+            offset[1:] = np.cumsum([len(p) for p in parts])
+            return offset, (np.concatenate(parts).astype(dtype) if parts else np.zeros((0, 3), dtype))
+
+        v_off, v = csr(verts, np.float64)
+        f_off, f = csr(faces, np.int64)
+        p_off, p = csr(points, np.float64)
+        return {
+            "obj_geom": obj_geom, "body_name": np.array([b.name.encode("utf-8") for b in self._bodies], dtype=bytes),
+            "shape_id": np.array([b.shape_id for b in self._bodies], dtype=np.int32),
+            "shape_params": np.array([b.shape_params for b in self._bodies], dtype=np.float64).reshape(-1, 3),
+            "mesh_vertex_offset": v_off, "mesh_vertices": v, "mesh_face_offset": f_off, "mesh_faces": f,
+            "point_offset": p_off, "surface_points": p,
+        }
+
+
+    def write_file(self, group, count=None):
+        """Write ``file_arrays(count)`` into ``group`` (an h5py Group, e.g. ``f.require_group(FILE_GROUP)``),
+        one dataset per key, replacing any there (call again after objects were added)."""
+        for key, values in self.file_arrays(count).items():
+            if key in group:
+                del group[key]
+            group.create_dataset(key, data=values)
+
+
+FILE_GROUP = "geometry"
+"""Name of the run-file group holding ``GeometryTable.file_arrays`` (one dataset per key)."""
+
+FILE_KEYS = ("obj_geom", "body_name", "shape_id", "shape_params", "mesh_vertex_offset", "mesh_vertices",
+             "mesh_face_offset", "mesh_faces", "point_offset", "surface_points")
+"""Datasets of ``FILE_GROUP`` (``GeometryTable.file_arrays``)."""
+
+
+def read_file_arrays(group):
+    """``GeometryTable.file_arrays`` read back from a run file's ``FILE_GROUP`` (an h5py Group or a dict):
+    a dict of NumPy arrays; ValueError naming the missing datasets."""
+    missing = [k for k in FILE_KEYS if k not in group]
+    if missing:
+        raise ValueError(f"the {FILE_GROUP!r} group of the run file lacks the dataset(s) {missing}")
+    return {k: np.asarray(group[k][()]) for k in FILE_KEYS}
+
+
+def mesh_of(arrays, g):
+    """(vertices (V, 3) [m] body frame, faces (F, 3) int64) of distinct body ``g`` of ``file_arrays``,
+    or None when that body is not a Mesh."""
+    v0, v1 = int(arrays["mesh_vertex_offset"][g]), int(arrays["mesh_vertex_offset"][g + 1])
+    f0, f1 = int(arrays["mesh_face_offset"][g]), int(arrays["mesh_face_offset"][g + 1])
+    if v1 == v0:
+        return None
+    return arrays["mesh_vertices"][v0:v1], arrays["mesh_faces"][f0:f1]
+
+
+def points_of(arrays, g):
+    """Surface points (K, 3) [m] body frame of distinct body ``g`` of ``file_arrays`` (K may be 0)."""
+    return arrays["surface_points"][int(arrays["point_offset"][g]): int(arrays["point_offset"][g + 1])]
+
+
 def body_of(sim, obj_id):
     """The Body of object ``obj_id`` of simulation ``sim``: ``sim.geometry.body(id)`` (the real shape, a
     Mesh included, and its surface points) with the population's current name, mass and principal
@@ -284,8 +366,8 @@ def body_of(sim, obj_id):
     name = pop.name(i)
     mass = float(pop.obj_mass[i: i + 1].numpy()[0])
     inertia = np.array(pop.obj_inertia[i: i + 1].numpy()[0], dtype=np.float64)
-    table = sim.geometry
-    if i >= len(table) or table.is_bare(i):
+    table = getattr(sim, "geometry", None)  # None: a simulation-like object without a table (all bare)
+    if table is None or i >= len(table) or table.is_bare(i):
         shape = shape_from_params(int(pop.obj_shape_id[i: i + 1].numpy()[0]), pop.obj_shape_params[i: i + 1].numpy()[0])
         return Body(name, mass, shape=shape, inertia=inertia)
     body = table.body(i)
@@ -294,4 +376,5 @@ def body_of(sim, obj_id):
     return Body(name, mass, shape=body.shape, inertia=inertia, surface_points=body.surface_points)
 
 
-__all__ = ["GeometryTable", "DeviceGeometry", "body_of", "BARE"]
+__all__ = ["GeometryTable", "DeviceGeometry", "body_of", "BARE", "FILE_GROUP", "FILE_KEYS", "read_file_arrays",
+           "mesh_of", "points_of"]

@@ -198,3 +198,78 @@ def test_cli_writes_binary_stage(recorded, tmp_path):
     assert tuple(stage.GetRootLayer().customLayerData["avid_warp:stage_origin"]) == (7e6, 0.0, 0.0)
     with pytest.raises(SystemExit):
         parser.parse_args([str(path), "--origin", "1,2"])
+
+
+def true_shape_sim(device):
+    """A named mesh hull, a named box with an antenna tip, and two mesh objects in the population."""
+    trimesh = pytest.importorskip("trimesh")
+    sim = cloud(device, n=2)
+    hull = avid_warp.Mesh(trimesh.creation.icosphere(subdivisions=1, radius=0.7))
+    tank = avid_warp.Mesh(trimesh.creation.capsule(height=2.0, radius=0.4))
+    r0, v0 = sim.state()["r"][0], sim.state()["v"][0]
+    sim.add(avid_warp.Body("hull", 5.0, shape=hull), r=r0 + [50.0, 0, 0], v=v0)
+    sim.add(avid_warp.Body("sat", 5.0, shape=avid_warp.Box(1.0, 1.0, 1.0), surface_points=[[0, 0, 3.0], [2.0, 0, 0]]),
+            r=r0 + [80.0, 0, 0], v=v0)
+    sim.add_many(avid_warp.Body("tank", 3.0, shape=tank), r=r0 + [[0, 60.0, 0], [0, 90.0, 0]], v=np.tile(v0, (2, 1)))
+    return sim, hull, tank
+
+
+def check_true_shapes(stage, hull, tank):
+    shape = stage.GetPrimAtPath("/World/Bodies/hull/shape")
+    assert shape.GetTypeName() == "Mesh"
+    points = np.array(UsdGeom.Mesh(shape).GetPointsAttr().Get())
+    np.testing.assert_allclose(points, hull.vertices_body, rtol=0, atol=1e-6)  # float32 of the body frame
+    faces = np.array(UsdGeom.Mesh(shape).GetFaceVertexIndicesAttr().Get()).reshape(-1, 3)
+    np.testing.assert_array_equal(faces, hull.faces)
+    antenna = UsdGeom.Points(stage.GetPrimAtPath("/World/Bodies/sat/surface_points"))
+    np.testing.assert_allclose(np.array(antenna.GetPointsAttr().Get()), [[0, 0, 3.0], [2.0, 0, 0]])
+    assert stage.GetPrimAtPath("/World/Bodies/sat/shape").GetTypeName() == "Cube"
+    # the population's tanks are instances of the tank's own mesh at unit scale, not scaled cubes
+    inst = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Population"))
+    targets = [str(p) for p in inst.GetPrototypesRel().GetTargets()]
+    ids = np.array(inst.GetIdsAttr().Get(0.0))
+    proto = np.array(inst.GetProtoIndicesAttr().Get(0.0))
+    scales = np.array(inst.GetScalesAttr().Get(0.0))
+    tanks = np.isin(ids, [4, 5])
+    assert tanks.sum() == 2 and len(set(proto[tanks])) == 1
+    tank_proto = stage.GetPrimAtPath(targets[proto[tanks][0]])
+    assert tank_proto.GetTypeName() == "Mesh"
+    np.testing.assert_allclose(np.array(UsdGeom.Mesh(tank_proto).GetPointsAttr().Get()), tank.vertices_body,
+                               rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(scales[tanks], 1.0)
+    # and the rest keep the built-in prototypes (a sphere and an ellipsoid: the unit sphere, scaled)
+    assert set(proto[~tanks]) == {0} and stage.GetPrimAtPath(targets[0]).GetTypeName() == "Sphere"
+
+
+def test_live_sink_draws_the_real_meshes_and_surface_points(device, tmp_path):
+    """Needs Simulation.geometry (issue 13 interface 3): no ``shapes=`` given."""
+    sim, hull, tank = true_shape_sim(device)
+    out = tmp_path / "live.usda"
+    sim.run(120.0, record_every=60.0, sinks=[UsdSink(out, named=["hull", "sat"])])
+    check_true_shapes(Usd.Stage.Open(str(out)), hull, tank)
+
+
+def test_export_from_a_file_draws_the_meshes_its_geometry_group_holds(device, tmp_path):
+    """A run file with the ``geometry`` group (GeometryTable.write_file) draws the real meshes; without
+    it, a mesh is a box stand-in (the file has only the shape id and the bounding box)."""
+    h5py = pytest.importorskip("h5py")
+    from avid_warp.geometry import FILE_GROUP, GeometryTable
+
+    sim, hull, tank = true_shape_sim(device)
+    path = tmp_path / "run.h5"
+    sim.run(120.0, record_every=60.0, sinks=[Recorder(path)])
+    bare = export_usd(path, tmp_path / "bare.usda", named=["hull", "sat"])
+    bare_stage = Usd.Stage.Open(str(bare))
+    stand_in = bare_stage.GetPrimAtPath("/World/Bodies/hull/shape")
+    assert stand_in.GetTypeName() == "Cube" and stand_in.GetAttribute("avid_warp:stand_in").Get() is True
+    # the table of the same bodies, written as the recorder would
+    table = GeometryTable()
+    table.register_bare(0, 2)  # the cloud's built-in shapes: the population's columns say it all
+    table.register(2, avid_warp.Body("hull", 5.0, shape=hull))
+    table.register(3, avid_warp.Body("sat", 5.0, shape=avid_warp.Box(1.0, 1.0, 1.0),
+                                     surface_points=[[0, 0, 3.0], [2.0, 0, 0]]))
+    table.register(4, avid_warp.Body("tank", 3.0, shape=tank), n=2)
+    with h5py.File(path, "a") as f:
+        table.write_file(f.require_group(FILE_GROUP))
+    out = export_usd(path, tmp_path / "real.usda", named=["hull", "sat"])
+    check_true_shapes(Usd.Stage.Open(str(out)), hull, tank)

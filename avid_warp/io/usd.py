@@ -19,8 +19,16 @@ population's float32 offsets are taken from its centroid at each time, so they s
 the cloud (a 10 km cloud keeps 1 mm) wherever it orbits. Time code = (t - t_first) *
 time_codes_per_second, and the stage's timeCodesPerSecond is that same value, so one stage second
 is one simulated second. Objects that do not exist yet or are inactive are hidden (invisibleIds, or
-the Xform's visibility). A ``Mesh`` body is drawn as a USD Mesh when its Shape is passed in
-``shapes`` (the recorder stores only its bounding box; without it a box stand-in is drawn).
+the Xform's visibility).
+
+Real geometry: a ``Mesh`` body is drawn as a USD Mesh (named: its ``shape`` prim; in the population:
+one prototype ``Prototypes/mesh_<g>`` per distinct mesh body g, instanced at unit scale) and a named
+body's ``surface_points`` as a Points prim ``<name>/surface_points``, whenever the run's geometry is
+known: the in-run sink reads the simulation's ``GeometryTable`` (``sim.geometry``); a run file gives
+it when it holds the ``geometry`` group (``avid_warp.geometry.FILE_GROUP``, written by
+``GeometryTable.write_file``); a dict, under the key ``geometry``. ``shapes`` ({name or index: Shape})
+still overrides a named body's shape. A file without that group has only shape ids and bounding-box
+parameters: a mesh is then a box stand-in (attribute ``avid_warp:stand_in``).
 
 Overwriting follows the recorder's rule: an existing stage is replaced only with ``overwrite=True``
 (``avid-warp usd --force``), and only once the new stage is saved complete: it is written as
@@ -37,6 +45,7 @@ import sys
 import numpy as np
 
 from .._deprecated import warn_renamed
+from ..geometry import BARE, FILE_GROUP, mesh_of, points_of, read_file_arrays
 from ..shapes import SHAPE_BOX, SHAPE_CONE, SHAPE_CYLINDER, SHAPE_ELLIPSOID, SHAPE_MESH, SHAPE_SPHERE, Mesh, Shape
 from .output_files import OutputError, check_output_path, partial_path
 from .output_files import os_error as _os_error, remove_stale as _remove_stale
@@ -156,12 +165,18 @@ class _StageWriter:
         self.codes = []
         self.centre = None
         self._instancer_objects_changed = False
+        self.geometry = None  # GeometryTable.file_arrays of the run (None: shape ids and params only)
+        self.mesh_protos = {}  # distinct body g -> prototype index of its mesh
+
 
     # -- objects ---------------------------------------------------------------------------------
-    def set_objects(self, names, shape_id, shape_params):
+    def set_objects(self, names, shape_id, shape_params, geometry=None):
         """All objects so far (arrays of length N >= previous N): define new named bodies, refresh
-        the instancer's per-object arrays."""
+        the instancer's per-object arrays. ``geometry``: ``GeometryTable.file_arrays`` of the run (the
+        real meshes and surface points), or None."""
         n = len(shape_id)
+        if geometry is not None:
+            self.geometry = geometry
         if self.named is None:
             self.named = _resolve_named(self.named_arg, names, n)
             self._define_instancer()
@@ -171,7 +186,37 @@ class _StageWriter:
         self.n = n
         self.inst = np.setdiff1d(np.arange(n, dtype=np.int64), self.named)
         self.proto, self.scale = instance_scales(np.asarray(shape_id)[self.inst], np.asarray(shape_params)[self.inst])
+        if self.geometry is not None:  # a mesh object is an instance of its own mesh, at unit scale
+            g = self._geom_index(self.inst)
+            for k in np.flatnonzero(g >= 0):
+                proto = self._mesh_proto(int(g[k]))
+                if proto is not None:
+                    self.proto[k] = proto
+                    self.scale[k] = 1.0
         self._instancer_objects_changed = True
+
+    def _geom_index(self, index):
+        """Distinct-body index (or BARE) of objects ``index`` from the run's geometry."""
+        obj_geom = self.geometry["obj_geom"]
+        index = np.asarray(index, dtype=np.int64)
+        out = np.full(index.shape, BARE, dtype=np.int64)
+        inside = index < len(obj_geom)
+        out[inside] = obj_geom[index[inside]]
+        return out
+
+    def _mesh_proto(self, g):
+        """Prototype index of distinct body g's mesh (defined on first use), None if g is not a Mesh."""
+        if g not in self.mesh_protos:
+            mesh = mesh_of(self.geometry, g)
+            if mesh is None:
+                self.mesh_protos[g] = None
+            else:
+                path = f"/World/Population/Prototypes/mesh_{g}"
+                self._define_shape(path, SHAPE_MESH, np.zeros(3), mesh=mesh)
+                self.proto_targets.append(path)
+                self.instancer.CreatePrototypesRel().SetTargets(self.proto_targets)
+                self.mesh_protos[g] = len(self.proto_targets) - 1
+        return self.mesh_protos[g]
 
     def _define_body(self, index, name, shape_id, params, used):
         _, Sdf, Tf, _, UsdGeom, _ = self.pxr
@@ -188,20 +233,44 @@ class _StageWriter:
         shape = self.shapes.get(name, self.shapes.get(index))
         if shape is not None and not isinstance(shape, Shape):
             raise TypeError(f"shapes[{name!r}] must be an avid_warp Shape, got {type(shape).__name__}")
-        self._define_shape(f"/World/Bodies/{label}/shape", shape_id, np.asarray(params, dtype=np.float64), shape)
+        mesh, points = None, None
+        if self.geometry is not None:
+            g = int(self._geom_index([index])[0])
+            if g != BARE:
+                mesh, points = mesh_of(self.geometry, g), points_of(self.geometry, g)
+        self._define_shape(f"/World/Bodies/{label}/shape", shape_id, np.asarray(params, dtype=np.float64), shape,
+                           mesh=mesh)
+        if points is not None and len(points):
+            self._define_points(f"/World/Bodies/{label}/surface_points", points)
         return index, translate, orient, xform.GetVisibilityAttr()
 
-    def _define_shape(self, path, shape_id, p, shape=None):
-        """A geometry prim of the shape in the body frame (the Shape object wins over the id/params)."""
+    def _define_points(self, path, points):
+        """A body's surface points (antenna tips, panel corners) as a Points prim in the body frame; width
+        2 % of their largest distance from the centre of mass."""
+        _, _, _, Usd, UsdGeom, Vt = self.pxr
+        geom = UsdGeom.Points.Define(self.stage, path)
+        geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(points, dtype=np.float32)))
+        width = 0.02 * float(np.max(np.linalg.norm(points, axis=1)))
+        geom.CreateWidthsAttr(Vt.FloatArray.FromNumpy(np.full(len(points), max(width, 1e-3), dtype=np.float32)))
+        geom.CreateExtentAttr(UsdGeom.Boundable.ComputeExtentFromPlugins(geom, Usd.TimeCode.Default()))
+        return geom
+
+    def _define_shape(self, path, shape_id, p, shape=None, mesh=None):
+        """A geometry prim of the shape in the body frame (the Shape object wins over the id/params; a
+        Mesh is drawn from the Shape, else from ``mesh`` = (vertices (V, 3) [m], faces (F, 3)))."""
         Gf, _, _, Usd, UsdGeom, Vt = self.pxr
         if shape is not None:
             shape_id, p = shape.shape_id, np.asarray(shape.params, dtype=np.float64)
         stage = self.stage
         if shape_id == SHAPE_MESH and isinstance(shape, Mesh):
-            mesh = shape.to_trimesh()
+            mesh = (shape.vertices_body, shape.faces)
+        elif shape is not None:
+            mesh = None
+        if shape_id == SHAPE_MESH and mesh is not None:
+            vertices, faces = mesh
             geom = UsdGeom.Mesh.Define(stage, path)
-            geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(mesh.vertices, dtype=np.float32)))
-            faces = np.asarray(mesh.faces, dtype=np.int32)
+            geom.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(vertices, dtype=np.float32)))
+            faces = np.asarray(faces, dtype=np.int32)
             geom.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, dtype=np.int32)))
             geom.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.reshape(-1)))
             geom.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
@@ -237,7 +306,7 @@ class _StageWriter:
         self.inst_translate = inst.AddTranslateOp(UsdGeom.XformOp.PrecisionDouble)
         unit = np.array([1.0, 1.0, 1.0])
         UsdGeom.Scope.Define(self.stage, "/World/Population/Prototypes")
-        targets = []
+        targets = self.proto_targets = []
         for k, name in enumerate(_PROTOS):
             sid = (SHAPE_SPHERE, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX)[k]
             path = f"/World/Population/Prototypes/{name}"
@@ -316,6 +385,8 @@ def _rows_from_file(path):
     f = open_run_file(path)
     objects = {"name": f["objects/name"].asstr()[:], "shape_id": f["objects/shape_id"][:],
                "shape_params": f["objects/shape_params"][:]}
+    if FILE_GROUP in f:  # the real meshes and surface points (GeometryTable.write_file)
+        objects["geometry"] = read_file_arrays(f[FILE_GROUP])
     frame = str(f.attrs["system"] if "system" in f.attrs else f.attrs["frame"])  # "frame": version 1
     rows = int(f.attrs["complete_rows"])
 
@@ -345,7 +416,8 @@ def _rows_from_dict(data):
     get = lambda key, default: data[key] if key in data else default  # noqa: E731
     objects = {"name": np.asarray(get("name", [f"obj_{i}" for i in range(n)]), dtype=object),
                "shape_id": np.asarray(get("shape_id", np.zeros(n, dtype=np.int32))),
-               "shape_params": np.asarray(get("shape_params", np.tile([1.0, 0.0, 0.0], (n, 1))))}
+               "shape_params": np.asarray(get("shape_params", np.tile([1.0, 0.0, 0.0], (n, 1)))),
+               "geometry": None if data.get("geometry") is None else read_file_arrays(data["geometry"])}
     t = np.asarray(data["t"], dtype=np.float64)
     active = np.asarray(get("active", np.ones((len(t), n), dtype=bool)))
     rows = ((float(t[k]), data["position"][k], data["q"][k], active[k]) for k in range(len(t)))
@@ -357,14 +429,15 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
     """Write a USD stage of a recorded run; returns the path written.
 
     run_path_or_dict:      a recorder file (streamed row by row) or a dict with t (T,), position (T, N, 3) [m],
-                           q (T, N, 4) body -> frame and optionally active, name, shape_id, shape_params, meta
-                           (e.g. ``read_run``'s result).
+                           q (T, N, 4) body -> frame and optionally active, name, shape_id, shape_params, meta,
+                           geometry (``GeometryTable.file_arrays``) (e.g. ``read_run``'s result).
     out_path:              .usdc or .usd (binary) or .usda (text).
     stage_origin:          (3,) [m] subtracted from every position (default: mean of the first sample).
     named:                 bodies drawn as Xforms: an int K (the first K), or names/indices (default the
                            first ``DEFAULT_NAMED``); the others go to the PointInstancer.
     time_codes_per_second: time codes per simulated second (also the stage's timeCodesPerSecond).
-    shapes:                optional {name or index: Shape} for named bodies (needed to draw a Mesh).
+    shapes:                optional {name or index: Shape} for named bodies (overrides the file's geometry;
+                           needed to draw a Mesh from a file without the ``geometry`` group).
     overwrite:             replace an existing ``out_path`` (default False: FileExistsError), once the new
                            stage is saved (module docstring).
     The run's frame must be Cartesian ("ECI" or "ECF"); the stage's axes are that frame's.
@@ -386,7 +459,7 @@ def export_usd(run_path_or_dict, out_path, *, stage_origin=None, named=None, tim
     _remove_stale(work)
     writer = _StageWriter(work, frame=frame, named=named, shapes=shapes, stage_origin=stage_origin,
                           time_codes_per_second=time_codes_per_second, source=source)
-    writer.set_objects(objects["name"], objects["shape_id"], objects["shape_params"])
+    writer.set_objects(objects["name"], objects["shape_id"], objects["shape_params"], objects.get("geometry"))
     for t, position, quaternion, active in rows:
         writer.add(t, position, quaternion, active)
     try:
@@ -447,7 +520,9 @@ class UsdSink:
     def _refresh(self, n):
         pop = self._sim.population
         names = [pop.name(i) for i in range(n)]
-        self._writer.set_objects(names, pop.numpy("obj_shape_id")[:n], pop.numpy("obj_shape_params")[:n])
+        table = getattr(self._sim, "geometry", None)  # the real bodies (GeometryTable), when the simulation has them
+        self._writer.set_objects(names, pop.numpy("obj_shape_id")[:n], pop.numpy("obj_shape_params")[:n],
+                                 None if table is None else table.file_arrays(n))
 
     def write(self, t, sample):
         out = convert_sample(sample, t, src=self._sim.frame, dst=self._frame, earth=self._sim.earth)
