@@ -582,6 +582,78 @@ def query_pairs(
 
 
 @wp.kernel
+def query_partners(
+    # model
+    grid: wp.uint64,
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # state in (the grid's points: the last full screen)
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    wide_count: wp.array(dtype=wp.int32),
+    # state in (the queries: new paths of a few objects)
+    query_centre: wp.array(dtype=wp.vec3d),
+    query_hull: wp.array(dtype=wp.float64),
+    query_radial: wp.array(dtype=wp.vec2d),
+    query_ids: wp.array(dtype=wp.int32),
+    skip: wp.array(dtype=wp.int32),
+    # params
+    n: int,
+    n_query: int,
+    j0: int,
+    bins: RadialBins,
+    origin: wp.vec3d,
+    hull_max: wp.float64,
+    bounding_radius_max: wp.float64,
+    margin: wp.float64,
+    threshold: wp.float64,
+    mode: int,
+    capacity: int,
+    # out (partner_count_out: an atomic counter the host zeroes)
+    partner_count_out: wp.array(dtype=wp.int32),
+    partner_out: wp.array(dtype=wp.int32),
+):
+    """Objects of the grid that may meet the new path of a query object: query point t = jj n_query + k
+    is object query_ids[k] on the grid's interval j0 + jj (its swept sphere and radial range there);
+    grid objects with skip[i] != 0 (stale points: objects whose path changed) are passed over. The
+    same tests as ``query_pairs`` with the query's own hull in the radius, so a path that moved or
+    widened is bounded as rigorously. Writes partner object ids (duplicates possible) below capacity."""
+    t = wp.tid()
+    hull_a = query_hull[t]
+    if hull_a < wp.float64(0.0):
+        return
+    jj = t / n_query
+    j = j0 + jj
+    ia = query_ids[t - jj * n_query]
+    ra = obj_bounding_radius[ia]
+    ca = query_centre[t]
+    rad_a = query_radial[t]
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
+    reach = (hull_a + hull_max + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
+    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    base = j * (bins.count + 1)
+    k_end = k_hi + 1
+    if wide_count[j] > 0:
+        k_end = k_hi + 2
+    for kk in range(k_lo, k_end):
+        k = kk
+        if kk == k_hi + 1:
+            k = bins.count  # the wide bin
+        query = wp.hash_grid_query(grid, ca - origin, reach, base + k)
+        q = int(0)
+        while wp.hash_grid_query_next(query, q):
+            ib = q - j * n
+            if ib < 0 or ib >= n or ib == ia or skip[ib] != 0:
+                continue
+            if pair_is_candidate(-1, q, n, j, ia, ca, hull_a, ra, rad_a, obj_bounding_radius, sphere_centre,
+                                 sphere_hull, radial, margin, threshold, mode) >= 0:
+                slot = wp.atomic_add(partner_count_out, 0, 1)
+                if slot < capacity:
+                    partner_out[slot] = ib
+
+
+@wp.kernel
 def all_pairs(
     # model
     obj_bounding_radius: wp.array(dtype=wp.float64),

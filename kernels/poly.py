@@ -111,3 +111,43 @@ def control_points(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: w
     cp.b4 = p1 - (fifth * h) * v1
     cp.b3 = p1 - (wp.float64(2.0) * fifth * h) * v1 + hh * a1
     return cp
+
+
+# ---------------------------------------------------------------- dense output of a few objects
+@wp.kernel
+def compact_dense(
+    # state in
+    dense_r: wp.array2d(dtype=wp.vec3d),
+    dense_v: wp.array2d(dtype=wp.vec3d),
+    dense_a: wp.array2d(dtype=wp.vec3d),
+    # params
+    rows: wp.array(dtype=wp.int32),
+    j0: int,
+    s0: wp.float64,
+    collision_interval: wp.float64,
+    # out
+    out_r: wp.array2d(dtype=wp.vec3d),
+    out_v: wp.array2d(dtype=wp.vec3d),
+    out_a: wp.array2d(dtype=wp.vec3d),
+):
+    """Dense output of the objects ``rows`` from time t_j0 + s0 h on (launch dim (len(rows), M + 1)):
+    column 0 is the interval-j0 quintic at s0 in [0, 1) (r [m], v [m/s], a [m/s^2]), column c >= 1
+    the node j0 + c. Costs O(len(rows) M), whatever the population."""
+    k, c = wp.tid()
+    i = rows[k]
+    if c > 0:
+        out_r[k, c] = dense_r[i, j0 + c]
+        out_v[k, c] = dense_v[i, j0 + c]
+        out_a[k, c] = dense_a[i, j0 + c]
+        return
+    if s0 == wp.float64(0.0):
+        out_r[k, 0] = dense_r[i, j0]
+        out_v[k, 0] = dense_v[i, j0]
+        out_a[k, 0] = dense_a[i, j0]
+        return
+    h = collision_interval
+    q = quintic_from_hermite(dense_r[i, j0], dense_v[i, j0], dense_a[i, j0], dense_r[i, j0 + 1], dense_v[i, j0 + 1],
+                             dense_a[i, j0 + 1], h)
+    out_r[k, 0] = quintic_pos(q, s0)
+    out_v[k, 0] = quintic_rate(q, s0) / h
+    out_a[k, 0] = quintic_curv(q, s0) / (h * h)

@@ -53,6 +53,7 @@ from .._deprecated import renamed_kwargs
 from ..device import init_warp, pick_device
 from ..kernels import ids
 from ..validation import positive
+from .log import COLLISION_FIELDS, LOG_FIELDS, CollisionLog  # noqa: F401 (re-exported: the log's old home)
 from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning,
     empty_overlaps, sphere_overlaps)
 
@@ -163,8 +164,9 @@ class CollisionConfig:
 
 
 # -- inputs ------------------------------------------------------------------------------------------
-def _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config):
-    """Host times (m + 1,), count, and the (capacity, m + 1) shape after checking every field."""
+def _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, config, short_first=False):
+    """Host times (m + 1,), count, and the (capacity, m + 1) shape after checking every field
+    (``short_first``: the first step may be shorter than the interval, the rest of a cut interval)."""
     if not isinstance(config, CollisionConfig):
         raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
     times = np.asarray(times, dtype=np.float64)
@@ -173,9 +175,13 @@ def _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, cou
     steps = np.diff(times)
     if np.any(steps == 0.0) or not (np.all(steps > 0) or np.all(steps < 0)):
         raise ValueError("times must be strictly monotonic")
-    if np.any(np.abs(np.abs(steps) - config.interval) > 1e-9 * config.interval + 1e-12 * np.abs(times[1:])):
+    check = steps[1:] if short_first else steps
+    if short_first and not 0.0 < abs(steps[0]) <= config.interval * (1.0 + 1e-9):
+        raise ValueError(f"the first step must be in (0, config.interval = {config.interval} s], got {steps[0]!r} s")
+    if check.size and np.any(np.abs(np.abs(check) - config.interval)
+                             > 1e-9 * config.interval + 1e-12 * np.abs(times[-check.size:])):
         raise ValueError(f"times must be spaced by config.interval = {config.interval} s, got steps "
-                         f"{np.abs(steps).min():.9g}..{np.abs(steps).max():.9g} s")
+                         f"{np.abs(check).min():.9g}..{np.abs(check).max():.9g} s")
     shape = None
     for name, arr in (("dense_r", dense_r), ("dense_v", dense_v), ("dense_a", dense_a)):
         s = tuple(arr.shape[:2])
@@ -440,20 +446,25 @@ class Screener:
 
     # -- public ----------------------------------------------------------------------------------------
     @renamed_kwargs(radius="bounding_radius")
-    def screen(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, method="grid"):
+    def screen(self, times, dense_r, dense_v, dense_a, bounding_radius, active, count, *, method="grid",
+               short_first=False):
         """Screen every collision interval of the dense output; returns sorted ``RECORD_DTYPE`` records.
 
         times (m + 1,) [s]; dense_r/v/a (obj_capacity, m + 1) vec3d Warp arrays (or (N, m + 1, 3) NumPy)
         [m, m/s, m/s^2], simulation frame; bounding_radius (obj_capacity,) [m] (keyword ``radius=``
         warns, one release); active (obj_capacity,) int32;
         count: objects in slots [0, count). method: "grid" (hash grid) or "all_pairs" (reference).
+        short_first: the first interval may be shorter (the rest of an interval cut by a collision).
+        After a "grid" screen the grid and swept spheres stay for ``partners``.
         """
         if method not in ("grid", "all_pairs"):
             raise ValueError(f"method must be 'grid' or 'all_pairs', got {method!r}")
         wp = self.wp
-        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config)
+        times, n, _ = _check_inputs(times, dense_r, dense_v, dense_a, bounding_radius, active, count, self.config,
+                                    short_first)
         if self.device is None:
             self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
+        self._ctx = None
         r, v, a = (_to_device(wp, x, wp.vec3d, self.device, name)
                    for x, name in ((dense_r, "dense_r"), (dense_v, "dense_v"), (dense_a, "dense_a")))
         bounding_radius = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius")
@@ -471,8 +482,50 @@ class Screener:
             return empty_records()
         bins = self._radial_bins(pop, m)
         points = self._hash(centre, hull, radial, bins, n, n * m, pop) if method == "grid" else None
+        if method == "grid":
+            self._ctx = dict(centre=centre, hull=hull, radial=radial, bins=bins, pop=pop, n=n, m=m,
+                             origin=self.stats["origin"])
         cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop)
         return self._closest_approach(times_d, r, v, a, bounding_radius, cand, n_cand, m)
+
+    def partners(self, times, dense_r, dense_v, dense_a, rows, j0, skip, bounding_radius):
+        """Objects of the last "grid" screen that may meet the new paths of objects ``rows``.
+
+        times (M + 1,) [s]: from a time inside interval j0 of that screen (the first step may be short)
+        to later nodes of it; dense_r/v/a (len(rows), M + 1) vec3d device arrays: the new paths, row k
+        of object rows[k]; skip (capacity,) int32 device array, non-zero for objects whose grid points
+        are stale (their path changed); bounding_radius: the population's (capacity,) device array now.
+        Returns the sorted unique object ids (int64) whose swept spheres
+        and radial ranges come within reach of a new path (the grid's tests, no pair missed)."""
+        wp = self.wp
+        ctx = getattr(self, "_ctx", None)
+        k = len(rows)
+        if ctx is None or k == 0:
+            return np.zeros(0, dtype=np.int64)
+        m_q = len(times) - 1
+        times_d = wp.array(np.asarray(times, dtype=np.float64), dtype=wp.float64, device=self.device)
+        active = wp.full(k, 1, dtype=wp.int32, device=self.device)
+        total = k * m_q
+        centre = wp.empty(total, dtype=wp.vec3d, device=self.device)
+        hull = wp.empty(total, dtype=wp.float64, device=self.device)
+        radial = wp.empty(total, dtype=wp.vec2d, device=self.device)
+        wp.launch(self.k.swept_spheres, dim=(m_q, k), inputs=[times_d, dense_r, dense_v, dense_a, active, k, centre,
+                                                               hull, radial], device=self.device)
+        ids_d = wp.array(np.asarray(rows, dtype=np.int32), dtype=wp.int32, device=self.device)
+        cfg, pop = self.config, ctx["pop"]
+        cap = max(64, 4 * total)
+        while True:
+            count = wp.zeros(1, dtype=wp.int32, device=self.device)
+            out = wp.empty(cap, dtype=wp.int32, device=self.device)
+            wp.launch(self.k.query_partners, dim=total, inputs=[
+                self._grid.id, bounding_radius, ctx["centre"], ctx["hull"], ctx["radial"], self._wide,
+                centre, hull, radial, ids_d, skip, ctx["n"], k, int(j0), ctx["bins"], wp.vec3d(*ctx["origin"]),
+                float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, count, out],
+                device=self.device)
+            found = int(count.numpy()[0])
+            if found <= cap:
+                return np.unique(out.numpy()[:found].astype(np.int64))
+            cap = 1 << (found - 1).bit_length()
 
     def candidates(self):
         """Candidate pairs of the last ``screen``: int64 array (K, 3) of (interval_index, id_a, id_b),
@@ -690,66 +743,3 @@ def _ref_pair(node, collision_interval, contact, scan, j, m, config):
     rate_at = (((dc[4] * s_at + dc[3]) * s_at + dc[2]) * s_at + dc[1]) * s_at + dc[0]
     v_rel = w0 if s_at == 0.0 else w1 if s_at == 1.0 else rate_at
     return (s_at, s_min, d_min, s_hit, flags, r_rel, v_rel, contact)
-
-
-# -- collision log -----------------------------------------------------------------------------------
-COLLISION_FIELDS = {
-    # name: (trailing shape, dtype, units, meaning)
-    "time": ((), np.float64, "s", "time of contact since the epoch"),
-    "id_a": ((), np.int64, "1", "object id (index) of the first body"),
-    "id_b": ((), np.int64, "1", "object id (index) of the second body"),
-    "point": ((3,), np.float64, "m", "contact point, simulation frame"),
-    "normal": ((3,), np.float64, "1", "unit contact normal from a to b, simulation frame"),
-    "impulse": ((), np.float64, "N s", "magnitude of the normal impulse"),
-    "rel_speed": ((), np.float64, "m/s", "relative speed at contact"),
-    "energy_lost": ((), np.float64, "J", "kinetic energy dissipated (negative: a break-up added energy)"),
-}
-"""Fields of a collision response: ``CollisionLog`` rows, ``Recorder.log_collisions`` records and the
-``/collisions`` datasets of a run file (defined here, where collisions are made; sinks import it)."""
-LOG_FIELDS = COLLISION_FIELDS
-
-
-class CollisionLog:
-    """Collision responses appended by the event layer; ``to_numpy()`` feeds ``Recorder.log_collisions``."""
-
-    def __init__(self):
-        self._rows = {name: [] for name in LOG_FIELDS}
-
-    def append(self, time, id_a, id_b, point, normal, impulse, rel_speed, energy_lost):
-        """One collision: time [s], ids, point [m] and unit normal a -> b (simulation frame), normal
-        impulse magnitude [N s], relative speed [m/s], kinetic energy lost [J] (>= 0)."""
-        self.extend({"time": [time], "id_a": [id_a], "id_b": [id_b], "point": [point], "normal": [normal],
-                     "impulse": [impulse], "rel_speed": [rel_speed], "energy_lost": [energy_lost]})
-
-    def extend(self, records):
-        """Append many: a dict of equal-length arrays with every key of ``LOG_FIELDS``."""
-        if not isinstance(records, dict):
-            raise TypeError(f"records must be a dict of arrays, got {type(records).__name__}")
-        missing = sorted(set(LOG_FIELDS) - set(records))
-        if missing:
-            raise ValueError(f"records is missing the field(s) {missing}")
-        values, size = {}, None
-        for name, (trailing, dtype, _, _) in LOG_FIELDS.items():
-            arr = np.asarray(records[name], dtype=dtype).reshape((-1,) + trailing)
-            if size is not None and arr.shape[0] != size:
-                raise ValueError(f"records[{name!r}] must have {size} rows, got {arr.shape[0]}")
-            if arr.dtype == np.float64 and not np.all(np.isfinite(arr)):
-                raise ValueError(f"records[{name!r}] must be finite")
-            size = arr.shape[0]
-            values[name] = arr
-        if np.any(values["id_a"] == values["id_b"]):
-            raise ValueError("records id_a and id_b must differ")
-        for name, arr in values.items():
-            self._rows[name].append(arr)
-
-    def __len__(self):
-        return int(sum(len(a) for a in self._rows["time"]))
-
-    def to_numpy(self):
-        """Dict of arrays: time (M,) [s], id_a, id_b (M,) int64, point (M, 3) [m], normal (M, 3), impulse
-        (M,) [N s], rel_speed (M,) [m/s], energy_lost (M,) [J], in order of appending."""
-        out = {}
-        for name, (trailing, dtype, _, _) in LOG_FIELDS.items():
-            parts = self._rows[name]
-            out[name] = np.concatenate(parts) if parts else np.zeros((0,) + trailing, dtype=dtype)
-        return out

@@ -1,17 +1,22 @@
 """Propagation with collisions: dense output -> swept broad phase -> shape contact -> response.
 
-Each stretch of at most ``max_samples`` collision intervals is propagated with dense output and
-screened. If a bounding-sphere impact is found, the whole population is restored to the stretch's
-start and propagated to that time only; the pair's real shapes are then advanced to contact
-(conservative advancement) and the collision is applied there, either as a single-point impulse
-or, in cascade mode above the catastrophic threshold, as a NASA-model break-up. Propagation then
-resumes from the collision time, so every later collision sees the changed trajectories.
+Each stretch of at most ``max_samples`` collision intervals is propagated once with dense output for
+every object and screened once. Its impacts are then resolved by ``collision.response.Stretch``: in
+(time, id_a, id_b) order, each pair taken back from the stretch end to its impact alone, the real
+shapes (the simulation's geometry: meshes, surface points) advanced to contact, the impulse (or, in
+cascade mode above the catastrophic threshold, a NASA-model break-up) applied on the device, and only
+the objects whose path changed propagated on to the stretch end and re-screened against everyone
+for the rest of the stretch (chains of collisions inside one stretch). No step costs O(N) per
+collision: the population is never saved, restored or re-propagated as a whole.
 
 A pair already inside its contact distance (radii plus margin) and approaching when a stretch starts
-is not an impact of the bounding spheres: if the shapes touch there it is a contact (an impulse if
-they approach at the contact point, else the pair is left to separate), otherwise the shapes are
-advanced to their first contact as for an impact. ``check_overlaps`` finds shapes that overlap at
-one instant (the start of a run, after a spawn) and applies ``CollisionConfig.overlap``.
+is an impact at the stretch start: a contact where the shapes touch (an impulse if they approach at
+the contact point, else the pair is left to separate), otherwise the shapes are advanced to their
+first contact as for any impact. ``check_overlaps`` finds shapes that overlap at one instant (the
+start of a run, after a spawn between stretches) and applies ``CollisionConfig.overlap``.
+
+The collision log's ``rel_speed`` is, for impulses and break-ups alike, the normal approach speed of
+the contact points just before the response (``collision.log``).
 """
 
 from dataclasses import dataclass, replace
@@ -22,12 +27,14 @@ import numpy as np
 
 from ..bodies import kinetic_energy
 from ..dynamics.integrators import DOP853
-from ..events import body_of
-from ..events.breakup import CATASTROPHIC_SPECIFIC_ENERGY, is_catastrophic
+from ..events.breakup import CATASTROPHIC_SPECIFIC_ENERGY
 from ..validation import positive
-from .contact import EnergyLoss, Motion, narrow_phase, resolve_collisions, time_of_impact, TOI_REL_TOL
-from .screen import (CollisionConfig, CollisionLog, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport,
-    OverlapWarning, Screener, sphere_overlaps)
+from . import conjunctions
+from .contact import TOI_STATUS, EnergyLoss, sort_collisions
+from .log import CollisionLog
+from .response import Stretch, TimeOfImpactWarning, put_rows, rows  # noqa: F401 (TimeOfImpactWarning re-exported)
+from .screen import (CollisionConfig, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning, Screener,
+    sphere_overlaps)
 
 
 @dataclass(frozen=True)
@@ -69,12 +76,17 @@ class CollisionStepper:
         self.max_samples = int(max_samples)
         self.log = CollisionLog()
         self.conjunctions = []
+        self.conjunction_table = []  # conjunction rows (collision.conjunctions.CONJUNCTION_DTYPE) per stretch
+        self.undecided = []  # (screened time, id_a, id_b, time reached) of undecided time-of-impact searches
         self._screeners = {}
+        self._compact_screeners = {}
         self._dense = None  # dense-output buffers, reused while their shape fits
-        self._ignored = {}  # (a, b) -> time until which a bounding-sphere-only "impact" is ignored
-        self._contacts_at = {}  # (a, b) -> (time, contact impulses given to the pair at that time)
+        self.ignored = {}  # (a, b) -> time until which a bounding-sphere-only "impact" is ignored
+        self.contacts_at = {}  # (a, b) -> (time, contact impulses given to the pair at that time)
         self._held = []  # collision-log rows of a start-of-run check, sent to the sinks by advance()
         self.overlaps = []  # OverlapReport of every check that found overlapping pairs
+        self._scratch = {}  # per-capacity device arrays: acceleration rows, skip flags
+        self._resolving = False
 
     @property
     def count(self):
@@ -98,44 +110,65 @@ class CollisionStepper:
         while t < t_b:
             m = max(1, min(self.max_samples, math.ceil((t_b - t) / self.config.interval - 1e-9)))
             c_b = t_b if m == math.ceil((t_b - t) / self.config.interval - 1e-9) else t + m * self.config.interval
-            collision_interval = (c_b - t) / m
-            saved = self._save()
+            h = (c_b - t) / m
             dense = self._dense_arrays(m)
-            steps = _add(steps, self._propagate(integ, t, c_b, (collision_interval, *dense)))
-            records = self._screener(collision_interval).screen(
-                t + collision_interval * np.arange(m + 1), *dense, sim.population.obj_bounding_radius,
-                sim.population.obj_active, sim.population.obj_count)
+            steps = _add(steps, self._propagate(integ, t, c_b, (h, *dense)))
+            nodes = t + h * np.arange(m + 1)
+            nodes[-1] = c_b
+            screener = self._screener(h)
+            pop = sim.population
+            records = screener.screen(nodes, *dense, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
             if self.config.mode == "conjunction":
                 self.conjunctions.append(records)
-                t = c_b
-                sim._tell_progress(t < t_b)  # the progress line moves stretch by stretch
-                continue
-            impacts = self._relevant(records[records["impact"]])
-            if impacts.size == 0:
-                t = c_b
-                sim._tell_progress(t < t_b)
-                continue
-            self._restore(saved)
-            # a pair inside its contact distance and approaching at the stretch start (bodies given or
-            # spawned close, a contact just resolved): a contact where the shapes touch, else their
-            # first contact is looked for as for any impact (it used to be skipped: a pass-through)
-            start = impacts[impacts["start_overlap"]]
-            if start.size and self._start_contacts(start, t):
-                continue
-            first = impacts[0]
-            t_c = float(first["time"])
-            steps = _add(steps, self._propagate(integ, t, t_c, None))
-            t = self._collide(integ, int(first["id_a"]), int(first["id_b"]), t_c, float(first["rel_speed"]))
+                self._conjunction_rows(records, nodes, dense)
+            else:
+                pending = self.relevant(records[records["impact"]])
+                if pending.size:
+                    stretch = Stretch(self, integ, t, h, m, dense, screener)
+                    self._resolving = True
+                    try:
+                        stretch.resolve(pending)
+                    finally:
+                        self._resolving = False
+            t = c_b
+            sim.t = t
+            _progress(sim, t < t_b)  # the progress line moves stretch by stretch
         sim.t = t_b
         return steps
 
     def _propagate(self, integ, t_from, t_to, dense):
         sim = self.sim
         if t_to > t_from:
-            sim._advance(integ, t_from, t_to, sim._state_arrays(), sim.population.obj_h, dense=dense)
-            sim._check_status(t_from, None)
+            advance_all = getattr(sim, "advance_all", None)
+            if advance_all is not None:
+                advance_all(integ, t_from, t_to, dense=dense)
+            else:
+                sim._advance(integ, t_from, t_to, sim._state_arrays(), sim.population.obj_h, dense=dense)
+            _check(sim, t_from, t_to)
         sim.t = t_to
         return sim.population.numpy("obj_steps_accepted") if t_to > t_from else 0
+
+    def subset(self, integ, ids, t_from, t_to, dense=None):
+        """Propagate only objects ``ids`` from t_from to t_to [s] (either direction), in place; dense:
+        None or (h, dense_r, dense_v, dense_a) receiving their rows from t_from on."""
+        sim = self.sim
+        ids = np.asarray(ids, dtype=np.int64)
+        if ids.size == 0 or t_to == t_from:
+            return
+        fn = getattr(sim, "advance_subset", None)
+        if fn is not None:
+            fn(integ, ids, t_from, t_to, dense=dense)
+        else:  # until Simulation.advance_subset exists: the others masked off (O(N) launch, O(k) work)
+            pop = sim.population
+            saved = sim.wp.clone(pop.obj_active)
+            was = rows(pop.obj_active, ids)
+            pop.obj_active.zero_()
+            pop.update_rows("obj_active", ids, was)
+            try:
+                sim._advance(integ, t_from, t_to, sim._state_arrays(), pop.obj_h, dense=dense)
+            finally:
+                sim.wp.copy(pop.obj_active, saved)
+        _check(sim, min(t_from, t_to), max(t_from, t_to))
 
     def _dense_arrays(self, m):
         """Dense-output buffers (obj_capacity, m + 1), kept for the next stretch of the same shape."""
@@ -145,134 +178,208 @@ class CollisionStepper:
             self._dense = [wp.empty(shape, dtype=wp.vec3d, device=self.sim.device) for _ in range(3)]
         return self._dense
 
+    def grow_dense(self, dense):
+        """Dense buffers covering the population's capacity after a spawn, rows kept."""
+        wp = self.sim.wp
+        cap = self.sim.population.obj_capacity
+        if dense[0].shape[0] >= cap:
+            return dense
+        grown = []
+        for old in dense:
+            new = wp.empty((cap, old.shape[1]), dtype=wp.vec3d, device=self.sim.device)
+            wp.copy(new[: old.shape[0]], old)
+            grown.append(new)
+        self._dense = grown
+        return grown
+
     def memory_bytes(self, capacity):
         """Bytes the stepper allocates for ``capacity`` object slots: the dense-output buffers (r, v, a at
-        up to ``max_samples`` + 1 nodes, vec3d) and the saved state of a stretch (r, v, q, omega, h); the
+        up to ``max_samples`` + 1 nodes, vec3d), an acceleration row and a skip flag per slot; the
         screener's candidate buffers come on top (they grow with the pairs found)."""
-        dense = 3 * capacity * (self.max_samples + 1) * 24
-        saved = capacity * (24 + 24 + 32 + 24 + 8)
-        return dense + saved
+        return 3 * capacity * (self.max_samples + 1) * 24 + capacity * (24 + 4)
 
-    def _save(self):
-        pop = self.sim.population
-        return {f: self.sim.wp.clone(getattr(pop, f)) for f in ("obj_r", "obj_v", "obj_q", "obj_omega", "obj_h")}
+    def _scratch_array(self, name, dtype):
+        wp = self.sim.wp
+        cap = self.sim.population.obj_capacity
+        arr = self._scratch.get(name)
+        if arr is None or arr.shape[0] < cap:
+            new = wp.zeros(cap, dtype=dtype, device=self.sim.device)
+            if arr is not None:
+                wp.copy(new[: arr.shape[0]], arr)
+            self._scratch[name] = arr = new
+        return arr
 
-    def _restore(self, saved):
-        pop = self.sim.population
-        for field, arr in saved.items():
-            self.sim.wp.copy(getattr(pop, field), arr)
+    def skip_array(self):
+        """(capacity,) int32 device flags: objects whose grid points are stale in the running stretch."""
+        return self._scratch_array("skip", self.sim.wp.int32)
 
-    def _relevant(self, impacts):
+    def acceleration_rows(self, ids, values):
+        put_rows(self.sim.wp, self._scratch_array("acc", self.sim.wp.vec3d), ids, values, self.sim.wp.vec3d)
+
+    def compact(self, dense, ids, j0, s0, m_out, h):
+        """Dense output of objects ``ids`` from t_j0 + s0 h (column 0) over the next m_out nodes:
+        three (len(ids), m_out + 1) vec3d device arrays (``kernels/poly.compact_dense``)."""
+        from ..kernels import poly  # lazy: Warp kernels (0.3-0.5 s)
+
+        wp, dev = self.sim.wp, self.sim.device
+        k = len(ids)
+        out = [wp.empty((k, m_out + 1), dtype=wp.vec3d, device=dev) for _ in range(3)]
+        wp.launch(poly.compact_dense, dim=(k, m_out + 1), device=dev, inputs=[
+            *dense, wp.array(np.asarray(ids, dtype=np.int32), dtype=wp.int32, device=dev), int(j0), float(s0),
+            float(h),
+            *out])
+        return out
+
+    def compact_screener(self, h):
+        key = round(h, 9)
+        if key not in self._compact_screeners:
+            self._compact_screeners[key] = Screener(replace(self.config, interval=h), device=self.sim.device)
+        return self._compact_screeners[key]
+
+    def _conjunction_rows(self, records, nodes, dense):
+        """Conjunction rows with RTN relative states (``collision.conjunctions.conjunction_rows``) from the
+        dense output of the objects in ``records`` only; sent to sinks that take ``log_conjunctions``."""
+        sim = self.sim
+        if records.size == 0:
+            return
+        ids = np.unique(np.concatenate([records["id_a"], records["id_b"]]))
+        local = records.copy()
+        local["id_a"] = np.searchsorted(ids, records["id_a"])
+        local["id_b"] = np.searchsorted(ids, records["id_b"])
+        cr, cv, ca = self.compact(dense, ids, 0, 0.0, len(nodes) - 1, nodes[1] - nodes[0])
+        earth = getattr(sim, "earth", None)
+        out = conjunctions.conjunction_rows(local, nodes, cr, cv, ca, frame=sim.frame, earth=earth)
+        out["id_a"], out["id_b"] = ids[out["id_a"]], ids[out["id_b"]]
+        self.conjunction_table.append(out)
+        for sink in sim._sinks:
+            if hasattr(sink, "log_conjunctions"):
+                sink.log_conjunctions(conjunctions.rows_to_columns(out))
+
+    def relevant(self, impacts):
         """Drop pairs of one birth group inside their no-collide window and pairs found not to touch."""
         if impacts.size == 0:
             return impacts
         pop = self.sim.population
-        group = pop.numpy("obj_group")
-        until = pop.numpy("obj_no_collide_until")
         a, b = impacts["id_a"], impacts["id_b"]
-        siblings = (group[a] >= 0) & (group[a] == group[b]) & (impacts["time"] < np.maximum(until[a], until[b]))
-        ignored = np.array([impacts["time"][k] < self._ignored.get((int(a[k]), int(b[k])), -np.inf)
-                            for k in range(impacts.size)], dtype=bool)
-        return impacts[~siblings & ~ignored]
+        ids = np.unique(np.concatenate([a, b]))
+        group = dict(zip(ids.tolist(), rows(pop.obj_group, ids).tolist()))
+        until = dict(zip(ids.tolist(), rows(pop.obj_no_collide_until, ids).tolist()))
+        keep = np.ones(impacts.size, dtype=bool)
+        for k in range(impacts.size):
+            ia, ib, t = int(a[k]), int(b[k]), float(impacts["time"][k])
+            if group[ia] >= 0 and group[ia] == group[ib] and t < max(until[ia], until[ib]):
+                keep[k] = False
+            elif t < self.ignored.get((ia, ib), -np.inf):
+                keep[k] = False
+        return impacts[keep]
 
-    # -- one collision -------------------------------------------------------------------------------
-    def _collide(self, integ, a, b, t_c, rel_speed):
-        """Bounding spheres of a and b touch at t_c: find the shapes' contact and apply it; returns the time
-        propagation resumes from."""
-        sim = self.sim
+    # -- one pair on the device ------------------------------------------------------------------------
+    def geometry_arrays(self):
+        """The five model arrays of the contact kernels, indexed by object id: shape id, parameters and
+        the geometry table's per-object point ranges and body-frame points (meshes, surface points)."""
+        sim, wp = self.sim, self.sim.wp
         pop = sim.population
-        if self.cascade is not None and self.cascade.sphere_contact:
-            return self._sphere_collision(a, b, t_c)
-        body_a, body_b = body_of(sim, a), body_of(sim, b)
-        reach = body_a.bounding_radius + body_b.bounding_radius + self.config.margin
-        window = 2.0 * reach / max(rel_speed, 1e-9)
-        motions = [self._motion(i, Motion) for i in (a, b)]
-        toi = time_of_impact(body_a.shape, motions[0], body_b.shape, motions[1], t_c, t_c + window)
-        if toi.status != "hit":
-            self._ignored[(a, b)] = t_c + window
-            return t_c
-        t_hit = toi.time
-        self._propagate(integ, t_c, t_hit, None)
-        r = pop.numpy("obj_r")[[a, b]]
-        q = pop.numpy("obj_q")[[a, b]]
-        dist, normal, point = narrow_phase([body_a.shape, body_b.shape], r, q, [0], [1])
-        if self.cascade is not None and self._catastrophic(a, b):
-            self._breakup(a, b, t_hit, point[0], normal[0])
-        else:
-            self._impulse(a, b, t_hit, point[0], normal[0])
-        return t_hit
+        table = getattr(sim, "geometry", None)
+        if table is not None and len(table):
+            g = table.device_arrays(sim.device, capacity=pop.obj_capacity)
+            return [pop.obj_shape_id, pop.obj_shape_params, g.obj_pt_offset, g.obj_pt_count, g.pt_body]
+        no_points = self._scratch_array("no_points", wp.int32)
+        if "pt_none" not in self._scratch:
+            self._scratch["pt_none"] = wp.zeros(1, dtype=wp.vec3d, device=sim.device)
+        return [pop.obj_shape_id, pop.obj_shape_params, no_points, no_points, self._scratch["pt_none"]]
 
-    def _sphere_collision(self, a, b, t):
-        """Bounding spheres (plus margin) are the surfaces: normal along the line of centres."""
-        pop = self.sim.population
-        r = pop.numpy("obj_r")[[a, b]]
-        radius = pop.numpy("obj_bounding_radius")[[a, b]]
-        gap = r[1] - r[0]
-        normal = gap / np.linalg.norm(gap)
-        point = r[0] + normal * (radius[0] + 0.5 * self.config.margin)
-        if self._catastrophic(a, b):
-            self._breakup(a, b, t, point, normal)
-        else:
-            self._impulse(a, b, t, point, normal)
-        return t
+    def toi(self, a, b, t0, t1, tolerance, max_iterations):
+        """Time of impact of the shapes of a and b in [t0, t1] [s] from their rows at t0 (acceleration
+        rows from the dense output): (status name, time [s])."""
+        from ..kernels import contact as kc  # lazy: Warp kernels (0.3-0.5 s)
 
-    def _motion(self, i, Motion):
-        pop = self.sim.population
-        r = pop.obj_r.numpy()[i]
-        mu = self.sim.gravity.mu
-        return Motion(r=r.copy(), v=pop.obj_v.numpy()[i].copy(), q=pop.obj_q.numpy()[i].copy(),
-                      omega=pop.obj_omega.numpy()[i].copy(), a=-mu * r / np.linalg.norm(r) ** 3)
+        sim, wp = self.sim, self.sim.wp
+        pop, dev = sim.population, sim.device
+        out = [wp.zeros(1, dtype=wp.float64, device=dev), wp.zeros(1, dtype=wp.int32, device=dev),
+               wp.zeros(1, dtype=wp.float64, device=dev), wp.zeros(1, dtype=wp.vec3d, device=dev),
+               wp.zeros(1, dtype=wp.vec3d, device=dev)]
+        wp.launch(kc.time_of_impact_kernel, dim=1, device=dev, inputs=[
+            *self.geometry_arrays(), pop.obj_bounding_radius, pop.obj_r, pop.obj_v,
+            self._scratch_array("acc", wp.vec3d), pop.obj_q, pop.obj_omega,
+            wp.array([a], dtype=wp.int32, device=dev), wp.array([b], dtype=wp.int32, device=dev),
+            float(t0), float(t1), float(tolerance), int(max_iterations), *out])
+        return TOI_STATUS[int(out[1].numpy()[0])], float(out[0].numpy()[0])
 
-    def _catastrophic(self, a, b):
-        pop = self.sim.population
-        mass = pop.numpy("obj_mass")[[a, b]]
-        dv = np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b])
-        return is_catastrophic(mass[0], mass[1], dv, self.cascade.specific_energy)
+    def impulse(self, a, b, t, point, normal):
+        """Contact impulse of (a, b) at time t on the population rows, on the device; logged. False (and
+        nothing changed) when the contact points separate."""
+        return bool(self._contact_impulses(np.array([a]), np.array([b]), t, np.asarray(point)[None],
+                                           np.asarray(normal)[None])[0])
 
-    def _impulse(self, a, b, t, point, normal):
-        if not self._contact_impulses(np.array([a]), np.array([b]), t, point[None], normal[None])[0]:
-            self._ignore(a, b, t)  # touching but separating at the contact point: no collision
+    def breakup(self, a, b, t, point, normal, speed):
+        """Replace the pair by NASA-model fragments (event layer); logged with the normal approach speed
+        ``speed`` [m/s]; energy_lost: kinetic energy (orbital + spin) of the pair minus the fragments' [J].
+        Returns the spawned ids."""
+        before = self._kinetic([a, b])
+        outcome = self.sim.events.detected(self.sim, t, "collision_breakup", [a, b], lc_min=self.cascade.lc_min,
+                                           no_collide_s=self.cascade.no_collide_s)
+        spawned = np.asarray(outcome.spawned, dtype=np.int64)
+        after = self._kinetic(list(spawned)) if spawned.size else 0.0
+        self._log(t, a, b, point, normal, 0.0, speed, before - after)
+        return spawned
 
     def _contact_impulses(self, a, b, t, point, normal, to_sinks=True):
         """Impulses of the contacts (a[k], b[k]) at time t [s] (points [m], unit normals a -> b), applied in
-        (a, b) order; pairs separating at their contact point get none. Returns (K,) bool: applied."""
-        pop = self.sim.population
-        ids, local = np.unique(np.concatenate([a, b]), return_inverse=True)
-        la, lb = local[: a.size], local[a.size:]
-        cols = {f: pop.numpy(f)[ids] for f in ("obj_mass", "obj_inertia", "obj_r", "obj_v", "obj_q", "obj_omega")}
-        v_new, w_new, res = resolve_collisions(cols["obj_mass"], cols["obj_inertia"], cols["obj_r"], cols["obj_v"],
-                                               cols["obj_q"], cols["obj_omega"], id_a=la, id_b=lb, point=point,
-                                               normal=normal, time=np.full(a.size, t), energy_loss=self.energy_loss)
-        applied = np.zeros(a.size, dtype=bool)
-        for row, k in enumerate(res.order):
-            if not res.vn_before[row] < 0.0:
+        (a, b) order on the device rows; pairs separating at their contact point get none. Returns (K,)
+        bool: applied."""
+        from ..kernels import impulse as ki  # lazy: Warp kernels (0.3-0.5 s)
+
+        sim, wp = self.sim, self.sim.wp
+        pop, dev = sim.population, sim.device
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
+        n = a.size
+        if n == 0:
+            return np.zeros(0, dtype=bool)
+        order = sort_collisions(np.full(n, t), a, b)
+        model = self.energy_loss or EnergyLoss()
+        loss = model.draw(a[order], b[order])
+        vec = lambda x: wp.array(np.ascontiguousarray(x, dtype=np.float64), dtype=wp.vec3d, device=dev)  # noqa: E731
+        f64 = lambda x: wp.array(np.ascontiguousarray(x, dtype=np.float64), dtype=wp.float64, device=dev)  # noqa: E731
+        out = [wp.zeros(n, dtype=wp.vec3d, device=dev)] + [wp.zeros(n, dtype=wp.float64, device=dev) for _ in range(3)]
+        wp.launch(ki.resolve_sequential_kernel, dim=1, device=dev, inputs=[
+            pop.obj_mass, pop.obj_inertia, pop.obj_r, pop.obj_q,
+            wp.array(a[order].astype(np.int32), dtype=wp.int32, device=dev),
+            wp.array(b[order].astype(np.int32), dtype=wp.int32, device=dev),
+            vec(np.asarray(point)[order]), vec(np.asarray(normal)[order]), f64(loss),
+            f64(np.full(n, model.tangential_share)), pop.obj_v, pop.obj_omega, *out])
+        imp, vn0, _, lost = (x.numpy() for x in out)
+        applied = np.zeros(n, dtype=bool)
+        for row, k in enumerate(order):
+            if not vn0[row] < 0.0:
                 continue
             applied[k] = True
-            self._log(t, int(a[k]), int(b[k]), point[k], normal[k], float(np.dot(res.impulse[row], normal[k])),
-                      float(-res.vn_before[row]), float(res.energy_lost[row]), to_sinks=to_sinks)
-        if applied.any():
-            pop.update_rows("obj_v", ids, v_new)
-            pop.update_rows("obj_omega", ids, w_new)
+            self._log(t, int(a[k]), int(b[k]), point[k], normal[k], float(np.dot(imp[row], normal[k])),
+                      float(-vn0[row]), float(lost[row]), to_sinks=to_sinks)
         return applied
 
-    def _ignore(self, a, b, t):
+    def ignore_pair(self, a, b, t):
         """Leave the pair (a, b) alone for the time its bounding spheres take to pass through each other."""
         pop = self.sim.population
-        reach = float(pop.obj_bounding_radius.numpy()[a] + pop.obj_bounding_radius.numpy()[b]) + self.config.margin
-        rel = float(np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b]))
-        self._ignored[(a, b)] = t + 2.0 * reach / max(rel, 1e-9)
+        radius = rows(pop.obj_bounding_radius, [a, b])
+        v = rows(pop.obj_v, [a, b])
+        reach = float(radius.sum()) + self.config.margin
+        self.ignored[(a, b)] = t + 2.0 * reach / max(float(np.linalg.norm(v[0] - v[1])), 1e-9)
 
     # -- contacts at one instant -----------------------------------------------------------------------
-    def _pair_contacts(self, a, b):
+    def pair_contacts(self, a, b):
         """Signed distance [m] (K,), unit normal a -> b (K, 3) and contact point [m] (K, 3) of the pairs now:
-        the shapes' narrow phase (a mesh as its bounding box, as in ``_collide``), or in
-        ``Cascade.sphere_contact`` mode the bounding spheres plus the margin."""
+        the shapes' narrow phase with the simulation's geometry (``geometry_arrays``: a mesh's hull, surface
+        points), or in ``Cascade.sphere_contact`` mode the bounding spheres plus the margin."""
         pop = self.sim.population
         wp = self.sim.wp
+        a, b = np.asarray(a, dtype=np.int64), np.asarray(b, dtype=np.int64)
         if a.size == 0:
             return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
         if self.cascade is not None and self.cascade.sphere_contact:
-            r, radius = pop.numpy("obj_r"), pop.numpy("obj_bounding_radius")
+            ids = np.unique(np.concatenate([a, b]))
+            la, lb = np.searchsorted(ids, a), np.searchsorted(ids, b)
+            r, radius = rows(pop.obj_r, ids), rows(pop.obj_bounding_radius, ids)
+            a, b = la, lb
             gap = r[b] - r[a]
             centre = np.linalg.norm(gap, axis=1)
             normal = gap / np.where(centre > 0.0, centre, 1.0)[:, None]
@@ -282,45 +389,13 @@ class CollisionStepper:
         from ..kernels import contact as kc  # lazy: Warp kernels (0.3-0.5 s)
 
         dev = self.sim.device
-        no_points = wp.zeros(pop.obj_capacity, dtype=wp.int32, device=dev)
         n = a.size
         out = [wp.full(n, np.nan, dtype=wp.float64, device=dev)] + [
             wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=dev) for _ in range(2)]
         wp.launch(kc.narrow_phase_kernel, dim=n, device=dev, inputs=[
-            pop.obj_shape_id, pop.obj_shape_params, no_points, no_points, wp.zeros(1, dtype=wp.vec3d, device=dev),
-            pop.obj_r, pop.obj_q, wp.array(a.astype(np.int32), dtype=wp.int32, device=dev),
+            *self.geometry_arrays(), pop.obj_r, pop.obj_q, wp.array(a.astype(np.int32), dtype=wp.int32, device=dev),
             wp.array(b.astype(np.int32), dtype=wp.int32, device=dev), *out])
         return tuple(x.numpy() for x in out)
-
-    def _start_contacts(self, start, t):
-        """Contacts at the stretch start t [s] of the records ``start`` (inside their contact distance and
-        approaching): pairs whose shapes touch get their contact (a break-up in cascade mode above the
-        threshold, else impulses; separating ones are left alone); True if any pair touched."""
-        pop = self.sim.population
-        a, b = start["id_a"].astype(np.int64), start["id_b"].astype(np.int64)
-        dist, normal, point = self._pair_contacts(a, b)
-        radius = pop.numpy("obj_bounding_radius")
-        touch = np.flatnonzero(dist <= TOI_REL_TOL * (radius[a] + radius[b]))
-        if touch.size == 0:
-            return False
-        if self.cascade is not None:
-            for k in touch:
-                if self._catastrophic(int(a[k]), int(b[k])):
-                    self._breakup(int(a[k]), int(b[k]), t, point[k], normal[k])
-                    return True
-        # a pair given a few impulses at this very time and still approaching: leave it (no endless loop)
-        for k in touch:
-            key = (int(a[k]), int(b[k]))
-            when, times = self._contacts_at.get(key, (None, 0))
-            self._contacts_at[key] = (t, times + 1 if when == t else 1)
-        fresh = np.array([self._contacts_at[(int(a[k]), int(b[k]))][1] <= 8 for k in touch], dtype=bool)
-        applied = np.zeros(touch.size, dtype=bool)
-        if fresh.any():
-            sel = touch[fresh]
-            applied[fresh] = self._contact_impulses(a[sel], b[sel], t, point[sel], normal[sel])
-        for k in touch[~applied]:
-            self._ignore(int(a[k]), int(b[k]), t)
-        return True
 
     def check_overlaps(self, ids=None, *, where=None, apply=True):
         """Pairs of objects whose shapes overlap now (``sim.t``), involving ``ids`` (None: all objects);
@@ -337,14 +412,23 @@ class CollisionStepper:
         pop = sim.population
         t = float(sim.t)
         sphere = self.cascade is not None and self.cascade.sphere_contact
+        if self._resolving and ids is not None:
+            # a break-up inside a stretch: the other rows are at the stretch end, not at the spawn time;
+            # the re-screen of the fragments from their birth finds the approaching contacts instead
+            empty = np.zeros(0, dtype=np.int64)
+            return OverlapReport(t, empty, empty, np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), (),
+                                 where or "after a spawn", self.config.overlap, np.zeros(0, dtype=bool))
         if ids is not None:
             ids = np.unique(np.asarray(ids, dtype=np.int64).ravel())
             if ids.size and (ids.min() < 0 or ids.max() >= pop.obj_count):
                 raise ValueError(f"ids must be object indices in [0, {pop.obj_count}), got {ids.min()}..{ids.max()}")
         a, b = sphere_overlaps(pop, t, margin=self.config.margin if sphere else 0.0, ids=ids)
-        dist, normal, point = self._pair_contacts(a, b)
-        radius = pop.numpy("obj_bounding_radius")
-        keep = dist < -1e-9 * (radius[a] + radius[b]) if a.size else np.zeros(0, dtype=bool)
+        dist, normal, point = self.pair_contacts(a, b)
+        keep = np.zeros(a.size, dtype=bool)
+        if a.size:
+            ids_ab = np.unique(np.concatenate([a, b]))
+            radius = dict(zip(ids_ab.tolist(), rows(pop.obj_bounding_radius, ids_ab).tolist()))
+            keep = dist < -1e-9 * np.array([radius[int(i)] + radius[int(j)] for i, j in zip(a, b)])
         a, b, dist, normal, point = a[keep], b[keep], dist[keep], normal[keep], point[keep]
         names = tuple((pop.name(int(i)), pop.name(int(j))) for i, j in zip(a[:OVERLAP_NAMED_PAIRS],
                                                                             b[:OVERLAP_NAMED_PAIRS]))
@@ -360,21 +444,10 @@ class CollisionStepper:
         warnings.warn(report.message(), OverlapWarning, stacklevel=2)
         return report
 
-    def _breakup(self, a, b, t, point, normal):
-        """Replace the pair by NASA-model fragments; the log's energy_lost is the kinetic energy (orbital +
-        spin) of the pair minus that of the fragments [J]."""
-        pop = self.sim.population
-        rel = float(np.linalg.norm(pop.obj_v.numpy()[a] - pop.obj_v.numpy()[b]))
-        before = self._kinetic([a, b])
-        outcome = self.sim.events.detected(self.sim, t, "collision_breakup", [a, b], lc_min=self.cascade.lc_min,
-                                           no_collide_s=self.cascade.no_collide_s)
-        after = self._kinetic(list(outcome.spawned))
-        self._log(t, a, b, point, normal, 0.0, rel, before - after)
-
     def _kinetic(self, ids):
         pop = self.sim.population
-        return kinetic_energy(pop.numpy("obj_mass")[ids], pop.numpy("obj_inertia")[ids], pop.numpy("obj_v")[ids],
-                              pop.numpy("obj_omega")[ids])
+        return kinetic_energy(rows(pop.obj_mass, ids), rows(pop.obj_inertia, ids), rows(pop.obj_v, ids),
+                              rows(pop.obj_omega, ids))
 
     def _log(self, t, a, b, point, normal, impulse, rel_speed, energy_lost, to_sinks=True):
         """Append a collision to the log and to the sinks (``to_sinks=False``: held until the next
@@ -396,6 +469,23 @@ class CollisionStepper:
         held, self._held = self._held, []
         for row in held:
             self._send(row)
+
+
+def _check(sim, t_from, t_to):
+    """Integration failures of the last propagation (``Simulation.check_integration``)."""
+    check = getattr(sim, "check_integration", None)
+    if check is not None:
+        check(t_from)
+    else:
+        sim._check_status(t_from, None)
+
+
+def _progress(sim, inside):
+    tell = getattr(sim, "report_progress", None)
+    if tell is not None:
+        tell(inside)
+    else:
+        sim._tell_progress(inside)
 
 
 def _add(steps, new):
