@@ -251,25 +251,49 @@ class GeometryTable:
 
     def device_arrays(self, device=None, *, capacity=None):
         """The packed geometry on ``device`` (``DeviceGeometry``), per-object arrays of ``capacity`` slots
-        (pass the population's ``obj_capacity``; default len, at least 1). Cached: uploaded again only
-        after a registration (or for another capacity)."""
+        (pass the population's ``obj_capacity``; default len, at least 1). Cached per device: after a
+        registration only the new objects' rows (and the distinct-body tables, when a new body came) are
+        uploaded; another capacity uploads everything again."""
         wp = init_warp()
         dev = pick_device(device)
         capacity = max(self._count, 1) if capacity is None else max(_id(capacity, "capacity"), 1)
+        if capacity < self._count:
+            raise ValueError(f"capacity must be >= {self._count} (registered objects), got {capacity}")
         key = str(dev)
         cached = self._device.get(key)
         if cached is not None and cached[0] == (self._version, capacity):
             return cached[1]
-        host = self.host_arrays(capacity)
         vec = {"geom_shape_params", "pt_body"}
-        arrays = {}
-        for name, values in host.items():
-            dtype = wp.vec3d if name in vec else wp.float64 if values.dtype == np.float64 else wp.int32
-            arrays[name] = wp.array(np.ascontiguousarray(values), dtype=dtype, device=dev)
-        out = DeviceGeometry(**arrays, count=self._count, capacity=capacity)
-        self._device[key] = ((self._version, capacity), out)
-        return out
 
+        def upload(values, name):
+            dtype = wp.vec3d if name in vec else wp.float64 if values.dtype == np.float64 else wp.int32
+            return wp.array(np.ascontiguousarray(values), dtype=dtype, device=dev)
+
+        if cached is None or cached[0][1] != capacity:
+            host = self.host_arrays(capacity)  # packs every distinct body: _n_packed = len(_bodies)
+            out = DeviceGeometry(**{name: upload(v, name) for name, v in host.items()}, count=self._count,
+                                 capacity=capacity)
+        else:  # ids only ever append: rows below the cached count are unchanged
+            old = cached[1]
+            p = self._pack()
+            geom = {}
+            if len(p["shape_id"]) != cached[2]:
+                host = self.host_arrays(capacity)
+                geom = {name: upload(host[name], name) for name in DeviceGeometry._fields if name.startswith("geom_")
+                        or name == "pt_body"}
+            lo, hi = old.count, self._count
+            if hi > lo:
+                idx = self._index[lo:hi]
+                real = idx >= 0
+                offset = np.zeros(hi - lo, dtype=np.int32)
+                count = np.zeros(hi - lo, dtype=np.int32)
+                offset[real] = p["pt_offset"][idx[real]]
+                count[real] = p["pt_count"][idx[real]]
+                for name, values in (("obj_geom", idx), ("obj_pt_offset", offset), ("obj_pt_count", count)):
+                    wp.copy(getattr(old, name), upload(values, name), dest_offset=lo, count=hi - lo)
+            out = old._replace(**geom, count=self._count)
+        self._device[key] = ((self._version, capacity), out, self._n_packed)
+        return out
 
     # -- file --------------------------------------------------------------------------------------------
     def file_arrays(self, count=None):

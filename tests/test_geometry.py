@@ -169,3 +169,23 @@ def test_body_of_rebuilds_bare_objects_from_the_population(device):
     with pytest.raises(IndexError, match="id must be in"):
         body_of(sim, 5)
 
+
+
+def test_incremental_uploads_equal_a_fresh_packing(device):
+    """Registrations after an upload send only the new rows (and the body tables when a body is new);
+    after each, every array equals the host packing, from an empty table (placeholder body row) on."""
+    bodies = [Body("ball", 1.0, shape=Sphere(1.0)), mesh_body(),
+              Body("sat", 1.0, shape=Box(1, 1, 1), surface_points=[[0, 0, 2.0], [0, 1.5, 0]])]
+    table = GeometryTable()
+    steps = [lambda: table.register_bare(0, 2), lambda: table.register(2, bodies[0], n=3),
+             lambda: table.register(5, [bodies[1], bodies[0], bodies[2]]), lambda: table.register_bare(8, 1),
+             lambda: table.register(10, bodies[2], n=2)]
+    for step in [lambda: None] + steps:
+        step()
+        geo = table.device_arrays(device, capacity=32)
+        host = table.host_arrays(32)
+        assert geo.count == len(table)
+        for name, values in host.items():
+            got = getattr(geo, name).numpy()
+            assert np.array_equal(got.reshape(values.shape), values), name
+    assert list(table.obj_geom) == [BARE, BARE, 0, 0, 0, 1, 0, 2, BARE, BARE, 2, 2]
