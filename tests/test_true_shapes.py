@@ -17,7 +17,7 @@ from avid_warp.attitude import matrix_to_quat
 from avid_warp.collision.contact import Motion, narrow_phase, time_of_impact
 from avid_warp.collision.screen import CollisionConfig
 from avid_warp.dynamics import kepler
-from avid_warp.shapes import Box, Mesh
+from avid_warp.shapes import Box, Cone, Cylinder, Ellipsoid, Mesh
 
 from helpers import MU, elements_to_state
 
@@ -41,11 +41,12 @@ def octahedron(a=2.0, b=1.5, c=1.0):
     return Mesh(trimesh.Trimesh(v, np.array(faces), process=False))
 
 
-def encounter(target, body_to_ref, offset_body, ball=None, config=None, device=None):
+def encounter(target, body_to_ref, offset_body, ball=None, config=None, device=None, ball_to_ref=None):
     """Simulation of target A and a ball B crossing it. The reference axes F (columns in ECI): x along B's
     velocity relative to A, z along x cross r_A. ``body_to_ref`` (3, 3) takes A's body components to
     reference components (A's attitude is F @ body_to_ref); B's centre passes A's centre plus
-    ``offset_body`` (body frame) [m] at T_MEET.
+    ``offset_body`` (body frame) [m] at T_MEET. ``ball_to_ref``: B's body -> reference components (None: B
+    keeps the identity attitude in ECI).
 
     Returns (sim, relative speed [m/s], F (3, 3), R = F @ body_to_ref (3, 3), body -> ECI)."""
     r_a, v_a = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
@@ -60,7 +61,8 @@ def encounter(target, body_to_ref, offset_body, ball=None, config=None, device=N
     (ra0, va0), (rb0, vb0) = (kepler.propagate(r, v, -T_MEET, mu=MU) for r, v in ((r_a, v_a), (r_b, v_b)))
     sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config)
     sim.add(target, r=ra0, v=va0, q=matrix_to_quat(rot))
-    sim.add(ball or Body("ball", 10.0, shape=Sphere(BALL_RADIUS)), r=rb0, v=vb0)
+    q_b = (0.0, 0.0, 0.0, 1.0) if ball_to_ref is None else matrix_to_quat(ref @ np.asarray(ball_to_ref, dtype=np.float64))
+    sim.add(ball or Body("ball", 10.0, shape=Sphere(BALL_RADIUS)), r=rb0, v=vb0, q=q_b)
     return sim, float(np.linalg.norm(rel)), ref, rot
 
 
@@ -188,3 +190,83 @@ def test_a_ball_missing_the_real_octahedron_but_inside_its_bounding_box_logs_not
     sim_box, _, _, _ = encounter(boxed, m, offset, ball=ball, config=config(), device=device)
     run_logged(sim_box)
     assert sim_box.collision_count == 1
+
+
+def turn_to(u, target):
+    """Rotation matrix taking the unit vector u to the unit vector target (Rodrigues; u = -target: a half
+    turn about an axis normal to both)."""
+    u, target = np.asarray(u, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    axis = np.cross(u, target)
+    s, c = np.linalg.norm(axis), float(np.dot(u, target))
+    if s < 1e-12:
+        if c > 0:
+            return np.eye(3)
+        axis = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - c) * kx @ kx
+
+
+def _pair_cases():
+    ball = Body("ball", 10.0, shape=Sphere(0.8))
+    octa = lambda: Body("octahedron", 200.0, shape=octahedron(2.0, 1.5, 1.0))  # noqa: E731
+    face = face_frame(2.0, 1.5, 1.0)  # the octahedron's face x/a + y/b + z/c = 1: unit normal, distance
+    # (name, A, A's body direction towards B, A's support distance along it [m], B, B's body direction
+    #  towards A, B's support distance [m], contact point unique)
+    return [
+        ("sphere-ball", Body("s", 200.0, shape=Sphere(1.0)), [0, 0, 1.0], 1.0, ball, None, 0.8, True),
+        ("ellipsoid-ball", Body("e", 200.0, shape=Ellipsoid(1.0, 2.0, 3.0)), [0, 1.0, 0], 2.0, ball, None, 0.8, True),
+        ("cylinder side-ball", Body("c", 200.0, shape=Cylinder(0.5, 2.0)), [1.0, 0, 0], 0.5, ball, None, 0.8, True),
+        ("cylinder end-ball", Body("c", 200.0, shape=Cylinder(0.5, 2.0)), [0, 0, -1.0], 1.0, ball, None, 0.8, True),
+        ("cone apex-ball", Body("k", 200.0, shape=Cone(1.0, 2.0)), [0, 0, 1.0], 1.5, ball, None, 0.8, True),
+        ("cone base-ball", Body("k", 200.0, shape=Cone(1.0, 2.0)), [0, 0, -1.0], 0.5, ball, None, 0.8, True),
+        ("box-ball", Body("b", 200.0, shape=Box(1.0, 2.0, 3.0)), [0, 0, 1.0], 1.5, ball, None, 0.8, True),
+        ("mesh vertex-ball", octa(), [0, -1.0, 0], 1.5, ball, None, 0.8, True),
+        ("surface point-ball", Body("p", 200.0, shape=Box(1.0, 1.0, 1.0), surface_points=[[0, 0, 3.0]]),
+         [0, 0, 1.0], 3.0, ball, None, 0.8, True),
+        ("box-box faces", Body("b", 200.0, shape=Box(1.0, 1.0, 1.0)), [1.0, 0, 0], 0.5,
+         Body("b2", 20.0, shape=Box(2.0, 2.0, 2.0)), [-1.0, 0, 0], 1.0, False),
+        ("cylinder side-box face", Body("c", 200.0, shape=Cylinder(0.5, 2.0)), [1.0, 0, 0], 0.5,
+         Body("b2", 20.0, shape=Box(1.0, 2.0, 3.0)), [0, 1.0, 0], 1.0, False),
+        ("mesh vertex-cone base", octa(), [1.0, 0, 0], 2.0,
+         Body("k", 20.0, shape=Cone(1.0, 2.0)), [0, 0, -1.0], 0.5, True),
+        ("ellipsoid-ellipsoid", Body("e", 200.0, shape=Ellipsoid(1.0, 2.0, 3.0)), [0, 0, 1.0], 3.0,
+         Body("e2", 20.0, shape=Ellipsoid(0.5, 1.0, 1.5)), [-1.0, 0, 0], 0.5, True),
+        ("surface point-mesh face", Body("p", 200.0, shape=Box(1.0, 1.0, 1.0), surface_points=[[0, 0, 3.0]]),
+         [0, 0, 1.0], 3.0, octa(), face[0], face[1], True),
+    ]
+
+
+PAIR_CASES = _pair_cases()
+
+
+@pytest.mark.parametrize("case", PAIR_CASES, ids=[c[0] for c in PAIR_CASES])
+def test_every_shape_pair_collides_head_on_at_its_support_distances(device, case):
+    """A and B meet head-on along the line of their centres, each presenting a body axis whose support
+    distance is known in closed form (semi-axis, radius, half-length, apex 3h/4 or base h/4, half edge,
+    a mesh vertex, a surface point): contact when the centres are h_A + h_B apart, normal A -> B along the
+    line, the contact point h_A from A's centre (unique unless faces or a side line meet flat) — and the
+    stand-alone time_of_impact on the same states agrees."""
+    _, a, u_a, h_a, b, u_b, h_b, unique = case
+    m_a = turn_to(u_a, [-1.0, 0.0, 0.0])  # A presents u_a to B, which comes from reference -x
+    m_b = None if u_b is None else turn_to(u_b, [1.0, 0.0, 0.0])
+    sim, speed, ref, _ = encounter(a, m_a, np.zeros(3), ball=b, config=config(), device=device, ball_to_ref=m_b)
+    log = run_logged(sim)
+    assert sim.collision_count >= 1 and (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    t_hit = T_MEET - (h_a + h_b) / speed
+    normal = -ref[:, 0]
+    assert log["time"][0] == pytest.approx(t_hit, abs=1e-6)  # 7.5 mm along the path
+    assert np.allclose(log["normal"][0], normal, atol=1e-5)
+    free, _, _, _ = encounter(a, m_a, np.zeros(3), ball=b, device=device, ball_to_ref=m_b)
+    t0 = t_hit - 2e-3
+    free.run(t0)
+    toi = standalone([a, b], free, t0, 4e-3)
+    assert toi.status == "hit" and log["time"][0] == pytest.approx(toi.time, abs=1e-7)
+    free.run(toi.time - t0)
+    centre = free.state()["r"][0]
+    lever = log["point"][0] - centre
+    assert float(np.dot(lever, normal)) == pytest.approx(h_a, abs=1e-3)
+    if unique:
+        assert np.linalg.norm(lever - h_a * normal) < 1e-3
