@@ -154,6 +154,8 @@ class IntegratorScratch(ArrayGroup):
                                                       "(kernels.ids STATUS_*)"),
         "obj_steps_accepted": FieldSpec("int32", (), 0, "", "", "Accepted integrator steps in the last interval"),
         "obj_steps_rejected": FieldSpec("int32", (), 0, "", "", "Rejected integrator steps in the last interval"),
+        "obj_stop_time": FieldSpec("float64", (), 0.0, "s", "", "Time the state refers to after the last interval "
+                                   "(its end; a re-entry's crossing; a failure's last finite state)"),
     }
 
 

@@ -60,17 +60,26 @@ class Simulation(Stepping, RunChecks):
               re-entry removal); default: an empty one with seed 0 (``sim.events``).
     exact:    "auto" uses closed forms where they are exact (point-mass gravity, no other term, no
               torque, ECI frame: Kepler + torque-free rotation, any step length); "off" never does.
-              An exact arc that passes below ``min_altitude`` is flagged (a closed form would carry on
-              through the Earth): a re-entry when the event layer has a re-entry altitude, else an error.
+              An exact arc that passes below the re-entry floor ends at its first crossing (a closed
+              form would carry on through the Earth): a re-entry (see ``min_altitude``).
     min_altitude: geodetic altitude [m] over WGS84 below which ``add``/``add_many`` refuse a position,
               and an orbit that reaches it refuses unless added with ``suborbital=True``; None turns
               both checks off (see ``avid_warp.dynamics.surface``). Default 0 m (the ellipsoid). A uniform
               gravity field (a local flat-Earth model for short flights) is not checked.
+              Re-entry: an object that goes below the larger of ``min_altitude`` and the event layer's
+              ``reentry_altitude`` (``reentry_floor()``) is stopped inside the step at its crossing
+              time (from the step's interpolant; a closed-form arc at its root) and removed by a
+              "reentry" event; it is listed in ``sim.ends`` and reported by ``propagate_until``.
+    on_failure: "deactivate" (default): an object whose integration fails (non-finite state, step-size
+              underflow, too many steps) is deactivated at its last finite state, listed in ``sim.ends``
+              with the reason and time, and the run goes on (unless every active object failed: then
+              SimulationError); "raise": SimulationError at the first failure.
     """
 
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
-                 energy_loss=None, cascade=None, min_altitude=0.0):
+                 energy_loss=None, cascade=None, min_altitude=0.0,
+                 on_failure="deactivate"):
         self.wp = init_warp()
         self.frame = check_frame(frame)
         self.gravity = gravity if gravity is not None else GravityModel.point_mass()
@@ -113,6 +122,17 @@ class Simulation(Stepping, RunChecks):
         self.geometry = GeometryTable()  # each object's real Body (meshes, surface points): the narrow phase's
         self.lineage = Lineage()  # parent, generation, birth event and time of every object
         self.t = 0.0
+        if on_failure not in ("deactivate", "raise"):
+            raise ValueError(f"on_failure must be 'deactivate' or 'raise', got {on_failure!r}")
+        self.on_failure = on_failure
+        self._ends = []  # (id, time, reason) of integration failures; removals come from the event log
+        self._ends_seen = 0
+        self._happened = []  # (kind, time, id, reason) since the last outcome was collected
+        self._outcomes = []  # outcomes of the last span not yet returned by propagate_until
+        self._steps = np.zeros(0, dtype=np.int64)
+        self._piece = None
+        self._progress = False
+        self._settled_t = None
         self._params = {}
         self._pool = None
 
@@ -347,67 +367,160 @@ class Simulation(Stepping, RunChecks):
         self.events.apply_due(self, self.t)
         self._record(traj, sinks)
         t0 = self.t
-        steps = np.zeros(pop.obj_count, dtype=np.int64)
+        self._steps = np.zeros(pop.obj_count, dtype=np.int64)
         worst = np.zeros((pop.obj_count, 2)) if backprop_check is not None else None
         wall = time.perf_counter()
         for k in range(n_intervals):
             t_a = t0 + sign * k * interval
             t_b = t0 + sign * (k + 1) * interval
             start = [self.wp.clone(a) for a in self.state_arrays()] if worst is not None else None
-            steps = self._advance_with_events(integ, t_a, t_b, report, steps)
+            while self._propagate_until(integ, t_b, report).kind != "time_limit":
+                pass  # run records at its cadence; what happened in between is in the logs and sim.ends
             if worst is not None:
                 worst = np.maximum(worst, self._backprop_errors(integ, t_a, t_b, start, report))
-            with deferred_interrupt():
-                self._detect_reentries()
-                self._settled_t = self.t
+            self._settled_t = self.t
             self._record(traj, sinks)
             if progress:
                 self._print_progress(k + 1, n_intervals, wall)
         if progress:
             sys.stderr.write("\n")
         report.propagator = np.full(pop.obj_count, self.propagator_name(integ))
-        report.steps = steps
+        report.steps = self._grown(self._steps)
+        report.ends = self.ends
         if worst is not None:
             report.backprop_error = worst
             report.backprop_ok = worst[:, 0] <= backprop_check
 
-    def _advance_with_events(self, integ, t_a, t_b, report, steps):
-        """Advance to t_b, stopping at each scheduled event time to apply its events; returns the
-        accumulated per-object step counts (grown when events spawn objects)."""
-        pop = self.population
-        t = t_a
-        while True:
-            t_next = self.events.next_time_in(t, t_b)
-            t_next = t_b if t_next is None else t_next
-            if self.collider is not None:
-                from .collision.step import _add  # lazy: only with collisions= (see the imports)
+    # -- stepping by outcomes --------------------------------------------------------------------
+    def propagate_until(self, t, *, integrator="dop853", dt=None, rtol=None, atol=None):
+        """Advance towards time ``t`` [s] and stop at the first thing that happened; returns a ``StepOutcome``.
 
-                steps = _add(steps, self.collider.advance(integ, t, t_next))
-            else:
-                for c_a, c_b in self._pieces(integ, t, t_next):
-                    with deferred_interrupt():  # threads of one piece finish together: the state stays whole
-                        self._advance(integ, c_a, c_b, self.state_arrays(), pop.obj_h)
-                        self.check_integration(c_a, report, t_end=c_b)
-                        self.t = c_b
-                        if isinstance(integ, DOP853):
-                            steps = steps + pop.numpy("obj_steps_accepted")[: steps.size]
-                        else:
-                            steps = steps + int(round(abs(c_b - c_a) / integ.dt))
-                        if c_b != t_next:
-                            self._check_underground(report)
-                            self._settled_t = c_b  # a whole state: a Ctrl-C may write it as the last row
-                    self.report_progress(c_b != t_b)
-            self.t = t_next
-            with deferred_interrupt():  # events and the ground check of one instant apply together
-                self._check_underground(report)
-                self.events.apply_due(self, t_next)
-                if t_next != t_b:
-                    self._settled_t = t_next
-            if pop.obj_count > steps.size:
-                steps = np.concatenate([steps, np.zeros(pop.obj_count - steps.size, dtype=np.int64)])
-            if t_next == t_b:
-                return steps
-            t = t_next
+        A span ends at the next scheduled event time or at ``t``. When something happened in it, the
+        call returns at its end with the earliest happening (re-entries and failures, each object
+        stopped at its own time; collisions and conjunctions of the span; scheduled events applied);
+        the others of that span come from the next calls, before anything is advanced again. When
+        nothing happened the call goes on, and returns ``StepOutcome("time_limit", t)`` at ``t``. So a
+        user loop is::
+
+            sim = avid_warp.Simulation(...)
+            ...                                        # add objects, schedule events
+            for t_out in np.arange(1, 25) * 3600.0:   # output every hour
+                while (outcome := sim.propagate_until(t_out)).kind != "time_limit":
+                    print(outcome.kind, outcome.t, outcome.ids)   # re-entry, failure, event, ...
+                save(sim.state())
+
+        which gives, at every t_out, the state ``run(..., record_every=3600)`` records, bit for bit
+        (``run`` is this loop). Objects stopped by a re-entry or a failure are in ``sim.ends``.
+        ``integrator``, ``dt``, ``rtol``, ``atol``: as for ``run`` (the same ones on every call of a
+        loop). The events are checked against the simulation at each call; the initial overlaps and
+        collision memory are checked by ``run`` only.
+        """
+        t = float(as_float_array(t, "t", shape=()))
+        integ = make_integrator(integrator, dt=dt, rtol=rtol, atol=atol)
+        if isinstance(integ, RK4) and t != self.t:
+            n_sub = abs(t - self.t) / integ.dt
+            if abs(n_sub - round(n_sub)) > 1e-9 * n_sub:
+                raise ValueError(f"t - sim.t ({t - self.t:g} s) must be a whole multiple of the RK4 dt ({integ.dt} s)")
+        if self.collider is not None and (not isinstance(integ, DOP853) or t < self.t):
+            raise ValueError(f"collisions need the adaptive integrator ('dop853') and t >= sim.t ({self.t:g} s), "
+                             f"got integrator {integ.name!r} and t = {t:g} s")
+        if not self._outcomes and t != self.t:
+            self.events.validate(self, duration=t - self.t)
+        return self._propagate_until(integ, t, None)
+
+    def _propagate_until(self, integ, t_target, report):
+        if self._outcomes:
+            return self._outcomes.pop(0)
+        due = [e for e in self.events.pending() if e.time == self.t]
+        if due:  # events at the current time that nobody applied yet (a loop's start)
+            mark = len(self.events.applied)
+            self.events.apply_due(self, self.t)
+            self._outcomes = self._collected(self.events.applied[mark:], None)
+        while not self._outcomes and self.t != t_target:
+            marks = self._collision_marks()
+            scheduled = self._span(integ, t_target, report)
+            self._outcomes = self._collected(scheduled, marks)
+        if self._outcomes:
+            return self._outcomes.pop(0)
+        return StepOutcome("time_limit", self.t)
+
+    def _span(self, integ, t_target, report):
+        """Advance to the next scheduled event time or ``t_target`` and apply the events due then;
+        returns the (event, Outcome) pairs of those scheduled events."""
+        pop = self.population
+        t = self.t
+        t_next = self.events.next_time_in(t, t_target)
+        t_next = t_target if t_next is None else t_next
+        if self.collider is not None:
+            self._steps = self._grown(self._steps) + self._grown(self.collider.advance(integ, t, t_next))
+        else:
+            for c_a, c_b in self._pieces(integ, t, t_next):
+                with deferred_interrupt():  # threads of one piece finish together: the state stays whole
+                    self._advance(integ, c_a, c_b, self.state_arrays(), pop.obj_h)
+                    self._steps = self._grown(self._steps)
+                    if isinstance(integ, DOP853):
+                        self._steps = self._steps + pop.numpy("obj_steps_accepted")[: self._steps.size]
+                    else:
+                        self._steps = self._steps + int(round(abs(c_b - c_a) / integ.dt))
+                    self.check_integration(c_a, report)
+                    self.t = c_b
+                    if c_b != t_next:
+                        self._remove_below()
+                        self._settled_t = c_b  # a whole state: a Ctrl-C may write it as the last row
+                self.report_progress(c_b != t_target)
+        self.t = t_next
+        with deferred_interrupt():  # events and the ground check of one instant apply together
+            self._remove_below()
+            mark = len(self.events.applied)
+            self.events.apply_due(self, t_next)
+            if t_next != t_target:
+                self._settled_t = t_next
+        self._steps = self._grown(self._steps)
+        return self.events.applied[mark:]
+
+    def _grown(self, steps):
+        """Per-object step counts grown to the current object count (events spawn objects)."""
+        steps = np.asarray(steps, dtype=np.int64)
+        if steps.ndim == 0:
+            steps = np.full(self.population.obj_count, int(steps), dtype=np.int64)
+        n = self.population.obj_count
+        if steps.size < n:
+            steps = np.concatenate([steps, np.zeros(n - steps.size, dtype=np.int64)])
+        return steps
+
+    def _collision_marks(self):
+        if self.collider is None:
+            return None
+        return self.collider.count, sum(len(c) for c in self.collider.conjunctions)
+
+    def _collected(self, scheduled, marks):
+        """The outcomes of one span, earliest first: re-entries, failures, collisions, conjunctions, events."""
+        out = []
+        happened, self._happened = self._happened, []
+        for kind in ("reentry", "failure"):
+            rows = [h for h in happened if h[0] == kind]
+            if rows:
+                times = np.array([h[1] for h in rows])
+                out.append(StepOutcome(kind, times.min(), [h[2] for h in rows],
+                                       {"times": times, "reasons": np.array([h[3] for h in rows])}))
+        if marks is not None:
+            n_coll, n_conj = marks
+            if self.collider.count > n_coll:
+                log = self.collider.log.to_numpy()
+                new = {k: np.asarray(v)[n_coll:] for k, v in log.items()}
+                out.append(StepOutcome("collision", new["time"].min(), np.stack([new["id_a"], new["id_b"]], 1), new))
+            if self.collider.conjunctions and sum(len(c) for c in self.collider.conjunctions) > n_conj:
+                records = np.concatenate(self.collider.conjunctions)[n_conj:]
+                out.append(StepOutcome("conjunction", records["time"].min(),
+                                       np.stack([records["id_a"], records["id_b"]], 1), {"records": records}))
+        if scheduled:
+            out.append(StepOutcome("event", scheduled[0][0].time, [i for e, _ in scheduled for i in e.ids],
+                                   {"events": np.array([e.seq for e, _ in scheduled]),
+                                    "kinds": np.array([e.kind for e, _ in scheduled]),
+                                    "removed": np.concatenate([o.removed for _, o in scheduled]).astype(np.int64),
+                                    "spawned": np.concatenate([o.spawned for _, o in scheduled]).astype(np.int64)}))
+        order = np.argsort([o.t for o in out], kind="stable") if out else []
+        return [out[i] for i in order]
 
     def _pieces(self, integ, t_a, t_b):
         """[(start, end)] pieces of [t_a, t_b] no longer than ``progress_every`` (see ``run``)."""
@@ -444,33 +557,31 @@ class Simulation(Stepping, RunChecks):
         """The sinks of the run in progress (empty outside ``run``)."""
         return self._sinks
 
-    def _detect_reentries(self):
-        """Remove objects below the event layer's re-entry altitude (checked at output times)."""
-        altitude = self.events.reentry_altitude
-        if altitude is None:
+    def _remove_below(self):
+        """Objects below ``reentry_floor()`` that no kernel stopped (spawned below it, an arc that dipped
+        inside one step) re-enter now: one "reentry" event each."""
+        floor = self.reentry_floor()
+        if floor is None:
             return
-        for i in self._objects_below(altitude):
+        for i in self._objects_below(floor):
+            self._note_happened("reentry", self.t, int(i), "reentry")
             self.events.detected(self, self.t, "reentry", [int(i)])
 
-    def _check_underground(self, report):
-        """After an integrated stretch: objects below ``min_altitude`` (a sub-orbital body that hit the
-        ground; the integrator would carry it on through the Earth) are re-entries when the event layer
-        has a re-entry altitude, else a SimulationError naming them. Off for a uniform field (a local
-        flat-Earth model) and with ``min_altitude=None``."""
-        if self.min_altitude is None or self.gravity.kind == "uniform":
-            return
-        low = self._objects_below(self.min_altitude)
-        if low.size == 0:
-            return
-        if self.events.reentry_altitude is not None:
-            for i in low:
-                self.events.detected(self, self.t, "reentry", [int(i)])
-            return
-        names = ", ".join(self.population.name(int(i)) for i in low[:5])
-        raise SimulationError(f"at t = {self.t:.6g} s {low.size} object(s) ({names}{'...' if low.size > 5 else ''}) "
-                              f"went below min_altitude = {self.min_altitude:g} m: they hit the Earth (set a re-entry "
-                              f"altitude on the event layer to remove such objects instead)", partial=report,
-                              objects=low)
+    @property
+    def ends(self):
+        """Objects that stopped: dict of numpy arrays ``id`` (int64), ``time`` [s] (float64) and ``reason``
+        (str): "reentry" (below ``reentry_floor()``, at the crossing time), an integration failure
+        ("non_finite", "step_underflow", "max_steps"; the object keeps its last finite state), or the
+        kind of the event that removed it ("removal", "explosion", "collision_breakup", "separation").
+        In time order."""
+        for event, outcome in self.events.applied[self._ends_seen:]:
+            for i in outcome.removed:
+                self._ends.append((int(i), float(event.time), event.kind))
+        self._ends_seen = len(self.events.applied)
+        rows = sorted(self._ends, key=lambda e: (e[1], e[0]))
+        return {"id": np.array([e[0] for e in rows], dtype=np.int64),
+                "time": np.array([e[1] for e in rows], dtype=np.float64),
+                "reason": np.array([e[2] for e in rows], dtype=str)}
 
     def _print_progress(self, done, total, wall):
         elapsed = time.perf_counter() - wall

@@ -13,6 +13,7 @@ from .constants import WGS84_A, WGS84_F
 from .dynamics.forces import kernels_for
 from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
 from .kernels import ids as kernel_ids
+from .kernels.ids import STATUS_REASONS
 from .population import STATE_FIELDS
 from .trajectory import SimulationError
 from .validation import positive
@@ -20,10 +21,10 @@ from .validation import positive
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
 SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_active") + STATE_FIELDS + (
-    "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected")
+    "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
 
-SUBSET_WRITES = STATE_FIELDS + ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected")
+SUBSET_WRITES = STATE_FIELDS + ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch writes (scattered back by ``advance_subset``)."""
 
 
@@ -64,8 +65,23 @@ class Stepping:
             p.has_torque = 1 if (p.gradient_torque or self.terms) else 0
             p.rotation_substep = float(self.rotation_substep)
             p.gravity = self.gravity.field(self.device)
+            p.radius_equator = WGS84_A
+            p.flattening = WGS84_F
             self._params[split] = p
-        return self._params[split]
+        p = self._params[split]
+        stop = self.reentry_floor()  # read at every launch: the event layer's altitude may be set later
+        p.stop_on = 0 if stop is None else 1
+        p.stop_altitude = 0.0 if stop is None else float(stop)
+        return p
+
+    def reentry_floor(self):
+        """Altitude [m] over the spheroid below which an object re-enters (stops at the crossing, inside
+        the step, and is removed): the larger of ``min_altitude`` (default 0 m, the surface) and the event
+        layer's ``reentry_altitude``; None (no re-entry) when both are None or in a uniform field."""
+        if self.gravity.kind == "uniform":
+            return None
+        levels = [x for x in (self.min_altitude, self.events.reentry_altitude) if x is not None]
+        return max(levels) if levels else None
 
     def _uses_exact(self, integ):
         """Closed forms apply: point mass, no terms, no torque, ECI, adaptive integrator requested."""
@@ -139,9 +155,8 @@ class Stepping:
         model = [rows.obj_mass, rows.obj_inertia, rows.obj_user, rows.obj_active]  # model, then state in
         if dense is None and self._uses_exact(integ):
             self._launch(exact, [rows.obj_inertia, rows.obj_active] + state
-                         + [self._dyn_params(), float(t_a), float(t_b), rows.obj_status], n)
+                         + [self._dyn_params(), float(t_a), float(t_b), rows.obj_status, rows.obj_stop_time], n)
             rows.obj_steps_accepted.fill_(1)
-            self._flag_surface_arcs(rows, n, t_b - t_a, state)
         elif isinstance(integ, DOP853):
             h_max = integ.h_max if integ.h_max is not None else 0.0
             if dense is None:
@@ -150,12 +165,13 @@ class Stepping:
             params = [self._dyn_params(self.rotation == "split"), float(t_a), float(t_b), float(integ.rtol),
                       float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0])]
             self._launch(dop853, model + state + [h] + params + [rows.obj_status, rows.obj_steps_accepted,
-                                                                  rows.obj_steps_rejected] + list(dense[1:]), n)
+                                                                  rows.obj_steps_rejected, rows.obj_stop_time]
+                         + list(dense[1:]), n)
         else:
             n_steps = int(round((t_b - t_a) / integ.dt))
             dt = (t_b - t_a) / n_steps
-            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, rows.obj_status],
-                         n)
+            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, rows.obj_status,
+                                               rows.obj_stop_time], n)
 
     def advance_subset(self, integ, ids, t_a, t_b, dense=None):
         """Advance only the objects ``ids`` from t_a to t_b [s] in place; the others are not touched.
@@ -212,41 +228,79 @@ class Stepping:
             raise ValueError("ids must be distinct (each object is advanced once)")
         return idx
 
-    def _flag_surface_arcs(self, rows, n, dt, state):
-        """Mark (status 4) the objects whose exact two-body arc of the last ``dt`` [s] went below
-        ``min_altitude`` (state: the arrays just propagated)."""
-        if self.min_altitude is None:
-            return
-        from .kernels.kepler import flag_surface_arcs  # lazy: Warp (see avid_warp.sim's imports)
-
-        # with a re-entry altitude, an arc dipping below it is a re-entry even when both ends are above
-        floor = max(self.min_altitude, self.events.reentry_altitude or -math.inf)
-        self._launch(flag_surface_arcs, [rows.obj_active, state[0], state[1], rows.obj_status,
-                                         float(self.gravity.mu), float(dt), float(floor), WGS84_A, WGS84_F], n)
-
     # -- integration status -----------------------------------------------------------------------
-    def check_integration(self, t_from, traj=None, t_end=None):
-        """After an advance from ``t_from``: raise SimulationError for objects whose integration failed.
-        Objects whose exact arc met the surface are re-entries at ``t_end`` instead, when the event layer
-        detects re-entries."""
+    def check_integration(self, t_from, traj=None, t_end=None, *, ids=None):
+        """After an advance from ``t_from`` [s]: settle every active object whose status is not ok, and
+        return their ids (int64, sorted).
+
+        A re-entry (the object stopped at its crossing of ``reentry_floor()``, inside the step) is applied
+        as a "reentry" event at its crossing time (the object is removed). An integration failure
+        (non-finite state, step-size underflow, too many steps) deactivates the object, keeping its last
+        finite state, and is recorded with its reason and time in ``sim.ends``; the run goes on. A
+        SimulationError (with ``partial=traj``) is raised instead with ``on_failure="raise"``, or when
+        every active object failed (the whole run failed). ``ids``: check only these objects (cost
+        O(len(ids)), after ``advance_subset``); else all, with one device count when none failed.
+        ``t_end`` is accepted for the old private spelling and not needed (the kernels give each time).
+        """
         pop = self.population
-        if not self._any_failed():
-            return
-        status = pop.numpy("obj_status")
-        active = pop.numpy("obj_active")
-        bad = np.nonzero((status != 0) & (active != 0))[0]
-        met = bad[status[bad] == STATUS_MEETS_SURFACE]
-        if met.size and self.events.reentry_altitude is not None and t_end is not None:
-            for i in met:
-                self.events.detected(self, t_end, "reentry", [int(i)])
-            pop.update_rows("obj_status", met, np.zeros(met.size, dtype=np.int32))
-            bad = np.setdiff1d(bad, met)
-        if bad.size:
-            code = int(status[bad[0]])
-            names = ", ".join(pop.name(int(i)) for i in bad[:5])
+        if ids is None:
+            if not self._any_failed():
+                return np.zeros(0, dtype=np.int64)
+            status = pop.numpy("obj_status")
+            active = pop.numpy("obj_active")
+            stop = pop.numpy("obj_stop_time")
+            bad = np.nonzero((status != 0) & (active != 0))[0]
+        else:
+            idx = self._checked_ids(ids)
+            status, active, stop = (self._rows_of(f, idx) for f in ("obj_status", "obj_active", "obj_stop_time"))
+            keep = (status != 0) & (active != 0)
+            bad, status_bad, stop_bad = idx[keep], status[keep], stop[keep]
+            status = np.zeros(pop.obj_count, dtype=np.int32)  # only the rows of bad are read below
+            stop = np.zeros(pop.obj_count)
+            status[bad], stop[bad] = status_bad, stop_bad
+        bad = np.sort(bad).astype(np.int64)
+        if bad.size == 0:
+            return bad
+        reentry = bad[np.isin(status[bad], (kernel_ids.STATUS_REENTRY, STATUS_MEETS_SURFACE))]
+        failed = np.setdiff1d(bad, reentry)
+        if failed.size and (self.on_failure == "raise" or failed.size == self._active_count()):
+            code = int(status[failed[0]])
+            names = ", ".join(pop.name(int(i)) for i in failed[:5])
             raise SimulationError(
-                f"integration failed at t = {t_from:.6g} s for {bad.size} object(s) ({names}...): {STATUS_TEXT[code]}",
-                partial=traj, objects=bad)
+                f"integration failed at t = {stop[failed[0]]:.6g} s (interval from {t_from:.6g} s) for {failed.size} "
+                f"object(s) ({names}{'...' if failed.size > 5 else ''}): {STATUS_TEXT[code]}"
+                + ("" if self.on_failure == "raise" else " (every active object failed: the run stops)"),
+                partial=traj, objects=failed)
+        pop.update_rows("obj_status", bad, np.zeros(bad.size, dtype=np.int32))
+        for i in reentry:  # one event each, in id order (deterministic)
+            self._note_happened("reentry", float(stop[i]), int(i), "reentry")
+            self.events.detected(self, float(stop[i]), "reentry", [int(i)])
+        if failed.size:
+            pop.deactivate(failed)
+            for i in failed:
+                reason = STATUS_REASONS[int(status[i])]
+                self._note_happened("failure", float(stop[i]), int(i), reason)
+                self._ends.append((int(i), float(stop[i]), reason))
+        return bad
+
+    def _rows_of(self, field, idx):
+        """Host copy of rows ``idx`` of a 1-d population array (one gather launch: O(len(idx)))."""
+        from .kernels import population as pop_kernels  # lazy: Warp (see avid_warp.sim's imports)
+
+        wp = self.wp
+        src = getattr(self.population, field)
+        out = wp.empty(idx.size, dtype=src.dtype, device=self.device)
+        if idx.size:
+            where = wp.array(idx.astype(np.int32), dtype=wp.int32, device=self.device)
+            wp.launch(pop_kernels.gather_rows, dim=idx.size, inputs=[where, src, out], device=self.device)
+        return out.numpy()
+
+    def _active_count(self):
+        return int(np.count_nonzero(self.population.numpy("obj_active")))
+
+    def _note_happened(self, kind, t, obj, reason):
+        """Something ``propagate_until`` reports: (kind, time [s], object id, reason)."""
+        self._happened.append((kind, t, obj, reason))
 
     _check_status = check_integration  # old private name (collision/step.py), until it uses the public one
 
@@ -321,6 +375,21 @@ class Stepping:
         times = t_a + math.copysign(1.0, duration) * step * np.arange(m + 1)
         return (times, *arrays)
 
+    def _check_backward(self, t, traj):
+        """After the backward check's integration (of copies: nothing to remove): SimulationError for a
+        failure; a re-entry of the copy only resets its status."""
+        pop = self.population
+        if not self._any_failed():
+            return
+        status = pop.numpy("obj_status")
+        bad = np.nonzero((status != 0) & (pop.numpy("obj_active") != 0))[0]
+        failed = bad[~np.isin(status[bad], (kernel_ids.STATUS_REENTRY, STATUS_MEETS_SURFACE))]
+        pop.update_rows("obj_status", bad, np.zeros(bad.size, dtype=np.int32))
+        if failed.size:
+            raise SimulationError(f"the backward check's integration from t = {t:.6g} s failed for "
+                                  f"{pop.name(int(failed[0]))!r}: {STATUS_TEXT[int(status[failed[0]])]}",
+                                  partial=traj, objects=failed)
+
     def _backprop_errors(self, integ, t_a, t_b, start, traj):
         """Integrate a copy of the end state back to t_a; |dr| [m], |dv| [m/s] per object."""
         wp = self.wp
@@ -328,7 +397,7 @@ class Stepping:
         back = [wp.clone(a) for a in self.state_arrays()]
         h = wp.clone(pop.obj_h)
         self._advance(integ, t_b, t_a, back, h)
-        self.check_integration(t_b, traj)
+        self._check_backward(t_b, traj)
         n = pop.obj_count
         dr = np.linalg.norm(back[0].numpy()[:n] - start[0].numpy()[:n], axis=1)
         dv = np.linalg.norm(back[1].numpy()[:n] - start[1].numpy()[:n], axis=1)

@@ -30,6 +30,10 @@ class DynParams:
     rotation_substep: wp.float64  # split scheme with torque: largest rotation angle per kick-drift-kick [rad]
     gradient_torque: int  # 1: add the gravity-gradient torque
     gravity: GravityField
+    stop_on: int  # 1: an object below stop_altitude stops at the crossing (status STATUS_REENTRY)
+    stop_altitude: wp.float64  # re-entry altitude over the spheroid [m] (with stop_on)
+    radius_equator: wp.float64  # spheroid of the altitude: equatorial radius [m]
+    flattening: wp.float64  # and flattening [-]
 
 
 @wp.struct

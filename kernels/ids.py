@@ -21,7 +21,7 @@ SHAPE_NAMES = ("sphere", "ellipsoid", "cylinder", "cone", "box", "mesh")
 SHAPE_SPHERE, SHAPE_ELLIPSOID, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX, SHAPE_MESH = range(6)
 
 # -- integrator status per object (obj_status) --------------------------------------------------------
-STATUS_OK, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW, STATUS_MEETS_SURFACE = range(5)
+STATUS_OK, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW, STATUS_MEETS_SURFACE, STATUS_REENTRY = range(6)
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_MAX_STEPS: "maximum number of steps reached in one output interval (raise max_steps or record more "
@@ -31,7 +31,16 @@ STATUS_TEXT = {
                            "through the Earth's centre)",
     STATUS_MEETS_SURFACE: "the exact two-body arc went below min_altitude (it meets the Earth; set a re-entry "
                           "altitude on the event layer to remove such objects instead)",
+    STATUS_REENTRY: "re-entry: the object went below the re-entry altitude and stopped at the crossing time",
 }
+STATUS_REASONS = {
+    STATUS_MAX_STEPS: "max_steps",
+    STATUS_NON_FINITE: "non_finite",
+    STATUS_STEP_UNDERFLOW: "step_underflow",
+    STATUS_MEETS_SURFACE: "reentry",
+    STATUS_REENTRY: "reentry",
+}
+"""Short reason per non-zero status, as ``Simulation.ends`` reports it."""
 
 # -- collision screening: modes and record flags (kernels.broadphase) ---------------------------------
 COLLISION_MODES = ("collide", "conjunction")

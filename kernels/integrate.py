@@ -21,13 +21,15 @@ from . import dop853_tableau as T
 from . import ids
 from .attitude import quat_axis
 from .dynamics import FRAME_ECF, FRAME_ECI, DynParams, State, state_axpy
-from .kepler import kepler_propagate
+from .frames import surface_radius
+from .kepler import arc_passes_periapsis, kepler_propagate
 from .torque_free import torque_free_step
 
 STATUS_OK = wp.constant(ids.STATUS_OK)
 STATUS_MAX_STEPS = wp.constant(ids.STATUS_MAX_STEPS)
 STATUS_NON_FINITE = wp.constant(ids.STATUS_NON_FINITE)
 STATUS_STEP_UNDERFLOW = wp.constant(ids.STATUS_STEP_UNDERFLOW)
+STATUS_REENTRY = wp.constant(ids.STATUS_REENTRY)
 
 SAFETY = wp.constant(wp.float64(0.9))
 FAC_MIN = wp.constant(wp.float64(0.333))
@@ -176,6 +178,89 @@ def earth_turn(p: DynParams, dt: wp.float64) -> wp.quatd:
 
 
 @wp.func
+def height_over_stop(p: DynParams, x: wp.vec3d) -> wp.float64:
+    """Height [m] of x over the spheroid (kernels.frames.surface_radius) less the re-entry altitude:
+    negative below it."""
+    return wp.length(x) - surface_radius(x, p.radius_equator, p.flattening) - p.stop_altitude
+
+
+CROSSING_ITERATIONS = 60  # bisection halvings of a step when locating a crossing (2^-60 of the step)
+
+
+@wp.func
+def hermite_crossing(p: DynParams, r0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, r1: wp.vec3d, v1: wp.vec3d,
+                     a1: wp.vec3d, hh: wp.float64) -> wp.float64:
+    """Fraction s in [0, 1] of a step of length hh [s] (start above the re-entry altitude, end below) at
+    which its quintic Hermite path crosses the altitude, by bisection."""
+    lo = wp.float64(0.0)
+    hi = wp.float64(1.0)
+    for _k in range(CROSSING_ITERATIONS):
+        mid = wp.float64(0.5) * (lo + hi)
+        if height_over_stop(p, hermite5(r0, v0, a0, r1, v1, a1, hh, mid, 0)) < wp.float64(0.0):
+            hi = mid
+        else:
+            lo = mid
+    return wp.float64(0.5) * (lo + hi)
+
+
+@wp.func
+def kepler_crossing(p: DynParams, r0: wp.vec3d, v0: wp.vec3d, r1: wp.vec3d, v1: wp.vec3d, dt: wp.float64) -> wp.float64:
+    """Fraction s in [0, 1] of the two-body arc from (r0, v0) over dt [s] (ending at (r1, v1)) at which it
+    first goes below the re-entry altitude, or -1 when it stays above (the arc's lowest point is its
+    periapsis when it contains it, else an end). Bracketed on 64 samples of the arc (a dip shallower
+    than them is bracketed by the periapsis, found on the sign of r.v), then bisected."""
+    zero = wp.float64(0.0)
+    mu = p.gravity.mu
+    if height_over_stop(p, r0) < zero:
+        return zero
+    passes = arc_passes_periapsis(mu, r0, v0, r1, v1, dt)
+    if height_over_stop(p, r1) >= zero and passes == 0:
+        return wp.float64(-1.0)
+    lo = zero
+    hi = wp.float64(-1.0)
+    n_samples = int(64)
+    for k in range(1, n_samples + 1):
+        if hi < zero:
+            s = wp.float64(k) / wp.float64(n_samples)
+            if height_over_stop(p, kepler_propagate(mu, r0, v0, s * dt).r) < zero:
+                hi = s
+            else:
+                lo = s
+    if hi < zero:
+        # no sample below: the periapsis between two samples may still be; find it on the sign of r.v
+        a = zero
+        b = wp.float64(-1.0)
+        for k in range(1, n_samples + 1):
+            if b < zero:
+                s = wp.float64(k) / wp.float64(n_samples)
+                st = kepler_propagate(mu, r0, v0, s * dt)
+                if wp.dot(st.r, st.v) * dt >= zero:
+                    b = s
+                else:
+                    a = s
+        if b < zero:
+            return wp.float64(-1.0)
+        for _k in range(CROSSING_ITERATIONS):
+            mid = wp.float64(0.5) * (a + b)
+            st = kepler_propagate(mu, r0, v0, mid * dt)
+            if wp.dot(st.r, st.v) * dt >= zero:
+                b = mid
+            else:
+                a = mid
+        if height_over_stop(p, kepler_propagate(mu, r0, v0, b * dt).r) >= zero:
+            return wp.float64(-1.0)
+        hi = b
+        lo = wp.floor(b * wp.float64(n_samples)) / wp.float64(n_samples)  # the grid sample before: above
+    for _k in range(CROSSING_ITERATIONS):
+        mid = wp.float64(0.5) * (lo + hi)
+        if height_over_stop(p, kepler_propagate(mu, r0, v0, mid * dt).r) < zero:
+            hi = mid
+        else:
+            lo = mid
+    return wp.float64(0.5) * (lo + hi)
+
+
+@wp.func
 def free_rotation(p: DynParams, q: wp.quatd, omega: wp.vec3d, inertia: wp.vec3d, dt: wp.float64) -> State:
     """Exact torque-free flow of (q, omega) over dt; in ECF the frame's own turn is composed on the left."""
     rs = torque_free_step(q, omega, inertia, dt)
@@ -239,6 +324,21 @@ def make_integrators(derivative, angular_kick):
         return out
 
 
+    @wp.func
+    def rk4_step(p: DynParams, t: wp.float64, y: State, dt: wp.float64, obj: int, m: wp.float64, inert: wp.vec3d,
+                 user: wp.array2d(dtype=wp.float64)) -> State:
+        """One classical RK4 step of length dt [s] from (t, y)."""
+        half = wp.float64(0.5) * dt
+        sixth = dt / wp.float64(6.0)
+        k1 = derivative(p, t, y, obj, m, inert, user)
+        k2 = derivative(p, t + half, state_axpy(y, half, k1), obj, m, inert, user)
+        k3 = derivative(p, t + half, state_axpy(y, half, k2), obj, m, inert, user)
+        k4 = derivative(p, t + dt, state_axpy(y, dt, k3), obj, m, inert, user)
+        out = state_axpy(y, sixth, k1)
+        out = state_axpy(out, wp.float64(2.0) * sixth, k2)
+        out = state_axpy(out, wp.float64(2.0) * sixth, k3)
+        return normalise_attitude(state_axpy(out, sixth, k4))
+
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def dop853_interval(
         # model
@@ -266,13 +366,16 @@ def make_integrators(derivative, angular_kick):
         status_out: wp.array(dtype=wp.int32),
         steps_accepted_out: wp.array(dtype=wp.int32),
         steps_rejected_out: wp.array(dtype=wp.int32),
+        stop_time_out: wp.array(dtype=wp.float64),
         dense_r_out: wp.array2d(dtype=wp.vec3d),
         dense_v_out: wp.array2d(dtype=wp.vec3d),
         dense_a_out: wp.array2d(dtype=wp.vec3d),
     ):
         # dense output (collision_interval > 0): r, v, a at t_start + j collision_interval,
         # j = 0 .. span / collision_interval, written from each accepted step's quintic Hermite interpolant
-        # without shortening any step
+        # without shortening any step. With p.stop_on, a step that ends below p.stop_altitude is taken
+        # back and the next one lands on the crossing of its interpolant: the object stops there
+        # (STATUS_REENTRY, its time in stop_time_out, the later dense rows hold it at rest)
         i = wp.tid()
         if active[i] == 0:
             return
@@ -314,16 +417,26 @@ def make_integrators(derivative, angular_kick):
         last_rejected = int(0)
         if state_is_finite(y) == 0 or state_is_finite(k1) == 0:
             code = STATUS_NON_FINITE  # no step size helps: report the state as it is
-        while done < span:
+        span_run = span  # where this call ends: span, or the crossing of the re-entry altitude
+        t_run_end = t_end
+        stopping = int(0)
+        if p.stop_on != 0 and code == STATUS_OK and height_over_stop(p, y.r) < wp.float64(0.0):
+            span_run = wp.float64(0.0)  # already below: stops where it is
+            t_run_end = t_start
+            stopping = 1
+        while done < span_run:
             if code != STATUS_OK:
                 break
             if accepted + rejected >= max_steps:
                 code = STATUS_MAX_STEPS
                 break
-            hs = wp.min(h, span - done)
+            hs = wp.min(h, span_run - done)
             last = int(0)
-            if hs >= span - done:
+            if hs >= span_run - done:
                 last = 1
+            done_prev = done
+            t_prev = t
+            kick_prev = kick
             hh = direction * hs
             k2 = derivative(p, t + T.C_2 * hh, state_axpy(y, hh * T.A_2_1, k1), i, m, inert, user)
             y3 = state_axpy(state_axpy(y, hh * T.A_3_1, k1), hh * T.A_3_2, k2)
@@ -375,12 +488,13 @@ def make_integrators(derivative, angular_kick):
                 # shrink and retry; a state whose own rates are non-finite is caught below (k_new)
                 err = ERR_REJECT
 
+            retract = int(0)
             if err <= wp.float64(1.0):
                 y_new = normalise_attitude(y_new)
                 accepted += 1
                 if last == 1:
-                    done = span
-                    t = t_end
+                    done = span_run
+                    t = t_run_end
                 else:
                     done = done + hs
                     t = t_start + direction * done
@@ -396,6 +510,20 @@ def make_integrators(derivative, angular_kick):
                     # last finite state is kept
                     code = STATUS_NON_FINITE
                     break
+                if p.stop_on != 0 and stopping == 0 and height_over_stop(p, y_new.r) < wp.float64(0.0):
+                    # the step ends below the re-entry altitude: take it back, land the next on the crossing
+                    frac = hermite_crossing(p, y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh)
+                    retract = 1
+                    stopping = 1
+                    accepted -= 1
+                    rejected += 1
+                    done = done_prev
+                    t = t_prev
+                    kick = kick_prev
+                    span_run = done + frac * hs
+                    t_run_end = t_start + direction * span_run
+                    h = span_run - done
+            if err <= wp.float64(1.0) and retract == 0:
                 step_end = done
                 while next_dense <= n_dense and wp.float64(next_dense) * collision_interval <= step_end * (
                         wp.float64(1.0) + wp.float64(1e-14)):
@@ -420,7 +548,7 @@ def make_integrators(derivative, angular_kick):
                 if last == 0 or hs >= h:
                     h = hs * fac
                 last_rejected = 0
-            else:
+            elif err > wp.float64(1.0):
                 rejected += 1
                 last_rejected = 1
                 h = hs * wp.max(FAC_MIN, SAFETY * wp.pow(err, wp.float64(-0.125)))
@@ -429,11 +557,19 @@ def make_integrators(derivative, angular_kick):
                     break
             if h_max > wp.float64(0.0):
                 h = wp.min(h, h_max)
+        if stopping == 1 and code == STATUS_OK:
+            code = STATUS_REENTRY
+            while next_dense <= n_dense:  # after its crossing the object is at rest where it stopped
+                dense_r_out[i, next_dense] = y.r
+                dense_v_out[i, next_dense] = wp.vec3d()
+                dense_a_out[i, next_dense] = wp.vec3d()
+                next_dense += 1
         store_state(y, r, v, q, omega, i)
         obj_h[i] = h
         status_out[i] = code
         steps_accepted_out[i] = accepted
         steps_rejected_out[i] = rejected
+        stop_time_out[i] = t
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def rk4_steps(
@@ -455,30 +591,39 @@ def make_integrators(derivative, angular_kick):
         n_steps: int,
         # out
         status_out: wp.array(dtype=wp.int32),
+        stop_time_out: wp.array(dtype=wp.float64),
     ):
+        # with p.stop_on, a step that ends below p.stop_altitude is redone from its start up to the
+        # crossing of its quintic Hermite path: the object stops there (STATUS_REENTRY)
         i = wp.tid()
         if active[i] == 0:
             return
         m = mass[i]
         inert = inertia[i]
         y = load_state(r, v, q, omega, i)
-        half = wp.float64(0.5) * dt
-        sixth = dt / wp.float64(6.0)
         code = STATUS_OK
+        t_stop = t_start + wp.float64(n_steps) * dt
+        if p.stop_on != 0 and height_over_stop(p, y.r) < wp.float64(0.0):
+            code = STATUS_REENTRY
+            t_stop = t_start
         for s in range(n_steps):
+            if code != STATUS_OK:
+                break
             t = t_start + wp.float64(s) * dt
-            k1 = derivative(p, t, y, i, m, inert, user)
-            k2 = derivative(p, t + half, state_axpy(y, half, k1), i, m, inert, user)
-            k3 = derivative(p, t + half, state_axpy(y, half, k2), i, m, inert, user)
-            k4 = derivative(p, t + dt, state_axpy(y, dt, k3), i, m, inert, user)
-            y = state_axpy(y, sixth, k1)
-            y = state_axpy(y, wp.float64(2.0) * sixth, k2)
-            y = state_axpy(y, wp.float64(2.0) * sixth, k3)
-            y = normalise_attitude(state_axpy(y, sixth, k4))
+            y_new = rk4_step(p, t, y, dt, i, m, inert, user)
+            if p.stop_on != 0 and height_over_stop(p, y_new.r) < wp.float64(0.0):
+                a0 = derivative(p, t, y, i, m, inert, user).v
+                a1 = derivative(p, t + dt, y_new, i, m, inert, user).v
+                frac = hermite_crossing(p, y.r, y.v, a0, y_new.r, y_new.v, a1, dt)
+                y_new = rk4_step(p, t, y, frac * dt, i, m, inert, user)
+                t_stop = t + frac * dt
+                code = STATUS_REENTRY
+            y = y_new
         if state_is_finite(y) == 0:
             code = STATUS_NON_FINITE
         store_state(y, r, v, q, omega, i)
         status_out[i] = code
+        stop_time_out[i] = t_stop
 
     @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
     def evaluate_rates(
@@ -521,16 +666,28 @@ def make_integrators(derivative, angular_kick):
         t_end: wp.float64,
         # out
         status_out: wp.array(dtype=wp.int32),
+        stop_time_out: wp.array(dtype=wp.float64),
     ):
-        """Closed forms: Kepler (universal variables) in ECI under a point mass, exact torque-free rotation."""
+        """Closed forms: Kepler (universal variables) in ECI under a point mass, exact torque-free rotation.
+        With p.stop_on an arc that goes below p.stop_altitude ends at its first crossing (STATUS_REENTRY):
+        a closed form would carry on through the Earth."""
         i = wp.tid()
         if active[i] == 0:
             return
         dt = t_end - t_start
-        ks = kepler_propagate(p.gravity.mu, r[i], v[i], dt)
+        r0 = r[i]
+        v0 = v[i]
+        ks = kepler_propagate(p.gravity.mu, r0, v0, dt)
         code = STATUS_OK
         if ks.ok == 0:
             code = STATUS_NON_FINITE
+        if p.stop_on != 0 and code == STATUS_OK:
+            frac = kepler_crossing(p, r0, v0, ks.r, ks.v, dt)
+            if frac >= wp.float64(0.0):
+                dt = frac * dt
+                ks = kepler_propagate(p.gravity.mu, r0, v0, dt)
+                code = STATUS_REENTRY
+        stop_time_out[i] = t_start + dt
         r[i] = ks.r
         v[i] = ks.v
         if p.attitude != 0:

@@ -5,7 +5,10 @@ import pytest
 
 from avid_warp import Body, Box, GravityModel, Simulation, Sphere
 from avid_warp.population import Population
+from avid_warp.constants import WGS84_A
 from avid_warp.sim import SimulationError
+
+from helpers import MU
 
 
 def test_bulk_append_and_capacity_growth_keep_every_value(device):
@@ -55,17 +58,51 @@ def test_mixed_bodies_bulk_add(device):
         sim.add_many(bodies, r=np.zeros((3, 3)) + 7e6, v=np.zeros((3, 3)))
 
 
-def test_fall_through_the_centre_is_reported_with_the_partial_trajectory(device):
-    # exact="off": a radial fall is a degenerate Kepler orbit; the integrator must detect the singularity
-    sim = Simulation("ECI", GravityModel.point_mass(), device=device, attitude=False, exact="off")
+def _faller_sim(device, **kwargs):
+    # exact="off": a radial fall is a degenerate Kepler orbit; the integrator must handle it
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, exact="off", **kwargs)
     sim.add(Body("ok", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 7.546e3, 0])
     sim.add(Body("faller", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 0, 0], suborbital=True)
+    return sim
+
+
+def test_radial_fall_reenters_at_the_closed_form_time(device):
+    """From rest at r0 a body reaches r after t = sqrt(r0^3 / 2 mu) (sqrt(x (1 - x)) + arccos(sqrt(x))),
+    x = r / r0: it stops there (the equator: r = WGS84 a) inside an output interval, is removed, and the
+    other object's orbit is the one it has alone."""
+    sim = _faller_sim(device)
+    traj = sim.run(3600.0, record_every=300.0)
+    x = WGS84_A / 7e6
+    t_hit = np.sqrt(7e6**3 / (2 * MU)) * (np.sqrt(x * (1 - x)) + np.arccos(np.sqrt(x)))
+    ends = sim.ends
+    assert list(ends["id"]) == [1] and list(ends["reason"]) == ["reentry"]
+    assert abs(ends["time"][0] - t_hit) < 1e-3 and ends["time"][0] % 300.0 > 1.0  # between output times
+    np.testing.assert_allclose(np.linalg.norm(sim.population.numpy("obj_r")[1]), WGS84_A, atol=1e-3)
+    assert not traj.active[-1, 1] and traj.active[-1, 0] and np.all(np.isfinite(traj.position[:, 0]))
+    alone = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, exact="off")
+    alone.add(Body("ok", 1.0, shape=Sphere(1.0)), r=[7e6, 0, 0], v=[0, 7.546e3, 0])
+    np.testing.assert_array_equal(alone.run(3600.0, record_every=300.0).position[:, 0], traj.position[:, 0])
+
+
+def test_fall_through_the_centre_fails_one_object_and_the_run_goes_on(device):
+    # without a surface (min_altitude=None) the fall reaches the centre: the step size underflows
+    sim = _faller_sim(device, min_altitude=None)
+    traj = sim.run(3600.0, record_every=300.0)
+    ends = sim.ends
+    assert list(ends["id"]) == [1] and list(ends["reason"]) == ["step_underflow"]
+    t_centre = np.pi / 2 * np.sqrt(7e6**3 / (2 * MU))  # x -> 0 in the closed form above
+    assert abs(ends["time"][0] - t_centre) < 1.0
+    assert traj.active[-1, 0] and not traj.active[-1, 1] and np.all(np.isfinite(traj.position[:, 0]))
+    assert list(traj.ends["id"]) == [1]
+    # opt-in: the first failure raises, with what was recorded before it intact
+    sim = _faller_sim(device, min_altitude=None, on_failure="raise")
     with pytest.raises(SimulationError, match="faller") as info:
         sim.run(3600.0, record_every=300.0)
     partial = info.value.partial
     assert len(partial) >= 2 and list(info.value.objects) == [1]
-    # what was recorded before the failure is intact
     assert np.all(np.isfinite(partial.position))
+    with pytest.raises(ValueError, match="on_failure must be 'deactivate' or 'raise', got 'ignore'"):
+        Simulation(device=device, on_failure="ignore")
 
 
 def test_update_rows_and_deactivate_touch_only_the_named_objects(device):

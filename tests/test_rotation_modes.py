@@ -206,17 +206,32 @@ def test_user_force_term_tumblers(rotation):
 def test_term_with_non_finite_force_still_reports_non_finite_state():
     """Rejecting overflowed steps must not turn a genuinely non-finite right-hand side (a term that
     computes NaN: here its parameter, written past the API's finiteness check) into ever shorter
-    steps ending in "step size underflow": the run stops at once, naming the object."""
-    sim = Simulation("ECI", GravityModel.zonal(2), terms=[PUSH], device="cpu")
-    sim.add(BOX, r=R0, v=V0, omega=[3.0, 1.0, 0.5], user=[0.0])
-    sim.add(Body("bad", 100.0, shape=Box(1.0, 2.0, 3.0)), r=R0 + 100.0, v=V0, omega=[3.0, 1.0, 0.5], user=[0.0])
-    user = sim.population.obj_user.numpy()
-    user[1, 0] = np.nan
-    sim.population.obj_user.assign(user)
-    with pytest.raises(SimulationError, match=r"bad.*state became non-finite") as info:
-        sim.run(60.0)
-    assert list(info.value.objects) == [1]
+    steps ending in "step size underflow": the object stops at once with "non_finite", is deactivated
+    and listed in sim.ends, and the other object finishes with the result it has alone (bit for bit);
+    with on_failure="raise" the run stops, naming the object."""
+    def build(bad, **kwargs):
+        sim = Simulation("ECI", GravityModel.zonal(2), terms=[PUSH], device="cpu", **kwargs)
+        sim.add(BOX, r=R0, v=V0, omega=[3.0, 1.0, 0.5], user=[0.0])
+        if bad:
+            sim.add(Body("bad", 100.0, shape=Box(1.0, 2.0, 3.0)), r=R0 + 100.0, v=V0, omega=[3.0, 1.0, 0.5],
+                    user=[0.0])
+            user = sim.population.obj_user.numpy()
+            user[1, 0] = np.nan
+            sim.population.obj_user.assign(user)
+        return sim
+
+    sim = build(True)
+    traj = sim.run(60.0, record_every=20.0)
+    assert list(sim.ends["id"]) == [1] and list(sim.ends["reason"]) == ["non_finite"]
+    assert sim.ends["time"][0] == 0.0  # its very first rates are NaN: the last finite state is the start
     assert sim.population.obj_steps_rejected.numpy()[1] == 0
+    assert not traj.active[-1, 1] and np.all(np.isnan(traj.position[1:, 1]))
+    alone = build(False).run(60.0, record_every=20.0)
+    for name in ("position", "velocity", "q", "omega"):
+        np.testing.assert_array_equal(getattr(traj, name)[:, 0], getattr(alone, name)[:, 0])
+    with pytest.raises(SimulationError, match=r"bad.*state became non-finite") as info:
+        build(True, on_failure="raise").run(60.0)
+    assert list(info.value.objects) == [1]
 
 
 # ---------------------------------------------------------------- 3DOF and RK4

@@ -5,12 +5,15 @@ import re
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
 from avid_warp.collision.screen import CollisionConfig
 from avid_warp.constants import WGS84_A
 from avid_warp.events import EventLayer
 from avid_warp.dynamics.integrators import DOP853
+from avid_warp.dynamics.kepler import propagate as kepler_propagate
 from avid_warp.population import Population, check_memory
 from avid_warp.sim import SimulationError
 
@@ -120,7 +123,7 @@ def test_an_orbit_that_meets_the_earth_needs_the_suborbital_opt_in(device):
         sim.add(Body("arriving", 1.0, shape=Sphere(0.1)), r=r_out, v=-v_out)
 
 
-def test_exact_arc_through_the_earth_is_flagged_not_bounced(device):
+def test_exact_arc_through_the_earth_reenters_at_its_crossing_not_bounced(device):
     def falling(events=None):
         sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, events=events)
         sim.add(BALL, r=[R_CIRC, 0, 0], v=[0, V_CIRC, 0])
@@ -128,18 +131,78 @@ def test_exact_arc_through_the_earth_is_flagged_not_bounced(device):
         sim.add(Body("faller", 1.0, shape=Sphere(0.1)), r=[0, R_CIRC, 0], v=[-3e3, 0, 0], suborbital=True)
         return sim
 
-    sim = falling()
-    sim.run(60.0)  # the arc of this interval is above the surface: no flag
-    with pytest.raises(SimulationError, match="faller.*below min_altitude"):
-        sim.run(3000.0)
-    # with a re-entry altitude the object is removed instead, the other one goes on
-    sim = falling(EventLayer(reentry_altitude=100e3))
-    traj = sim.run(3000.0, record_every=1000.0)
-    assert traj.propagator[0].startswith("kepler")
-    kinds = [event.kind for event, _ in sim.events.applied]
-    assert kinds == ["reentry"] and not traj.active[-1, 1] and np.all(np.isnan(traj.position[-1, 1]))
-    assert traj.active[-1, 0]
-    np.testing.assert_allclose(np.linalg.norm(traj.position[:, 0], axis=1), R_CIRC, rtol=1e-12)
+    r0, v0 = np.array([0.0, R_CIRC, 0.0]), np.array([-3e3, 0.0, 0.0])
+    for events, altitude in ((None, 0.0), (EventLayer(reentry_altitude=100e3), 100e3)):
+        # the equatorial crossing of the two-body arc (host twin + a scalar root find)
+        height = lambda t: np.linalg.norm(kepler_propagate(r0, v0, t, mu=MU)[0]) - WGS84_A - altitude  # noqa: E731
+        t_ref = brentq(height, 60.0, 3000.0, xtol=1e-9)
+        sim = falling(events)
+        assert sim.run(60.0).active[-1, 1]  # the arc of this interval is above: still there
+        traj = sim.run(2940.0, record_every=980.0)
+        assert traj.propagator[0].startswith("kepler")
+        assert [event.kind for event, _ in sim.events.applied] == ["reentry"]
+        assert list(sim.ends["id"]) == [1] and list(sim.ends["reason"]) == ["reentry"]
+        assert abs(sim.ends["time"][0] - t_ref) < 1e-6
+        assert not traj.active[-1, 1] and np.all(np.isnan(traj.position[-1, 1])) and traj.active[-1, 0]
+        np.testing.assert_allclose(np.linalg.norm(traj.position[:, 0], axis=1), R_CIRC, rtol=1e-12)
+
+
+def j2_crossing_time(r0, v0, altitude):
+    """When the J2 orbit from (r0, v0) first goes below ``altitude`` over the spheroid a (1 - f sin^2 phi)
+    (scipy's DOP853 with an event: independent of the package)."""
+    j2, radius, f = 1.082626173852223e-03, 6378136.3, 1 / 298.257223563
+
+    def rhs(_t, y):
+        r = y[:3]
+        rn = np.linalg.norm(r)
+        k = -1.5 * j2 * MU * radius**2 / rn**5
+        zz = 5 * r[2] ** 2 / rn**2
+        acc = -MU * r / rn**3 + k * np.array([r[0] * (1 - zz), r[1] * (1 - zz), r[2] * (3 - zz)])
+        return np.concatenate([y[3:], acc])
+
+    def below(_t, y):
+        s = y[2] / np.linalg.norm(y[:3])
+        return np.linalg.norm(y[:3]) - WGS84_A * (1 - f * s * s) - altitude
+
+    below.terminal, below.direction = True, -1
+    sol = solve_ivp(rhs, (0.0, 5000.0), np.concatenate([r0, v0]), method="DOP853", rtol=1e-12, atol=1e-6,
+                    events=below)
+    return sol.t_events[0][0]
+
+
+def test_numerical_path_stops_a_body_at_the_ground_between_output_times(device):
+    r0, v0 = np.array([0.0, R_CIRC, 0.0]), np.array([-3e3, 0.0, 0.0])
+    alone = Simulation("ECI", GravityModel.zonal(2), device=device, attitude=False)
+    alone.add(BALL, r=[R_CIRC, 0, 0], v=[0, V_CIRC, 0])
+    reference = alone.run(1200.0, record_every=100.0)
+    for events, altitude in ((None, 0.0), (EventLayer(reentry_altitude=100e3), 100e3)):
+        t_ref = j2_crossing_time(r0, v0, altitude)
+        sim = suborbital_faller(device, events)
+        traj = sim.run(1200.0, record_every=100.0)
+        assert [event.kind for event, _ in sim.events.applied] == ["reentry"]
+        assert list(sim.ends["id"]) == [1] and list(sim.ends["reason"]) == ["reentry"]
+        assert abs(sim.ends["time"][0] - t_ref) < 1e-4 and 5.0 < sim.ends["time"][0] % 100.0 < 95.0
+        r_stop = sim.population.numpy("obj_r")[1]
+        assert abs(np.linalg.norm(r_stop) - WGS84_A - altitude) < 1e-2  # stopped at the crossing, not past it
+        assert not traj.active[-1, 1] and np.all(np.isnan(traj.position[-1, 1])) and traj.active[-1, 0]
+        np.testing.assert_array_equal(traj.position[:, 0], reference.position[:, 0])  # the other one: unchanged
+
+
+def test_exact_arc_dipping_below_the_reentry_altitude_is_a_reentry(device):
+    # periapsis 80 km up (above the ground, below the 100 km re-entry altitude), both ends of the one
+    # interval far above: only the arc's inside tells
+    r_p, r_a = WGS84_A + 80e3, 7000e3
+    r, v = elements_to_state(0.5 * (r_p + r_a), (r_a - r_p) / (r_a + r_p), 0.0, 0.0, 0.0, np.pi, mu=MU)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False,
+                     events=EventLayer(reentry_altitude=100e3))
+    sim.add(BALL, r=r, v=v)
+    traj = sim.run(3000.0)  # apoapsis -> periapsis (~2600 s) -> back up
+    assert traj.propagator[0] == "kepler"
+    assert [event.kind for event, _ in sim.events.applied] == ["reentry"] and not traj.active[-1, 0]
+    height = lambda t: np.linalg.norm(kepler_propagate(r, v, t, mu=MU)[0]) - WGS84_A - 100e3  # noqa: E731
+    assert abs(sim.ends["time"][0] - brentq(height, 1000.0, 2600.0, xtol=1e-9)) < 1e-6
+    with pytest.raises(ValueError, match=r"min_altitude must be >= -6356752 m"):
+        Simulation(device=device, min_altitude=-1e12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -226,32 +289,6 @@ def suborbital_faller(device, events=None):
     sim.add(BALL, r=[R_CIRC, 0, 0], v=[0, V_CIRC, 0])
     sim.add(Body("faller", 1.0, shape=Sphere(0.1)), r=[0, R_CIRC, 0], v=[-3e3, 0, 0], suborbital=True)
     return sim
-
-
-def test_numerical_path_does_not_carry_a_body_through_the_ground(device):
-    with pytest.raises(SimulationError, match=r"faller\) went below min_altitude = 0 m: they hit the Earth") as info:
-        suborbital_faller(device).run(1200.0, record_every=100.0)
-    assert list(info.value.objects) == [1]
-    # with a re-entry altitude the body is removed (even between output times) and the run goes on
-    sim = suborbital_faller(device, EventLayer(reentry_altitude=100e3))
-    traj = sim.run(1200.0, record_every=600.0)
-    assert [event.kind for event, _ in sim.events.applied] == ["reentry"]
-    assert not traj.active[-1, 1] and np.all(np.isnan(traj.position[-1, 1])) and traj.active[-1, 0]
-
-
-def test_exact_arc_dipping_below_the_reentry_altitude_is_a_reentry(device):
-    # periapsis 80 km up (above the ground, below the 100 km re-entry altitude), both ends of the one
-    # interval far above: only the arc's inside tells
-    r_p, r_a = WGS84_A + 80e3, 7000e3
-    r, v = elements_to_state(0.5 * (r_p + r_a), (r_a - r_p) / (r_a + r_p), 0.0, 0.0, 0.0, np.pi, mu=MU)
-    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False,
-                     events=EventLayer(reentry_altitude=100e3))
-    sim.add(BALL, r=r, v=v)
-    traj = sim.run(3000.0)  # apoapsis -> periapsis (~2600 s) -> back up
-    assert traj.propagator[0] == "kepler"
-    assert [event.kind for event, _ in sim.events.applied] == ["reentry"] and not traj.active[-1, 0]
-    with pytest.raises(ValueError, match=r"min_altitude must be >= -6356752 m"):
-        Simulation(device=device, min_altitude=-1e12)
 
 
 def test_ctrl_c_at_an_output_time_never_writes_a_row_without_its_events(device):

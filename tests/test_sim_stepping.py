@@ -88,3 +88,49 @@ def test_point_mass_subset_uses_the_same_closed_form(device):
     part.advance_subset(integ, [4, 0], 0.0, 3000.0)
     np.testing.assert_array_equal(part.state()["r"][[4, 0]], full.state()["r"][[4, 0]])
     np.testing.assert_array_equal(part.state()["q"][[4, 0]], full.state()["q"][[4, 0]])
+
+
+# -- propagate_until: outcomes, and run() as a loop over it -------------------------------------------
+def outcome_scenario(device, seed_events=True):
+    """Five J2 orbits, a body that falls into the Earth inside the second output interval, and a
+    mass change scheduled between two output times."""
+    sim = leo_population(device, 5)
+    sim.add(SAT, r=[0.0, 7000e3, 0.0], v=[-3e3, 0.0, 0.0], suborbital=True)
+    if seed_events:
+        sim.events.schedule(150.0, "mass_change", [2], mass=50.0)
+    return sim
+
+
+def test_a_user_loop_of_propagate_until_reproduces_run_bit_for_bit(device):
+    traj = outcome_scenario(device).run(1200.0, record_every=300.0)
+    sim = outcome_scenario(device)
+    rows, outcomes = [sim.state()], []
+    for t_out in (300.0, 600.0, 900.0, 1200.0):
+        while (outcome := sim.propagate_until(t_out)).kind != "time_limit":
+            outcomes.append(outcome)
+        assert outcome.t == t_out == sim.t
+        rows.append(sim.state())
+    for name, key in (("position", "r"), ("velocity", "v"), ("q", "q"), ("omega", "omega")):
+        mine = np.stack([row[key] for row in rows])
+        mine[~np.stack([row["active"] for row in rows])] = np.nan  # run reports removed objects as NaN
+        np.testing.assert_array_equal(mine, getattr(traj, name))
+    # what stopped the loop: the scheduled event, then the re-entry at its own time (inside (300, 1200))
+    assert [o.kind for o in outcomes] == ["event", "reentry"]
+    event, reentry = outcomes
+    assert event.t == 150.0 and list(event.ids) == [2] and list(event.detail["kinds"]) == ["mass_change"]
+    assert list(reentry.ids) == [5] and reentry.t == sim.ends["time"][0] and 300.0 < reentry.t < 1200.0
+    np.testing.assert_array_equal(traj.ends["time"], sim.ends["time"])
+    assert sim.population.numpy("obj_mass")[2] == 50.0
+
+
+def test_propagate_until_stops_at_each_happening_and_checks_its_inputs(device):
+    sim = outcome_scenario(device)
+    first = sim.propagate_until(1200.0)
+    assert first.kind == "event" and sim.t == 150.0  # the span ended at the event time
+    second = sim.propagate_until(1200.0)
+    assert second.kind == "reentry" and sim.t == 1200.0 and second.t < 1200.0
+    assert sim.propagate_until(1200.0).kind == "time_limit"
+    with pytest.raises(ValueError, match="must be a whole multiple of the RK4 dt"):
+        sim.propagate_until(1300.5, integrator="rk4", dt=1.0)
+    with pytest.raises(ValueError, match="StepOutcome.kind must be one of"):
+        type(first)("bounce", 0.0)

@@ -1,5 +1,5 @@
 """Orbits that meet the Earth: the host screen of added states (escape decided by energy) and the exact
-path's flag of an arc that dips below the surface between two ends that are both above it (the
+path's stop at the first crossing of an arc that dips below the surface between two ends that are both above it (the
 "bounce" through the Earth a closed form would otherwise make), for ellipses, hyperbolas and radial
 falls, forwards and backwards, with the arcs that must not be flagged beside them."""
 
@@ -9,7 +9,6 @@ import pytest
 from avid_warp import Body, GravityModel, Simulation, Sphere
 from avid_warp.constants import WGS84_A
 from avid_warp.dynamics.kepler import propagate
-from avid_warp.sim import SimulationError
 from avid_warp.dynamics.surface import geodetic_altitude
 
 from helpers import MU, elements_to_state
@@ -24,18 +23,28 @@ def exact_sim(device, r, v, *, suborbital=True):
 
 
 def flagged(device, r, v, duration):
-    """Whether a single exact interval of ``duration`` [s] from (r, v) is flagged as meeting the Earth
-    (both ends are checked to be above the surface, so only the arc's inside can meet it)."""
+    """Whether a single exact interval of ``duration`` [s] from (r, v) re-enters (both ends are checked to
+    be above the surface, so only the arc's inside can meet it). A re-entry must stop the object at the
+    arc's first crossing of the surface: its stop time is checked against the host Kepler twin (the
+    altitude there is ~0 and every earlier point of the arc is above)."""
     r_end, _ = propagate(np.asarray(r), np.asarray(v), duration, mu=MU)
     assert geodetic_altitude(np.asarray(r))[0] > 0 and geodetic_altitude(r_end)[0] > 0
     sim = exact_sim(device, r, v)
-    try:
-        traj = sim.run(duration)
-    except SimulationError as exc:
-        assert "below min_altitude" in str(exc)
-        return True
+    traj = sim.run(duration)
     assert traj.propagator[0] == "kepler"
-    return False
+    ends = sim.ends
+    if ends["id"].size == 0:
+        assert traj.active[-1, 0]
+        return False
+    assert list(ends["reason"]) == ["reentry"] and not traj.active[-1, 0]
+    t_hit = ends["time"][0]
+    assert 0 < abs(t_hit) < abs(duration) and np.sign(t_hit) == np.sign(duration)
+    r_hit, _ = propagate(np.asarray(r), np.asarray(v), t_hit, mu=MU)
+    assert abs(geodetic_altitude(r_hit)[0]) < 50.0  # the kernel's spheroid radius is within 30 m of WGS84
+    np.testing.assert_allclose(sim.population.numpy("obj_r")[0], r_hit, atol=1e-3 * np.linalg.norm(r_hit) * 1e-6)
+    before = np.array([propagate(np.asarray(r), np.asarray(v), f * t_hit, mu=MU)[0] for f in np.linspace(0, 0.99, 100)])
+    assert np.all(geodetic_altitude(before) > -30.0)
+    return True
 
 
 def test_a_bound_radial_climb_is_not_an_escape():
