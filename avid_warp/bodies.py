@@ -74,7 +74,9 @@ class Body:
                      [kg m^2] in the shape's frame -> diagonalised (``principal_axes`` keeps the
                      axes; the shape is still taken as aligned with them). Stored as shape (3,).
     surface_points:  optional extra points (antenna tips, panel corners) in the body frame [m],
-                     shape (K, 3); they widen the bounding radius.
+                     shape (K, 3); they widen the bounding radius, and the body collides as the
+                     convex hull of its shape and these points (stand-alone contact API and inside a
+                     Simulation alike: ``avid_warp.geometry``).
     bounding_radius: largest distance from the centre of mass to the shape or a surface point [m].
     principal_axes:  (3, 3), columns = body axes in the frame of a 3x3 ``inertia``; else identity.
     """

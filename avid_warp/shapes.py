@@ -523,7 +523,8 @@ def shape_from_params(shape_id, params):
 
     A cylinder with radius 0 or length 0 becomes ``Cylinder.rod`` / ``Cylinder.disc``. A mesh keeps only
     its bounding-box half-extents in ``params``, so it comes back as the ``Box`` of those extents (same
-    ``params``, not the same shape id). Raises ``ValueError`` for an unknown id or params not of 3 values.
+    ``params``, not the same shape id): a simulation keeps the real Mesh in ``sim.geometry``
+    (``avid_warp.geometry.body_of``). Raises ``ValueError`` for an unknown id or params not of 3 values.
     """
     if isinstance(shape_id, bool) or not isinstance(shape_id, numbers.Integral) or int(shape_id) not in SHAPE_NAMES:
         raise ValueError(f"shape_id must be one of {sorted(SHAPE_NAMES)} (SHAPE_*), got {shape_id!r}")
