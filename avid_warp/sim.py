@@ -452,7 +452,8 @@ class Simulation(Stepping, RunChecks):
         t_next = self.events.next_time_in(t, t_target)
         t_next = t_target if t_next is None else t_next
         if self.collider is not None:
-            self._steps = self._grown(self._steps) + self._grown(self.collider.advance(integ, t, t_next))
+            advanced = self.collider.advance(integ, t, t_next)  # may spawn objects: grow both after it
+            self._steps = self._grown(self._steps) + self._grown(advanced)
         else:
             for c_a, c_b in self._pieces(integ, t, t_next):
                 with deferred_interrupt():  # threads of one piece finish together: the state stays whole
