@@ -291,7 +291,8 @@ def _report_stop(sim, sinks, t_saved, wall, why):
 
 
 def summary(sim, traj, duration, wall, sinks=()):
-    """Text summary of a finished run: objects, steps, collisions, wall time and throughput."""
+    """Text summary of a finished run: objects, steps, collisions, conjunctions, events (and the objects
+    born in them), object ends, wall time and throughput."""
     n = sim.population.obj_count
     steps = int(traj.steps.sum()) if traj.steps is not None else 0
     wall = max(wall, 1e-9)
@@ -300,6 +301,7 @@ def summary(sim, traj, duration, wall, sinks=()):
         f"simulated      {duration:g} s ({traj.propagator[0] if traj.propagator is not None and n else '-'})",
         f"steps          {steps} object-steps",
         f"collisions     {_event_count(sim)}",
+        *_log_lines(sim),
         f"wall time      {wall:.3f} s",
         f"throughput     {steps / wall:.4g} object-steps/s, "
         f"{n * abs(duration) / wall:.4g} simulated object-s per wall s",
@@ -307,6 +309,25 @@ def summary(sim, traj, duration, wall, sinks=()):
     lines += [f"wrote          {getattr(s, 'final_path', None) or getattr(s, 'path', None) or s.out_path}"
               for s in sinks]
     return "\n".join(lines)
+
+
+def log_counts(sim):
+    """What the run's file logs, counted on the simulation: conjunctions, events applied, objects born in
+    events (fragments, separated parts, spawns) and object ends (``sim.ends``)."""
+    conj = getattr(sim, "conjunctions", None)
+    ends = getattr(sim, "ends", None)
+    lineage = getattr(sim, "lineage", None)
+    born = int((lineage.arrays()["birth_event"] >= 0).sum()) if lineage is not None else \
+        len(sim.events.lineage["child"])
+    return {"conjunctions": 0 if conj is None else len(conj), "events": len(sim.events.applied),
+            "fragments": born, "ends": 0 if ends is None else len(ends["id"])}
+
+
+def _log_lines(sim):
+    counts = log_counts(sim)
+    return [f"conjunctions   {counts['conjunctions']}",
+            f"events         {counts['events']} ({counts['fragments']} objects born in them)",
+            f"object ends    {counts['ends']}"]
 
 
 def main(argv=None):

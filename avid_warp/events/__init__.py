@@ -6,8 +6,10 @@ known kind, integer ids, the kind's parameters); ``validate(sim)``, called by ``
 before any output is opened, checks the rest against the simulation (ids, the clock). Each event
 draws its random numbers from a generator seeded with (seed, event id). Applying an event may remove objects (flagged inactive, their slots
 and ids never reused, their history kept) and spawn new ones (appended after the live objects;
-capacity grows by doubling). Every spawned object's lineage is recorded: child id -> event id ->
-parent ids.
+capacity grows by doubling). Every spawned object's lineage is recorded: in ``EventLayer.lineage``
+(child id -> event id -> parent ids) and, where the simulation has one, in ``sim.lineage`` (a
+``lineage.Lineage``: parent, generation, birth event, birth time of every object; a collision
+break-up's fragment has the parent it came from); spawned bodies enter ``sim.geometry`` likewise.
 """
 
 from dataclasses import dataclass, field
@@ -18,6 +20,7 @@ import re
 
 import numpy as np
 
+from .. import geometry
 from .._deprecated import warn_renamed
 from ..bodies import Body
 from ..kernels import ids
@@ -221,6 +224,7 @@ class EventLayer:
         if not isinstance(outcome, Outcome):
             raise TypeError(f"the handler of event kind {event.kind!r} must return an Outcome, got "
                             f"{type(outcome).__name__}")
+        _register_unclaimed(sim, event)
         for child in outcome.spawned:
             self.lineage["child"].append(int(child))
             self.lineage["event"].append(event.seq)
@@ -278,13 +282,18 @@ def _apply_mass_change(sim, event, _rng):
 def _apply_spawn(sim, event, _rng):
     """params: the keyword arguments of ``Population.append`` for the new objects."""
     sl = sim.population.append(**event.params)
+    _register(sim, event, sl, event.ids[0] if event.ids else -1)
     return Outcome(removed=_empty(), spawned=np.arange(sl.start, sl.stop))
 
 
 # -- break-ups and separations (NASA standard breakup model, momentum-conserving separations) -------
 def body_of(sim, index):
-    """A ``Body`` rebuilt from population row ``index`` (``shapes.shape_from_params``: a mesh becomes its
-    bounding box)."""
+    """The ``Body`` of population row ``index``: ``geometry.body_of`` where the simulation keeps a geometry
+    table (``sim.geometry``: the shape as given, meshes and surface points included, with the
+    population's mass and inertia); else rebuilt from the population row (``shapes.shape_from_params``:
+    a mesh becomes its bounding box)."""
+    if getattr(sim, "geometry", None) is not None:
+        return geometry.body_of(sim, index)
     pop = sim.population
     shape = shape_from_params(int(pop.obj_shape_id.numpy()[index]), pop.obj_shape_params.numpy()[index])
     return Body(pop.name(index), float(pop.obj_mass.numpy()[index]), shape=shape,
@@ -298,12 +307,48 @@ def state_of(sim, index):
                       pop.obj_q.numpy()[index].copy(), pop.obj_omega.numpy()[index].copy())
 
 
-def _spawn(sim, event, spawn_set, name):
-    """Replace the event's parents by the objects of ``spawn_set`` (a Separation or Fragments)."""
+def _spawn(sim, event, spawn_set, name, parent, bodies=None):
+    """Replace the event's parents by the objects of ``spawn_set`` (a Separation or Fragments), whose
+    parent ids are ``parent`` (one id, or one per object) and whose bodies are ``bodies`` (None: their
+    population shape, see ``_register``)."""
     sim.population.deactivate(list(event.ids))
     sl = sim.population.append(**spawn_set.population_columns(), name=name, group=event.seq,
                                no_collide_until=event.time + float(spawn_set.no_collide_s))
+    _register(sim, event, sl, parent, bodies)
     return Outcome(removed=np.array(event.ids, dtype=np.int64), spawned=np.arange(sl.start, sl.stop))
+
+
+def _register(sim, event, sl, parent, bodies=None):
+    """Record the objects of slice ``sl`` made by ``event`` in the simulation's lineage (``sim.lineage``)
+    and geometry table (``sim.geometry``), where it has them; ``bodies``: a Body per object (separated
+    parts), or None for objects whose geometry is their population shape (fragments, spawns: bare)."""
+    lineage = getattr(sim, "lineage", None)
+    if lineage is not None:
+        lineage.add_children(sl.start, sl.stop - sl.start, parent=parent, event=event.seq, t=event.time)
+    table = getattr(sim, "geometry", None)
+    if table is not None:
+        if bodies is None:
+            table.register_bare(sl.start, sl.stop - sl.start)
+        else:
+            table.register(sl.start, list(bodies))
+
+
+def _register_unclaimed(sim, event):
+    """Objects a registered handler appended without registering them: children of the event's first
+    id (or of none), bare in the geometry table (their population shape is their geometry)."""
+    count = sim.population.obj_count
+    lineage = getattr(sim, "lineage", None)
+    if lineage is not None and len(lineage) < count:
+        lineage.add_children(len(lineage), count - len(lineage), parent=event.ids[0] if event.ids else -1,
+                             event=event.seq, t=event.time)
+    table = getattr(sim, "geometry", None)
+    if table is not None and len(table) < count:
+        table.register_bare(len(table), count - len(table))
+
+
+def _fragment_parents(event, frags):
+    """Parent id of each fragment (``Fragments.parent`` indexes the event's ids)."""
+    return np.asarray(event.ids, dtype=np.int64)[np.asarray(frags.parent, dtype=np.int64)]
 
 
 def _apply_explosion(sim, event, _rng):
@@ -311,7 +356,7 @@ def _apply_explosion(sim, event, _rng):
     (parent,) = event.ids
     frags = breakup_explosion(body_of(sim, parent), state_of(sim, parent), seed=sim.events.seed,
                               event_id=event.seq, **event.params)
-    return _spawn(sim, event, frags, f"{sim.population.name(parent)}_frag")
+    return _spawn(sim, event, frags, f"{sim.population.name(parent)}_frag", parent)
 
 
 def _apply_collision_breakup(sim, event, _rng):
@@ -319,7 +364,7 @@ def _apply_collision_breakup(sim, event, _rng):
     a, b = event.ids
     frags = breakup_collision(body_of(sim, a), state_of(sim, a), body_of(sim, b), state_of(sim, b),
                               seed=sim.events.seed, event_id=event.seq, **event.params)
-    return _spawn(sim, event, frags, f"ev{event.seq}_frag")
+    return _spawn(sim, event, frags, f"ev{event.seq}_frag", _fragment_parents(event, frags))
 
 
 def _apply_separation(sim, event, _rng):
@@ -334,7 +379,7 @@ def _apply_separation(sim, event, _rng):
         impulses += list(random_impulses(seed=sim.events.seed, event_id=event.seq, **random))
     sep = separate(body_of(sim, parent), state_of(sim, parent), children, impulses=impulses,
                    group=event.seq, **params)
-    return _spawn(sim, event, sep, f"{sim.population.name(parent)}_part")
+    return _spawn(sim, event, sep, f"{sim.population.name(parent)}_part", parent, sep.bodies)
 
 
 _BREAKUP_HANDLERS = {"explosion": _apply_explosion, "collision_breakup": _apply_collision_breakup,

@@ -108,7 +108,7 @@ def format_bytes(n):
     n = float(n)
     for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
         if abs(n) < 1024.0 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.3g} {unit}"
+            return f"{n:.0f} {unit}" if unit == "B" or n >= 999.5 else f"{n:.3g} {unit}"  # 1020 KiB, not 1.02e+03
         n /= 1024.0
     return f"{n:.3g} TiB"  # pragma: no cover
 

@@ -6,9 +6,13 @@ File layout (one run per file; every dataset carries ``units`` and, for vectors,
     /t                      (T,) float64 [s], time since the epoch of each output row
     /position ...           (T, N, k) float64, the Trajectory variables in the output system
     /active                 (T, N) bool; objects that did not exist yet read False (and NaN elsewhere)
-    /objects/{name, id, shape_id, shape_params, mass, first_row}   (N, ...) per-object metadata
-    /collisions/{time, id_a, id_b, point, normal, impulse, rel_speed, energy_lost}  (M, ...), see
-                            ``Recorder.log_collisions``
+    /objects/{name, id, shape_id, shape_params, mass, first_row, parent, generation, birth_event,
+              birth_time}   (N, ...) per-object metadata and lineage (``events.lineage``)
+    /collisions/...         collision log (``Recorder.log_collisions``)
+    /conjunctions/...       close approaches with the RTN relative state (``Recorder.log_conjunctions``)
+    /events/...             every event applied (time, kind, ids, parameters as JSON, removed, spawned)
+    /ends/{id, time, reason}  objects that stopped (``sim.ends``)
+                            (the four log groups: ``avid_warp.io.logs``, whole rows below ``count``)
     /scenario               scalar string: the scenario text ("" when none was given)
     root attributes         format, frame, attitude_frame, sim_frame, complete_until, complete_rows,
                             complete, compression, versions (avid_warp, warp, numpy, h5py), run parameters
@@ -18,7 +22,10 @@ beyond one sample is held in memory. After every row the file is flushed, then `
 (the last time fully written) and ``complete_rows`` are updated and flushed again, so a process killed
 between outputs (SIGKILL included) leaves a readable file whose first ``complete_rows`` rows are whole
 and bit-identical to an uninterrupted run (``read_run`` returns only those); ``complete`` is set True
-only by a clean end of the run. Rows are always written uncompressed while the run goes, whatever
+only by a clean end of the run. The log groups follow the same rule with their own ``count``
+(``io/logs.py``): collision and conjunction rows are written as they are logged, and the events and
+object ends the simulation has recorded are written before each output row, so every event and
+end up to ``complete_until`` is in a killed run's file. Rows are always written uncompressed while the run goes, whatever
 the compression asked for (the path this guarantee is proven on; compressed chunks change size and
 move on every flush, and killed gzip runs were seen to leave no readable row, "filter returned
 failure"); the compression is applied when the run closes, see below.
@@ -79,9 +86,12 @@ import numpy as np
 
 from .. import __version__, attitude as att
 from .._deprecated import renamed_kwargs
+from ..collision.conjunctions import CONJUNCTION_FIELDS
 from ..collision.screen import COLLISION_FIELDS
+from ..events.lineage import COLUMNS as LINEAGE_COLUMNS
 from ..coords import convert, SYSTEMS
 from ..frames import FRAMES, ecf_from_eci, eci_from_ecf
+from . import logs
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
     require_h5py as _require_h5py, never_release as _never_release, os_error as _os_error,
     remove_stale as _remove_stale, reserve_space as _reserve_space)
@@ -201,7 +211,8 @@ def _compression_args(compression):
 
 
 
-_OBJECT_BYTES = {"name": 16, "id": 8, "shape_id": 4, "shape_params": 24, "mass": 8, "first_row": 8}
+_OBJECT_BYTES = {"name": 16, "id": 8, "shape_id": 4, "shape_params": 24, "mass": 8, "first_row": 8, "parent": 8,
+                 "generation": 4, "birth_event": 8, "birth_time": 8}
 _OBJECT_CHUNK = 1024  # rows of one chunk of the /objects and /collisions datasets
 _HEADER_BYTES = 96 << 10  # superblock, groups, dataset headers, attributes, B-tree roots (measured ~70 KiB)
 _SLACK_BYTES = 256 << 10  # reserved beyond the chunks a row needs: metadata growth, B-tree splits
@@ -302,6 +313,8 @@ class Recorder:
         self._reserved = 0  # bytes of the file allocated by _reserve
         self.rows = 0
         self.obj_count = 0
+        self._counts = {name: 0 for name in logs.GROUPS}
+        self._ended = set()  # ids of the object ends written
         self.final_path = None
         self.work_path = None
         self.complete = False  # set by a clean close of a complete run
@@ -341,7 +354,10 @@ class Recorder:
             self._write_header(sim, meta)
             self._create_datasets()
             self._create_objects()
-            self._create_collisions()
+            logs.create_group(self._file, h5py, "collisions", frame=sim.frame)
+            logs.create_group(self._file, h5py, "conjunctions", frame="RTN of object a (from the inertial state)")
+            logs.create_group(self._file, h5py, "events")
+            logs.create_group(self._file, h5py, "ends")
             self._held = []  # every dataset, open for the file's life (see _BROKEN_FILES)
             self._file.visititems(lambda _, obj: self._held.append(obj) if isinstance(obj, h5py.Dataset) else None)
             self._ds = {name: self._file[name] for name in ("t",) + VARIABLES}
@@ -377,6 +393,7 @@ class Recorder:
             self._reserve(need + (_OBJECT_CHUNK * 100 if n > self.obj_count else 0))
         except OSError as exc:  # nothing of this row reached HDF5: the file is as the last flush left it
             self._fail(exc, t, intact=True)
+        self._log_history()  # events and ends up to t reach the file before the row claims t
         try:
             self._write_row(t, out, n)
         except (OSError, RuntimeError) as exc:  # h5py raises HDF5's write errors as either
@@ -433,6 +450,14 @@ class Recorder:
         f = self._file
         if f is None:
             return
+        late = None
+        if self._failure is None and self.rows:
+            try:  # what happened after the last row (events at the end time)
+                self._log_history()
+            except OutputError as exc:
+                if self._file is None:  # the file is left alone (see _fail)
+                    raise
+                late = exc
         self._file = None
         complete = bool(complete) and self._failure is None
         try:
@@ -460,6 +485,8 @@ class Recorder:
             self._compress()
         self._place(complete)
         self.complete = complete
+        if late is not None:  # the logs after the last row did not fit: the rows are kept, say so
+            raise late
 
     def _trim(self, f):
         """Give back the space reserved beyond HDF5's end of file (HDF5 does not truncate it)."""
@@ -498,42 +525,54 @@ class Recorder:
         """Append collision records: dict of equal-length arrays with the keys of ``COLLISION_FIELDS``
         (time [s], id_a, id_b, point [m] (M, 3) and normal (M, 3) in the simulation frame, impulse
         [N s], rel_speed [m/s], energy_lost [J]); flushed at once."""
+        self._log("collisions", records, "collision")
+
+    def log_conjunctions(self, rows):
+        """Append conjunction rows (``collision.conjunctions.conjunction_rows``: a ``CONJUNCTION_DTYPE`` array
+        or a dict of its fields: time of closest approach [s], miss [m], id_a, id_b, r_rtn [m] and v_rtn
+        [m/s] of b relative to a in a's RTN axes, rel_speed [m/s], impact); flushed at once."""
+        self._log("conjunctions", rows, "conjunction")
+
+    @property
+    def counts(self):
+        """Rows written to each log group: collisions, conjunctions, events, ends."""
+        return dict(self._counts)
+
+    def _log(self, name, records, what):
         if self._failure is not None:
             raise self._failure
         if self._file is None:
-            raise RuntimeError("Recorder.log_collisions needs an open run (call it between open and close)")
-        if not isinstance(records, dict):
-            raise TypeError(f"records must be a dict of arrays, got {type(records).__name__}")
-        missing = sorted(set(COLLISION_FIELDS) - set(records))
-        if missing:
-            raise ValueError(f"records is missing the collision field(s) {missing}")
-        values, m = {}, None
-        for name, (trailing, dtype, _, _) in COLLISION_FIELDS.items():
-            arr = np.asarray(records[name], dtype=dtype)
-            arr = arr.reshape((-1,) + trailing) if arr.ndim <= len(trailing) else arr
-            if arr.shape[1:] != trailing or (m is not None and arr.shape[0] != m):
-                raise ValueError(f"records[{name!r}] must have shape ({m if m is not None else 'M'},"
-                                 f"{''.join(f' {s},' for s in trailing)}), got {arr.shape}")
-            if dtype is np.float64 and not np.all(np.isfinite(arr)):
-                raise ValueError(f"records[{name!r}] must be finite")
-            m = arr.shape[0]
-            values[name] = arr
-        group = self._file["collisions"]
-        start = group["time"].shape[0]
-        record = sum(int(np.prod(spec[0], dtype=np.int64)) * np.dtype(spec[1]).itemsize
-                     for spec in COLLISION_FIELDS.values())
+            raise RuntimeError(f"Recorder.log_{name} needs an open run (call it between open and close)")
+        values, m = logs.checked_columns(records, name, what)
+        self._append_log(name, values, m)
+
+    def _append_log(self, name, values, m):
+        if m == 0:
+            return
+        t = self._sim.t
         try:
-            self._reserve((m + _OBJECT_CHUNK) * record)
+            self._reserve(logs.row_bytes(name, values, m) + (64 << 10))
         except OSError as exc:
-            self._fail(exc, self._sim.t, intact=True, what="collision records after row")
+            self._fail(exc, t, intact=True, what=f"{name} log after row")
         try:
-            for name, arr in values.items():
-                group[name].resize(start + m, axis=0)
-                group[name][start:] = arr
-            group.attrs["count"] = start + m
-            self._file.flush()
+            logs.append(self._file, name, values, m)
         except (OSError, RuntimeError) as exc:
-            self._fail(exc, self._sim.t, intact=False, what="collision records after row")
+            self._fail(exc, t, intact=False, what=f"{name} log after row")
+        self._counts[name] += m
+
+    def _log_history(self):
+        """Write the events applied and the object ends recorded since the last call (``sim.events``,
+        ``sim.ends`` where the simulation has it)."""
+        sim = self._sim
+        applied = getattr(getattr(sim, "events", None), "applied", ())
+        if len(applied) > self._counts["events"]:
+            new = applied[self._counts["events"]:]
+            self._append_log("events", logs.event_rows(new), len(new))
+        ends = getattr(sim, "ends", None)
+        if ends is not None and len(ends["id"]) > self._counts["ends"]:
+            rows = logs.end_rows(ends, self._ended)  # each object ends once; sim.ends is in time order
+            self._append_log("ends", rows, len(rows["id"]))
+            self._ended.update(rows["id"].tolist())
 
     # -- file creation ---------------------------------------------------------------------------
     def _write_header(self, sim, meta):
@@ -610,17 +649,8 @@ class Recorder:
                  "shape_params": ((3,), np.float64, "m", "shape parameters (see avid_warp.shapes)"),
                  "mass": ((), np.float64, "kg", "mass"),
                  "first_row": ((), np.int64, "1", "first output row in which the object exists")}
+        specs.update({name: ((), dtype, units, meaning) for name, (dtype, units, meaning) in LINEAGE_COLUMNS.items()})
         for name, (trailing, dtype, units, meaning) in specs.items():
-            ds = g.create_dataset(name, shape=(0,) + trailing, maxshape=(None,) + trailing, dtype=dtype,
-                                  chunks=(1024,) + trailing)
-            ds.attrs["units"] = units
-            ds.attrs["meaning"] = meaning
-
-    def _create_collisions(self):
-        g = self._file.create_group("collisions")
-        g.attrs["frame"] = self._sim.frame
-        g.attrs["count"] = 0
-        for name, (trailing, dtype, units, meaning) in COLLISION_FIELDS.items():
             ds = g.create_dataset(name, shape=(0,) + trailing, maxshape=(None,) + trailing, dtype=dtype,
                                   chunks=(1024,) + trailing)
             ds.attrs["units"] = units
@@ -647,10 +677,22 @@ class Recorder:
             "mass": pop.numpy("obj_mass")[old:n],
             "first_row": np.full(n - old, self.rows, dtype=np.int64),
         }
+        columns.update(_lineage_of(self._sim, old, n))
         for name, values in columns.items():
             g[name].resize(n, axis=0)
             g[name][old:n] = values
         self.obj_count = n
+
+
+def _lineage_of(sim, start, stop):
+    """Lineage columns of objects start .. stop - 1 (``sim.lineage``); a simulation without one: unknown
+    (parent -1, generation 0, birth_event -1, birth_time NaN)."""
+    lineage = getattr(sim, "lineage", None)
+    if lineage is not None and len(lineage) >= stop:
+        return lineage.arrays(start, stop)
+    n = stop - start
+    return {"parent": np.full(n, -1, dtype=np.int64), "generation": np.zeros(n, dtype=np.int32),
+            "birth_event": np.full(n, -1, dtype=np.int64), "birth_time": np.full(n, np.nan)}
 
 
 def _expected_rows(meta):

@@ -11,13 +11,15 @@ import os
 import numpy as np
 
 from .._deprecated import AliasDict
-from ..collision.screen import COLLISION_FIELDS
+from . import logs
 from .output_files import require_h5py
 
 FORMAT = "avid_warp.run"
 FORMAT_VERSION = 2
 """2: ``quaternion`` -> ``q`` and ``omega_body`` -> ``omega`` (the one noun of each quantity, issue 12);
-the old names stay in the file as HDF5 soft links for one release. ``read_run`` reads versions 1 and 2."""
+the old names stay in the file as HDF5 soft links for one release. ``read_run`` reads versions 1 and 2.
+Groups added since within version 2 (a reader of version 2 ignores them; ``read_run`` gives them empty
+for a file written before): /conjunctions, /events, /ends and the lineage columns of /objects."""
 
 VARIABLES = ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration",
              "q", "omega", "active")
@@ -32,10 +34,21 @@ RENAMED_VARIABLES = {"quaternion": "q", "omega_body": "omega"}
 
 
 class RunData(AliasDict):
-    """A recorded run: a dict of numpy arrays (``t``, the ``VARIABLES``, ``name``, ``id``,
-    ``shape_id``, ``shape_params``, ``mass``, ``first_row``, ``collisions`` (a dict)) with the file's
-    metadata in ``meta`` (attributes, ``scenario``, ``units`` per dataset). The version-1 keys
-    (``RENAMED_VARIABLES``) still read, with a deprecation warning."""
+    """A recorded run: a dict of numpy arrays with the file's metadata in ``meta`` (attributes,
+    ``scenario``, ``units`` per dataset, ``<group>_units`` per log group). Keys:
+
+    t (T,) [s]; the ``VARIABLES`` (T, N, ...) in the output system's units (``meta["units"]``);
+    per object (N,): name, id, shape_id, shape_params (N, 3) [m], mass [kg], first_row, and its lineage
+    parent (-1: none), generation (0: given to the simulation), birth_event (event id, -1: none),
+    birth_time [s] (NaN: unknown, a file written without lineage);
+    the log groups, each a dict of equal-length columns (whole rows only, ``io/logs.py``):
+    ``collisions`` (``COLLISION_FIELDS``: time [s], id_a, id_b, point [m], normal, impulse [N s],
+    rel_speed [m/s], energy_lost [J]); ``conjunctions`` (``CONJUNCTION_FIELDS``: time of closest
+    approach [s], miss [m], id_a, id_b, r_rtn [m] and v_rtn [m/s] of b relative to a in a's radial,
+    transverse, normal axes, rel_speed [m/s], impact); ``events`` (time [s], kind (str), event (id),
+    ids, removed, spawned (lists of int64 arrays), params (list of dicts, decoded from JSON)); ``ends``
+    (id, time [s], reason (str)). The version-1 keys (``RENAMED_VARIABLES``) still read, with a
+    deprecation warning."""
 
     ALIASES = RENAMED_VARIABLES
 
@@ -73,6 +86,10 @@ def open_run_file(path):
     return f
 
 
+_NO_LINEAGE = {"parent": (-1, np.int64), "generation": (0, np.int32), "birth_event": (-1, np.int64),
+               "birth_time": (np.nan, np.float64)}
+
+
 def read_run(path, *, rows=None):
     """Read a recorder file into a ``RunData``: only its first ``complete_rows`` rows (the whole ones),
     or the first ``rows`` of them."""
@@ -97,9 +114,13 @@ def read_run(path, *, rows=None):
         for name in g:
             out[name] = g[name].asstr()[:] if name == "name" else g[name][:]
             units[name] = _decode(g[name].attrs["units"])
-        out["collisions"] = {name: f["collisions"][name][:] for name in COLLISION_FIELDS}
+        for name, (fill, dtype) in _NO_LINEAGE.items():  # a file written without lineage columns
+            if name not in out:
+                out[name] = np.full(out["id"].shape, fill, dtype=dtype)
+        for name in logs.GROUPS:
+            out[name] = logs.read_group(f, name)
+            meta[f"{name[:-1]}_units"] = logs.units(name)
         meta["units"] = units
-        meta["collision_units"] = {name: spec[2] for name, spec in COLLISION_FIELDS.items()}
         out["meta"] = meta
     return out
 
