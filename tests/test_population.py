@@ -6,6 +6,7 @@ import pytest
 from avid_warp import Body, Box, GravityModel, Simulation, Sphere
 from avid_warp.population import Population
 from avid_warp.constants import WGS84_A
+from avid_warp.dynamics.integrators import DOP853
 from avid_warp.sim import SimulationError
 
 from helpers import MU
@@ -192,3 +193,26 @@ def test_describe_gives_unit_frame_shape_and_dtype_of_every_field(device):
     assert "[kg m^2]" in pop.model.describe()["obj_inertia"] and "[s]" in pop.scratch.describe()["obj_h"]
     assert "[s]" in pop.collision.describe()["obj_no_collide_until"]
     assert "(obj_capacity, n_user)" in pop.model.describe()["obj_user"]
+
+
+def test_rk4_stops_a_radial_fall_at_the_closed_form_time(device):
+    """The fixed-step path redoes the step that ends below the ground up to its crossing."""
+    sim = _faller_sim(device)
+    traj = sim.run(1200.0, record_every=600.0, integrator="rk4", dt=5.0)
+    x = WGS84_A / 7e6
+    t_hit = np.sqrt(7e6**3 / (2 * MU)) * (np.sqrt(x * (1 - x)) + np.arccos(np.sqrt(x)))
+    assert list(sim.ends["id"]) == [1] and list(sim.ends["reason"]) == ["reentry"]
+    assert abs(sim.ends["time"][0] - t_hit) < 1e-3 and sim.ends["time"][0] % 5.0 > 0.1  # inside a step
+    np.testing.assert_allclose(np.linalg.norm(sim.population.numpy("obj_r")[1]), WGS84_A, atol=1e-2)
+    assert traj.active[-1, 0] and not traj.active[-1, 1]
+
+
+def test_check_integration_of_a_subset_settles_only_its_objects(device):
+    sim = _faller_sim(device, min_altitude=None)
+    sim.add(Body("other", 1.0, shape=Sphere(1.0)), r=[0, 7e6, 0], v=[-7.546e3, 0, 0])
+    integ = DOP853()
+    sim.advance_subset(integ, [1], 0.0, 1200.0)  # the faller alone: through the centre, the step underflows
+    assert list(sim.check_integration(0.0, ids=[0, 1])) == [1]
+    assert list(sim.ends["reason"]) == ["step_underflow"] and list(sim.ends["id"]) == [1]
+    assert list(sim.population.numpy("obj_active")) == [1, 0, 1]
+    assert sim.check_integration(0.0).size == 0  # settled: nothing left to report
