@@ -124,7 +124,7 @@ def test_lineage_of_a_two_generation_cascade(tmp_path):
     r2, v2 = elements_to_state(7300e3, 0.001, 0.5, 0.2, 0.1, 0.3)
     sim.add(Body("other", 300.0, shape=Box(1.0, 1.0, 1.0)), r=r2, v=v2)
     path = tmp_path / "cascade.h5"
-    sim.run(200.0, record_every=50.0, sinks=[Recorder(path)])
+    sim.run(200.0, record_every=50.0, sinks=[Recorder(path, compression="gzip")])  # logs copied at close
     run = read_run(path)
     mass = sim.population.numpy("obj_mass")
     (e0, o0), (e1, o1), (e2, o2) = sim.events.applied
