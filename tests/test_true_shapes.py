@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
-from avid_warp.attitude import matrix_to_quat
+from avid_warp.attitude import matrix_to_quat, quat_to_matrix
 from avid_warp.collision.contact import Motion, narrow_phase, time_of_impact
 from avid_warp.collision.screen import CollisionConfig
 from avid_warp.dynamics import kepler
+from avid_warp.events.separation import ChildPose, composite_body
 from avid_warp.shapes import Box, Cone, Cylinder, Ellipsoid, Mesh
 
 from helpers import MU, elements_to_state
@@ -270,3 +271,48 @@ def test_every_shape_pair_collides_head_on_at_its_support_distances(device, case
     assert float(np.dot(lever, normal)) == pytest.approx(h_a, abs=1e-3)
     if unique:
         assert np.linalg.norm(lever - h_a * normal) < 1e-3
+
+
+def test_a_mesh_part_separated_during_the_run_collides_as_its_mesh(device):
+    """A composite (octahedron + cube) separates at t = 10 s without impulses; at T_MEET a ball meets the
+    octahedron part head-on at its face: the part is registered with its own Body (the Mesh), so the
+    contact is at the face (closed form h + R), not at its bounding box. The part's state at T_MEET is
+    Kepler's from the separation (independent of the integrator)."""
+    a, b, c = 2.0, 1.5, 1.0
+    n_body, h = face_frame(a, b, c)
+    e1 = -n_body
+    e2 = np.cross([0.0, 0.0, 1.0], e1)
+    e2 /= np.linalg.norm(e2)
+    m = np.stack([e1, e2, np.cross(e1, e2)], axis=0)  # the octahedron's body -> reference, as above
+    octa = Body("octahedron", 100.0, shape=octahedron(a, b, c))
+    cube = Body("cube", 100.0, shape=Box(1.0, 1.0, 1.0))
+    parent, children = composite_body("stack", [ChildPose(octa, [0.0, 0.0, 3.0]), ChildPose(cube, [0.0, 0.0, -3.0])])
+    assert children[0].body is octa
+    t_sep = 10.0
+    # the octahedron part at T_MEET (the encounter's target state), its reference frame and attitude
+    r_c, v_c = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
+    _, v_ball = elements_to_state(7000e3, 0.0, 1.3, 0.0, 0.0, 0.0)
+    rel = v_ball - v_c
+    x = rel / np.linalg.norm(rel)
+    z = np.cross(x, r_c)
+    z /= np.linalg.norm(z)
+    ref = np.stack([x, np.cross(z, x), z], axis=1)
+    rot_c = ref @ m
+    rot_p = rot_c @ quat_to_matrix(children[0].q_parent).T  # parent attitude making the part's rot_c
+    r_cs, v_cs = kepler.propagate(r_c, v_c, t_sep - T_MEET, mu=MU)
+    r_p0, v_p0 = kepler.propagate(r_cs - rot_p @ children[0].r_parent, v_cs, -t_sep, mu=MU)
+    r_b0, v_b0 = kepler.propagate(r_c, v_ball, -T_MEET, mu=MU)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config())
+    sim.add(parent, r=r_p0, v=v_p0, q=matrix_to_quat(rot_p))
+    ball = Body("ball", 10.0, shape=Sphere(BALL_RADIUS))
+    sim.add(ball, r=r_b0, v=v_b0)
+    sim.events.schedule(t_sep, "separation", [0], children=list(children))
+    log = run_logged(sim)
+    assert sim.population.obj_count == 4 and sim.geometry.body(2) is octa and sim.geometry.body(3) is cube
+    hit = [k for k in range(len(log["time"])) if {int(log["id_a"][k]), int(log["id_b"][k])} == {1, 2}]
+    assert hit, "the ball and the separated octahedron logged no collision"
+    k = hit[0]
+    speed = float(np.linalg.norm(rel))
+    assert log["time"][k] == pytest.approx(T_MEET - (h + BALL_RADIUS) / speed, abs=1e-6)
+    normal = rot_c @ n_body * (1.0 if int(log["id_a"][k]) == 2 else -1.0)  # A -> B
+    assert np.allclose(log["normal"][k], normal, atol=1e-6)
