@@ -301,7 +301,7 @@ class GeometryTable:
         ``FILE_GROUP`` datasets), CSR-packed per distinct body g in [0, G):
 
         obj_geom (count,) int32: per object the g of its Body, ``BARE`` (-1) without one (or past len);
-        body_name (G,) bytes (UTF-8); shape_id (G,) int32; shape_params (G, 3) float64 [m];
+        body_name (G,) str (object array); shape_id (G,) int32; shape_params (G, 3) float64 [m];
         mesh_vertex_offset (G + 1,) int64 and mesh_vertices (V, 3) float64: a Mesh body's vertices in
         its BODY frame [m] (rows offset[g]:offset[g + 1]; none for other shapes);
         mesh_face_offset (G + 1,) int64 and mesh_faces (F, 3) int64: its triangles, indices into its own
@@ -328,7 +328,7 @@ class GeometryTable:
         f_off, f = csr(faces, np.int64)
         p_off, p = csr(points, np.float64)
         return {
-            "obj_geom": obj_geom, "body_name": np.array([b.name.encode("utf-8") for b in self._bodies], dtype=bytes),
+            "obj_geom": obj_geom, "body_name": np.array([b.name for b in self._bodies], dtype=object),
             "shape_id": np.array([b.shape_id for b in self._bodies], dtype=np.int32),
             "shape_params": np.array([b.shape_params for b in self._bodies], dtype=np.float64).reshape(-1, 3),
             "mesh_vertex_offset": v_off, "mesh_vertices": v, "mesh_face_offset": f_off, "mesh_faces": f,
@@ -338,11 +338,34 @@ class GeometryTable:
 
     def write_file(self, group, count=None):
         """Write ``file_arrays(count)`` into ``group`` (an h5py Group, e.g. ``f.require_group(FILE_GROUP)``),
-        one dataset per key, replacing any there (call again after objects were added)."""
-        for key, values in self.file_arrays(count).items():
-            if key in group:
-                del group[key]
-            group.create_dataset(key, data=values)
+        one resizable dataset per key, appending to what an earlier call wrote (bodies and ids only ever
+        append, so a run's recorder calls this again whenever objects were added, without rewriting or
+        leaving holes). The distinct-body tables are written before ``obj_geom``, so no object row ever
+        names a body not yet in the file; ``obj_geom`` rows written past the registered ids (bare until
+        registered) are rewritten by the next call."""
+        import h5py  # lazy: only files need it (the recorder's dependency)
+
+        arrays = self.file_arrays(count)
+        n = len(arrays["obj_geom"])
+        written = int(group.attrs.get("registered", 0))
+        if "obj_geom" in group and n < group["obj_geom"].shape[0]:
+            raise ValueError(f"count must be >= {group['obj_geom'].shape[0]} (objects already in the file), got {n}")
+        for key in FILE_KEYS[1:] + FILE_KEYS[:1]:  # obj_geom last
+            values = arrays[key]
+            if key not in group:
+                dtype = h5py.string_dtype() if key == "body_name" else values.dtype
+                group.create_dataset(key, shape=(0,) + values.shape[1:], maxshape=(None,) + values.shape[1:],
+                                     dtype=dtype, chunks=(1024,) + values.shape[1:])
+            ds = group[key]
+            start = min(ds.shape[0], written) if key == "obj_geom" else ds.shape[0]
+            if len(values) > ds.shape[0]:
+                ds.resize(len(values), axis=0)
+            if len(values) > start:
+                ds[start:] = values[start:]
+        group.attrs["registered"] = min(n, self._count)
+        group.attrs["meaning"] = ("each object's body geometry: obj_geom indexes the distinct bodies (-1: the "
+                                  "population's shape id and params only); meshes and surface points in the body "
+                                  "frame [m], CSR rows per body (avid_warp.geometry.GeometryTable.file_arrays)")
 
 
 FILE_GROUP = "geometry"
@@ -359,7 +382,10 @@ def read_file_arrays(group):
     missing = [k for k in FILE_KEYS if k not in group]
     if missing:
         raise ValueError(f"the {FILE_GROUP!r} group of the run file lacks the dataset(s) {missing}")
-    return {k: np.asarray(group[k][()]) for k in FILE_KEYS}
+    out = {k: np.asarray(group[k][()]) for k in FILE_KEYS}
+    out["body_name"] = np.array([v.decode("utf-8") if isinstance(v, bytes) else str(v) for v in out["body_name"]],
+                                dtype=object)
+    return out
 
 
 def mesh_of(arrays, g):

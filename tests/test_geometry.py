@@ -189,3 +189,39 @@ def test_incremental_uploads_equal_a_fresh_packing(device):
             got = getattr(geo, name).numpy()
             assert np.array_equal(got.reshape(values.shape), values), name
     assert list(table.obj_geom) == [BARE, BARE, 0, 0, 0, 1, 0, 2, BARE, BARE, 2, 2]
+
+
+def test_write_file_appends_and_reads_back_what_the_table_holds(tmp_path):
+    """Written as a recorder would, after each growth: the file always reads back as the table's
+    file_arrays (ids registered after a write that covered them bare are rewritten); datasets are
+    appended to, never deleted and made again (HDF5 would keep the old space)."""
+    h5py = pytest.importorskip("h5py")
+    from avid_warp.geometry import FILE_GROUP, FILE_KEYS, mesh_of, points_of, read_file_arrays
+
+    ico = mesh_body()
+    sat = Body("sat", 1.0, shape=Box(1, 1, 1), surface_points=[[0, 0, 2.0], [0, 1.5, 0]])
+    table = GeometryTable()
+    path = tmp_path / "geo.h5"
+    steps = [(lambda: None, 0), (lambda: table.register(0, ico, n=2), 2), (lambda: table.register_bare(2, 3), 5),
+             (lambda: None, 7),  # two objects appended without registering: written bare ...
+             (lambda: table.register(5, [sat, ico]), 7),  # ... then registered: rewritten
+             (lambda: table.register(7, sat, n=1000), 1007)]
+    with h5py.File(path, "w") as f:
+        group = f.require_group(FILE_GROUP)
+        for step, count in steps:
+            step()
+            table.write_file(group, count=count)
+            got = read_file_arrays(group)
+            want = table.file_arrays(count)
+            for key in FILE_KEYS:
+                assert np.array_equal(got[key], want[key]), key
+        with pytest.raises(ValueError, match="count must be >= 1007"):
+            table.write_file(group, count=10)
+    with h5py.File(path, "r") as f:
+        arrays = read_file_arrays(f[FILE_GROUP])
+    assert list(arrays["body_name"]) == ["ico", "sat"]
+    assert list(arrays["obj_geom"][:8]) == [0, 0, BARE, BARE, BARE, 1, 0, 1]
+    vertices, faces = mesh_of(arrays, 0)
+    assert np.array_equal(vertices, ico.shape.vertices_body) and np.array_equal(faces, ico.shape.faces)
+    assert mesh_of(arrays, 1) is None and np.array_equal(points_of(arrays, 1), sat.surface_points)
+    assert len(points_of(arrays, 0)) == 0
