@@ -291,3 +291,20 @@ def test_a_killed_run_keeps_whole_event_rows_up_to_its_last_row(tmp_path):
     assert got["kind"] == ["mass_change"] * n and [x.tolist() for x in got["ids"]] == [[int(i) % 2] for i in k]
     assert got["params"] == [{"mass": [1.0 + i]} for i in k]
     assert n >= int(until // 20.0) and until >= 14 * 60.0
+
+
+def test_avid_warp_run_prints_the_counts_the_file_holds(tmp_path, capsys):
+    from avid_warp.cli.run import EXIT_OK, main
+
+    out = tmp_path / "df.h5"
+    scenario = os.path.join(ROOT, "assets", "scenarios", "debris_field.toml")
+    assert main([scenario, "--out", str(out), "-o", "collisions.enabled=true", "-o", "populations[0].count=300",
+                 "-o", "duration=960"]) == EXIT_OK
+    text = capsys.readouterr().out
+    run = read_run(out)
+    n_conj = run["conjunctions"]["time"].size
+    assert n_conj > 0 and f"conjunctions   {n_conj}\n" in text
+    assert "events         0 (0 objects born in them)" in text and "object ends    0" in text
+    assert np.all(run["conjunctions"]["miss"] < 1000.0)  # the scenario's conjunction threshold [m]
+    np.testing.assert_allclose(np.linalg.norm(run["conjunctions"]["r_rtn"], axis=1), run["conjunctions"]["miss"],
+                               rtol=1e-12)
