@@ -129,6 +129,7 @@ class Simulation(Stepping, RunChecks):
         self._ends_seen = 0
         self._happened = []  # (kind, time, id, reason) since the last outcome was collected
         self._outcomes = []  # outcomes of the last span not yet returned by propagate_until
+        self._checked_events = set()  # ids of the scheduled events propagate_until has validated
         self._steps = np.zeros(0, dtype=np.int64)
         self._piece = None
         self._progress = False
@@ -412,8 +413,8 @@ class Simulation(Stepping, RunChecks):
         which gives, at every t_out, the state ``run(..., record_every=3600)`` records, bit for bit
         (``run`` is this loop). Objects stopped by a re-entry or a failure are in ``sim.ends``.
         ``integrator``, ``dt``, ``rtol``, ``atol``: as for ``run`` (the same ones on every call of a
-        loop). The events are checked against the simulation at each call; the initial overlaps and
-        collision memory are checked by ``run`` only.
+        loop). Newly scheduled events are checked against the simulation (``EventLayer.validate``) at the
+        first call that sees them; the initial overlaps and collision memory are checked by ``run`` only.
         """
         t = float(as_float_array(t, "t", shape=()))
         integ = make_integrator(integrator, dt=dt, rtol=rtol, atol=atol)
@@ -424,8 +425,10 @@ class Simulation(Stepping, RunChecks):
         if self.collider is not None and (not isinstance(integ, DOP853) or t < self.t):
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and t >= sim.t ({self.t:g} s), "
                              f"got integrator {integ.name!r} and t = {t:g} s")
-        if not self._outcomes and t != self.t:
+        pending = {e.seq for e in self.events.pending()}
+        if t != self.t and not pending <= self._checked_events:  # newly scheduled events: check them once
             self.events.validate(self, duration=t - self.t)
+            self._checked_events = pending
         return self._propagate_until(integ, t, None)
 
     def _propagate_until(self, integ, t_target, report):

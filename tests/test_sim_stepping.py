@@ -134,3 +134,11 @@ def test_propagate_until_stops_at_each_happening_and_checks_its_inputs(device):
         sim.propagate_until(1300.5, integrator="rk4", dt=1.0)
     with pytest.raises(ValueError, match="StepOutcome.kind must be one of"):
         type(first)("bounce", 0.0)
+
+
+def test_propagate_until_checks_newly_scheduled_events(device):
+    sim = outcome_scenario(device, seed_events=False)
+    assert sim.propagate_until(100.0).kind == "time_limit"
+    sim.events.schedule(50.0, "mass_change", [1], mass=2.0)  # before the clock: it would never fire
+    with pytest.raises(ValueError, match="time must be >= the simulation's clock t = 100 s"):
+        sim.propagate_until(200.0)
