@@ -251,13 +251,15 @@ def test_live_sink_draws_the_real_meshes_and_surface_points(device, tmp_path):
 
 def test_export_from_a_file_draws_the_meshes_its_geometry_group_holds(device, tmp_path):
     """A run file with the ``geometry`` group (GeometryTable.write_file) draws the real meshes; without
-    it, a mesh is a box stand-in (the file has only the shape id and the bounding box)."""
+    it (a file from before), a mesh is a box stand-in (the file has only the shape id and the bounding box)."""
     h5py = pytest.importorskip("h5py")
     from avid_warp.geometry import FILE_GROUP, GeometryTable
 
     sim, hull, tank = true_shape_sim(device)
     path = tmp_path / "run.h5"
     sim.run(120.0, record_every=60.0, sinks=[Recorder(path)])
+    with h5py.File(path, "a") as f:  # as a file written before the recorder kept the geometry
+        del f[FILE_GROUP]
     bare = export_usd(path, tmp_path / "bare.usda", named=["hull", "sat"])
     bare_stage = Usd.Stage.Open(str(bare))
     stand_in = bare_stage.GetPrimAtPath("/World/Bodies/hull/shape")
@@ -273,3 +275,16 @@ def test_export_from_a_file_draws_the_meshes_its_geometry_group_holds(device, tm
         table.write_file(f.require_group(FILE_GROUP))
     out = export_usd(path, tmp_path / "real.usda", named=["hull", "sat"])
     check_true_shapes(Usd.Stage.Open(str(out)), hull, tank)
+
+
+def test_recorder_file_carries_the_geometry_for_export(device, tmp_path):
+    """The recorder writes the simulation's geometry (``/geometry``) and ``read_run`` returns it: the stage
+    exported from the file, or from ``read_run``'s dict, draws the real meshes and surface points."""
+    sim, hull, tank = true_shape_sim(device)
+    path = tmp_path / "run.h5"
+    sim.run(120.0, record_every=60.0, sinks=[Recorder(path)])
+    run = read_run(path)
+    assert run["geometry"] is not None and list(run["geometry"]["body_name"])[-3:] == ["hull", "sat", "tank"]
+    for source, name in ((path, "file.usda"), (run, "dict.usda")):
+        out = export_usd(source, tmp_path / name, named=["hull", "sat"])
+        check_true_shapes(Usd.Stage.Open(str(out)), hull, tank)

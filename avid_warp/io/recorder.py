@@ -12,7 +12,11 @@ File layout (one run per file; every dataset carries ``units`` and, for vectors,
     /conjunctions/...       close approaches with the RTN relative state (``Recorder.log_conjunctions``)
     /events/...             every event applied (time, kind, ids, parameters as JSON, removed, spawned)
     /ends/{id, time, reason}  objects that stopped (``sim.ends``)
+    /geometry/...           the real bodies (meshes, surface points) of the objects, for USD
+                            (``GeometryTable.write_file``, appended as objects arrive)
                             (the four log groups: ``avid_warp.io.logs``, whole rows below ``count``)
+    /geometry/...           each object's Body: meshes and surface points of the distinct bodies, an index per
+                            object (``avid_warp.geometry.GeometryTable.write_file``; USD draws them)
     /scenario               scalar string: the scenario text ("" when none was given)
     root attributes         format, frame, attitude_frame, sim_frame, complete_until, complete_rows,
                             complete, compression, versions (avid_warp, warp, numpy, h5py), run parameters
@@ -91,6 +95,8 @@ from ..collision.screen import COLLISION_FIELDS
 from ..events.lineage import COLUMNS as LINEAGE_COLUMNS
 from ..coords import convert, SYSTEMS
 from ..frames import FRAMES, ecf_from_eci, eci_from_ecf
+from ..geometry import FILE_GROUP as GEOMETRY_GROUP
+from ..geometry import FILE_GROUP as GEOMETRY_GROUP
 from . import logs
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
     require_h5py as _require_h5py, never_release as _never_release, os_error as _os_error,
@@ -389,8 +395,9 @@ class Recorder:
         layout = (self.chunk_times_used, self._chunk_n)
         need = _chunk_bytes(self.rows + 1, max(n, self.obj_count), layout) - _chunk_bytes(self.rows, self.obj_count,
                                                                                           layout)
+        grow = _OBJECT_CHUNK * 100 + _geometry_bytes(self._sim, n) if n > self.obj_count else 0
         try:
-            self._reserve(need + (_OBJECT_CHUNK * 100 if n > self.obj_count else 0))
+            self._reserve(need + grow)
         except OSError as exc:  # nothing of this row reached HDF5: the file is as the last flush left it
             self._fail(exc, t, intact=True)
         self._log_history()  # events and ends up to t reach the file before the row claims t
@@ -678,10 +685,30 @@ class Recorder:
             "first_row": np.full(n - old, self.rows, dtype=np.int64),
         }
         columns.update(_lineage_of(self._sim, old, n))
+        table = getattr(self._sim, "geometry", None)
+        if table is not None:  # bodies first, then the objects' indices into them (see write_file)
+            table.write_file(f.require_group(GEOMETRY_GROUP), count=n)
         for name, values in columns.items():
             g[name].resize(n, axis=0)
             g[name][old:n] = values
+        table = getattr(self._sim, "geometry", None)
+        if table is not None:  # the real meshes and surface points, appended (avid_warp.geometry; USD draws them)
+            table.write_file(f.require_group(GEOMETRY_GROUP), count=n)
         self.obj_count = n
+
+
+def _geometry_bytes(sim, n):
+    """Bytes the /geometry group may take for ``n`` objects (every distinct body's mesh and points, the
+    per-object indices), for the space reservation."""
+    table = getattr(sim, "geometry", None)
+    if table is None:
+        return 0
+    total = 4 * n + 4096
+    for body in table.bodies:
+        shape = body.shape
+        total += 128 + 24 * (len(getattr(shape, "vertices_body", ())) + len(getattr(shape, "faces", ())))
+        total += 0 if body.surface_points is None else 24 * len(body.surface_points)
+    return total
 
 
 def _lineage_of(sim, start, stop):

@@ -11,6 +11,8 @@ import os
 import numpy as np
 
 from .._deprecated import AliasDict
+from ..geometry import FILE_GROUP as GEOMETRY_GROUP, read_file_arrays
+from ..geometry import FILE_GROUP as GEOMETRY_GROUP, read_file_arrays
 from . import logs
 from .output_files import require_h5py
 
@@ -19,7 +21,7 @@ FORMAT_VERSION = 2
 """2: ``quaternion`` -> ``q`` and ``omega_body`` -> ``omega`` (the one noun of each quantity, issue 12);
 the old names stay in the file as HDF5 soft links for one release. ``read_run`` reads versions 1 and 2.
 Groups added since within version 2 (a reader of version 2 ignores them; ``read_run`` gives them empty
-for a file written before): /conjunctions, /events, /ends and the lineage columns of /objects."""
+for a file written before): /conjunctions, /events, /ends, /geometry and the lineage columns of /objects."""
 
 VARIABLES = ("position", "velocity", "acceleration", "euler_321", "euler_rates", "angular_acceleration",
              "q", "omega", "active")
@@ -47,7 +49,8 @@ class RunData(AliasDict):
     approach [s], miss [m], id_a, id_b, r_rtn [m] and v_rtn [m/s] of b relative to a in a's radial,
     transverse, normal axes, rel_speed [m/s], impact); ``events`` (time [s], kind (str), event (id),
     ids, removed, spawned (lists of int64 arrays), params (list of dicts, decoded from JSON)); ``ends``
-    (id, time [s], reason (str)). The version-1 keys (``RENAMED_VARIABLES``) still read, with a
+    (id, time [s], reason (str)); ``geometry``: the real bodies (``GeometryTable.file_arrays``: meshes,
+    surface points, each object's body; None in a file without them). The version-1 keys (``RENAMED_VARIABLES``) still read, with a
     deprecation warning."""
 
     ALIASES = RENAMED_VARIABLES
@@ -117,6 +120,9 @@ def read_run(path, *, rows=None):
         for name, (fill, dtype) in _NO_LINEAGE.items():  # a file written without lineage columns
             if name not in out:
                 out[name] = np.full(out["id"].shape, fill, dtype=dtype)
+        # the distinct bodies' meshes and surface points (GeometryTable.file_arrays), None in older files
+        out["geometry"] = read_file_arrays(f[GEOMETRY_GROUP]) if GEOMETRY_GROUP in f else None
+        out["geometry"] = read_file_arrays(f[GEOMETRY_GROUP]) if GEOMETRY_GROUP in f else None
         for name in logs.GROUPS:
             out[name] = logs.read_group(f, name)
             meta[f"{name[:-1]}_units"] = logs.units(name)
