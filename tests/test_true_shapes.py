@@ -15,6 +15,7 @@ import pytest
 from avid_warp import Body, GravityModel, Simulation, Sphere
 from avid_warp.attitude import matrix_to_quat, quat_to_matrix
 from avid_warp.collision.contact import Motion, narrow_phase, time_of_impact
+from avid_warp.collision.overlaps import OverlapError
 from avid_warp.collision.screen import CollisionConfig
 from avid_warp.dynamics import kepler
 from avid_warp.events.separation import ChildPose, composite_body
@@ -316,3 +317,32 @@ def test_a_mesh_part_separated_during_the_run_collides_as_its_mesh(device):
     assert log["time"][k] == pytest.approx(T_MEET - (h + BALL_RADIUS) / speed, abs=1e-6)
     normal = rot_c @ n_body * (1.0 if int(log["id_a"][k]) == 2 else -1.0)  # A -> B
     assert np.allclose(log["normal"][k], normal, atol=1e-6)
+
+
+def test_start_overlap_check_uses_the_true_shapes(device):
+    """At the start of a run (overlap="reject"): a ball inside the octahedron's bounding box but clear of
+    its face is no overlap; a ball around the cube's antenna tip is one, though the cube alone is clear."""
+    a, b, c = 2.0, 1.5, 1.0
+    n_body, h = face_frame(a, b, c)
+    radius = 0.3
+    r0, v0 = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
+    corner = np.array([a, b, c])
+    centre = corner - (2 * h - radius - 0.1) * n_body  # towards the corner, 0.1 m beyond the face plane
+    assert float(np.dot(centre, n_body)) == pytest.approx(h + radius + 0.1)  # clear of the octahedron
+    assert np.all(np.abs(centre) + radius < corner)  # the whole ball lies inside the bounding box
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config())
+    sim.add(Body("octahedron", 200.0, shape=octahedron(a, b, c)), r=r0, v=v0)
+    sim.add(Body("ball", 1.0, shape=Sphere(radius)), r=r0 + centre, v=v0)
+    sim.run(10.0)
+    assert sim.collision_count == 0
+    boxed = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config())
+    boxed.add(Body("box", 200.0, shape=Box(2 * a, 2 * b, 2 * c)), r=r0, v=v0)  # the bounding box: refused
+    boxed.add(Body("ball", 1.0, shape=Sphere(radius)), r=r0 + centre, v=v0)
+    with pytest.raises(OverlapError, match="overlap"):
+        boxed.run(10.0)
+    sat = Body("sat", 500.0, shape=Box(1.0, 1.0, 1.0), surface_points=[[0.0, 0.0, 3.0]])
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, collisions=config())
+    sim.add(sat, r=r0, v=v0)
+    sim.add(Body("ball", 1.0, shape=Sphere(0.5)), r=r0 + [0.0, 0.0, 3.2], v=v0)
+    with pytest.raises(OverlapError, match="overlap"):
+        sim.run(10.0)
