@@ -143,8 +143,9 @@ def _level_grid(wp, dev, rel, radius, members, margin):
     cell = max(2.0 * rmax + margin, float(np.abs(rel).max()) / 1.0e9, 1e-9)
     dims = np.maximum(np.ceil(extent / cell).astype(np.int64) + 1, 1)
     target = int(min(max(2 * members.size, 4096), 1 << 24))
-    if int(np.prod(dims)) > target:
-        dims = np.maximum(np.floor(dims * (target / float(np.prod(dims))) ** (1.0 / 3.0)).astype(np.int64), 1)
+    cells = float(np.prod(dims.astype(np.float64)))  # in floats: sparse levels overflow int64
+    if cells > target:
+        dims = np.maximum(np.floor(dims * (target / cells) ** (1.0 / 3.0)).astype(np.int64), 1)
     grid = wp.HashGrid(*(int(d) for d in dims), device=dev, dtype=wp.float64)
     grid.build(wp.array(np.ascontiguousarray(pts), dtype=wp.vec3d, device=dev), cell)
     return grid, wp.array(members.astype(np.int32), dtype=wp.int32, device=dev), rmax

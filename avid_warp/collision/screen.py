@@ -356,8 +356,9 @@ class Screener:
             cell = 1.0
         dims = np.maximum(np.ceil((extent + worst) / cell).astype(np.int64) + 1, 1)
         target = int(min(max(2 * total_active, 4096), 1 << 24))
-        if int(np.prod(dims)) > target:
-            scale = (target / float(np.prod(dims))) ** (1.0 / 3.0)
+        cells = float(np.prod(dims.astype(np.float64)))  # in floats: a sparse population overflows int64
+        if cells > target:
+            scale = (target / cells) ** (1.0 / 3.0)
             dims = np.maximum(np.floor(dims * scale).astype(np.int64), 1)
         return cell, tuple(int(d) for d in dims)
 

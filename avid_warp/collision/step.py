@@ -134,7 +134,8 @@ class CollisionStepper:
             sim.t = t
             _progress(sim, t < t_b)  # the progress line moves stretch by stretch
         sim.t = t_b
-        return steps
+        n = sim.population.obj_count
+        return np.pad(steps, (0, n - steps.size)) if steps.size < n else steps
 
     def _propagate(self, integ, t_from, t_to, dense):
         sim = self.sim
@@ -168,7 +169,8 @@ class CollisionStepper:
                 sim._advance(integ, t_from, t_to, sim._state_arrays(), pop.obj_h, dense=dense)
             finally:
                 sim.wp.copy(pop.obj_active, saved)
-        _check(sim, min(t_from, t_to), max(t_from, t_to))
+        if np.any(rows(sim.population.obj_status, ids) != 0):  # only these rows can have failed
+            _check(sim, min(t_from, t_to), max(t_from, t_to))
 
     def _dense_arrays(self, m):
         """Dense-output buffers (obj_capacity, m + 1), kept for the next stretch of the same shape."""

@@ -1,0 +1,173 @@
+"""Collision response inside one stretch (collision.response): chains, batches, conservation, reports.
+
+Bodies move along the orbit normal of a circular LEO orbit relative to each other: that relative motion
+is decoupled from the others (Clohessy-Wiltshire, z'' = -n^2 z, n^2 z ~ 1e-6 m/s^2 here), so over a
+few seconds the 1-D closed forms hold to ~1e-5 m/s.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from avid_warp import Body, GravityModel, Simulation, Sphere
+from avid_warp.attitude import matrix_to_quat, rotate
+from avid_warp.collision import response
+from avid_warp.collision.screen import CollisionConfig
+from avid_warp.collision.step import Cascade
+from avid_warp.shapes import Box
+
+from helpers import MU, elements_to_state
+
+
+def frame():
+    """A circular 7000 km orbit: (r0, v0, unit orbit normal)."""
+    r0, v0 = elements_to_state(7000e3, 0.0, 0.9, 0.3, 0.0, 0.0)
+    z = np.cross(r0, v0)
+    return r0, v0, z / np.linalg.norm(z)
+
+
+def new_sim(device, collisions, attitude=False, cascade=None):
+    return Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=attitude, collisions=collisions,
+                      cascade=cascade)
+
+
+def chain(device, collisions):
+    """Spheres of radius 0.5 m, masses 1, 2, 4 kg on a line along the orbit normal: A (at -3 m) moves at
+    1 m/s towards B (at 0), which rests 2.5 m from C."""
+    r0, v0, z = frame()
+    sim = new_sim(device, collisions)
+    for name, mass, pos, vel in (("a", 1.0, -3.0, 1.0), ("b", 2.0, 0.0, 0.0), ("c", 4.0, 2.5, 0.0)):
+        sim.add(Body(name, mass, shape=Sphere(0.5)), r=r0 + pos * z, v=v0 + vel * z)
+    return sim, z
+
+
+def test_a_chain_of_three_bodies_within_one_interval_matches_the_elastic_closed_form(device):
+    # both impacts (t = 2 s and 4.25 s) fall in the first 10 s interval of a 4-interval stretch: the second
+    # is found only by re-screening b's new path from the first impact on
+    config = CollisionConfig(interval=10.0)
+    sim, z = chain(device, config)
+    sim.run(40.0, rtol=1e-12, atol=1e-9)
+    free, _ = chain(device, None)
+    free.run(40.0, rtol=1e-12, atol=1e-9)
+    log = sim.collision_log
+    assert sim.collision_count == 2
+    assert [(int(a), int(b)) for a, b in zip(log["id_a"], log["id_b"])] == [(0, 1), (1, 2)]
+    u = 1.0
+    v_a1, v_b1 = -u / 3.0, 2.0 * u / 3.0  # masses 1 and 2
+    v_b2, v_c2 = -2.0 * v_b1 / 6.0, 4.0 * v_b1 / 6.0  # masses 2 and 4
+    assert log["time"][0] == pytest.approx(2.0, abs=1e-4)
+    assert log["time"][1] == pytest.approx(2.0 + 1.5 / v_b1, abs=1e-4)
+    assert log["impulse"] == pytest.approx([2.0 * v_b1, 4.0 * v_c2], rel=1e-4)
+    assert log["rel_speed"] == pytest.approx([u, v_b1], rel=1e-4)  # normal approach speeds
+    # after a kick dv at t_k the difference to the free run turns as dv cos(n (t - t_k)) (z'' = -n^2 z)
+    n = np.sqrt(MU / 7000e3**3)
+    c1, c2 = (np.cos(n * (40.0 - t)) for t in (2.0, 2.0 + 1.5 / v_b1))
+    dv = (sim.state()["v"] - free.state()["v"]) @ z
+    # (c's pull towards b over 4.25 s, n^2 x 2.5 m x 4.25 s = 1.2e-5 m/s, makes the second impact that much
+    # faster than the closed form's: the tolerance)
+    assert dv == pytest.approx([(v_a1 - u) * c1, v_b1 * c1 + (v_b2 - v_b1) * c2, v_c2 * c2], abs=3e-5)
+    # no third impact: a and b move apart afterwards
+    assert v_a1 < v_b2 < v_c2
+
+
+def boxes(device, collisions, cascade=None):
+    """Three pairs 2 km apart along the track, each a sphere hitting a face of a cube (spinning about
+    the face normal) 0.4 m off its centre at the same time (t = 0.75 s), in one stretch: a batch of
+    simultaneous collisions."""
+    r0, v0, z = frame()
+    t_hat = v0 / np.linalg.norm(v0)
+    x = r0 / np.linalg.norm(r0)
+    y = np.cross(z, x)
+    q_box = matrix_to_quat(np.stack([x, y, z], axis=1))  # body z along the orbit normal
+    sim = new_sim(device, collisions, attitude=True, cascade=cascade)
+    for k in range(3):
+        base = r0 + 2000.0 * k * t_hat
+        sim.add(Body(f"ball{k}", 3.0 + k, shape=Sphere(0.5)), r=base - 2.5 * z + 0.4 * y, v=v0 + 2.0 * z)
+        sim.add(Body(f"box{k}", 5.0, shape=Box(1.0, 1.0, 1.0)), r=base, v=v0, q=q_box,
+                omega=(0.0, 0.0, 0.05 * (k + 1)))
+    return sim
+
+
+def totals(sim):
+    st = sim.state()
+    pop = sim.population
+    m, inertia = pop.numpy("obj_mass"), pop.numpy("obj_inertia")
+    act = st["active"]
+    m, inertia = m[act], inertia[act]
+    r, v, q, w = st["r"][act], st["v"][act], st["q"][act], st["omega"][act]
+    spin = np.array([rotate(qi, ii * wi) for qi, ii, wi in zip(q, inertia, w)])
+    momentum = (m[:, None] * v).sum(axis=0)
+    angular = (m[:, None] * np.cross(r, v)).sum(axis=0) + spin.sum(axis=0)
+    energy = (0.5 * m * (v * v).sum(axis=1) - MU * m / np.linalg.norm(r, axis=1)).sum() \
+        + 0.5 * (inertia * w * w).sum()
+    return m.sum(), momentum, angular, energy
+
+
+def test_a_batch_of_simultaneous_collisions_conserves_mass_momentum_angular_momentum_and_energy(device):
+    config = CollisionConfig(interval=5.0)
+    sim = boxes(device, config)
+    free = boxes(device, None)
+    before = totals(sim)
+    sim.run(5.0, rtol=1e-13, atol=1e-10)
+    free.run(5.0, rtol=1e-13, atol=1e-10)
+    log = sim.collision_log
+    assert sim.collision_count == 3 and np.allclose(log["time"], 0.75, atol=1e-6)
+    with_, free_ = totals(sim), totals(free)
+    assert with_[0] == before[0]  # mass
+    # what the collisions moved between bodies (much larger than what must cancel)
+    st, fr = sim.state(), free.state()
+    m = sim.population.numpy("obj_mass")
+    exchanged = np.abs(m[:, None] * (st["v"] - fr["v"])).sum()
+    assert exchanged > 10.0
+    # gravity changes the total momentum alike in both runs; the collisions add nothing
+    assert np.linalg.norm(with_[1] - free_[1]) < 1e-6 * exchanged
+    # central gravity keeps the orbital angular momentum about the Earth's centre: the total is conserved
+    spin_change = np.abs(st["omega"] - fr["omega"]).max()
+    assert spin_change > 0.1  # the off-centre impacts set the boxes tumbling
+    assert np.linalg.norm(with_[2] - before[2]) < 1e-3
+    assert np.linalg.norm(free_[2] - before[2]) < 1e-3
+    # elastic impacts: kinetic + potential + spin energy conserved
+    scale = np.abs((m[:, None] * st["v"] * (st["v"] - fr["v"])).sum(axis=1)).sum()  # [J] moved between bodies
+    assert abs(with_[3] - before[3]) < 1e-7 * scale
+
+
+def test_break_ups_in_a_batch_conserve_mass_and_momentum(device):
+    config = CollisionConfig(interval=5.0)
+    cascade = Cascade(lc_min=0.2, specific_energy=0.1)  # 2 m/s impacts become break-ups
+    sim = boxes(device, config, cascade=cascade)
+    free = boxes(device, None)
+    before = totals(sim)
+    sim.run(5.0, rtol=1e-12, atol=1e-9)
+    free.run(5.0, rtol=1e-12, atol=1e-9)
+    assert list(sim.events.log()["kind"]) == ["collision_breakup"] * 3
+    after = totals(sim)
+    assert after[0] == pytest.approx(before[0], rel=1e-13)
+    assert np.linalg.norm(after[1] - totals(free)[1]) < 1e-6 * np.linalg.norm(after[1])
+
+
+def test_an_undecided_time_of_impact_is_reported_not_taken_as_a_miss(device, monkeypatch):
+    monkeypatch.setattr(response, "TOI_MAX_ITERATIONS", 1)
+    monkeypatch.setattr(response, "RESUMES_OF_TOI", 0)
+    sim, _ = chain(device, CollisionConfig(interval=10.0))
+    with pytest.warns(response.TimeOfImpactWarning, match="undecided"):
+        sim.run(10.0)
+    assert sim.collider.undecided and sim.collider.undecided[0][1:3] == (0, 1)
+
+
+def test_break_up_rel_speed_is_the_normal_approach_speed(device):
+    # an oblique sphere impact: the log's rel_speed is the approach speed along the normal, not |v_a - v_b|
+    r0, v0, z = frame()
+    y = np.cross(z, r0 / np.linalg.norm(r0))
+    sim = new_sim(device, CollisionConfig(interval=10.0), cascade=Cascade(lc_min=0.2, specific_energy=0.1))
+    sim.add(Body("a", 2.0, shape=Sphere(0.5)), r=r0 - 3.0 * z + 0.6 * y, v=v0 + 2.0 * z)
+    sim.add(Body("b", 2.0, shape=Sphere(0.5)), r=r0, v=v0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", response.TimeOfImpactWarning)
+        sim.run(5.0, rtol=1e-12, atol=1e-9)
+    log = sim.collision_log
+    assert sim.collision_count == 1 and list(sim.events.log()["kind"]) == ["collision_breakup"]
+    normal = log["normal"][0]
+    cos = np.sqrt(1.0 - 0.6**2)  # centres 1 m apart at contact, 0.6 m sideways
+    assert abs(normal @ z) == pytest.approx(cos, rel=1e-4)
+    assert log["rel_speed"][0] == pytest.approx(2.0 * cos, rel=1e-4)
