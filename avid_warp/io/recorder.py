@@ -12,11 +12,10 @@ File layout (one run per file; every dataset carries ``units`` and, for vectors,
     /conjunctions/...       close approaches with the RTN relative state (``Recorder.log_conjunctions``)
     /events/...             every event applied (time, kind, ids, parameters as JSON, removed, spawned)
     /ends/{id, time, reason}  objects that stopped (``sim.ends``)
-    /geometry/...           the real bodies (meshes, surface points) of the objects, for USD
-                            (``GeometryTable.write_file``, appended as objects arrive)
                             (the four log groups: ``avid_warp.io.logs``, whole rows below ``count``)
     /geometry/...           each object's Body: meshes and surface points of the distinct bodies, an index per
-                            object (``avid_warp.geometry.GeometryTable.write_file``; USD draws them)
+                            object (``avid_warp.geometry.GeometryTable.write_file``, appended as objects
+                            arrive; USD draws them)
     /scenario               scalar string: the scenario text ("" when none was given)
     root attributes         format, frame, attitude_frame, sim_frame, complete_until, complete_rows,
                             complete, compression, versions (avid_warp, warp, numpy, h5py), run parameters
@@ -95,7 +94,6 @@ from ..collision.screen import COLLISION_FIELDS
 from ..events.lineage import COLUMNS as LINEAGE_COLUMNS
 from ..coords import convert, SYSTEMS
 from ..frames import FRAMES, ecf_from_eci, eci_from_ecf
-from ..geometry import FILE_GROUP as GEOMETRY_GROUP
 from ..geometry import FILE_GROUP as GEOMETRY_GROUP
 from . import logs
 from .output_files import (OutputError, check_free_space, check_output_path, format_bytes, partial_path,
@@ -685,9 +683,6 @@ class Recorder:
             "first_row": np.full(n - old, self.rows, dtype=np.int64),
         }
         columns.update(_lineage_of(self._sim, old, n))
-        table = getattr(self._sim, "geometry", None)
-        if table is not None:  # bodies first, then the objects' indices into them (see write_file)
-            table.write_file(f.require_group(GEOMETRY_GROUP), count=n)
         for name, values in columns.items():
             g[name].resize(n, axis=0)
             g[name][old:n] = values

@@ -12,7 +12,6 @@ import numpy as np
 
 from .._deprecated import AliasDict
 from ..geometry import FILE_GROUP as GEOMETRY_GROUP, read_file_arrays
-from ..geometry import FILE_GROUP as GEOMETRY_GROUP, read_file_arrays
 from . import logs
 from .output_files import require_h5py
 
@@ -50,8 +49,8 @@ class RunData(AliasDict):
     transverse, normal axes, rel_speed [m/s], impact); ``events`` (time [s], kind (str), event (id),
     ids, removed, spawned (lists of int64 arrays), params (list of dicts, decoded from JSON)); ``ends``
     (id, time [s], reason (str)); ``geometry``: the real bodies (``GeometryTable.file_arrays``: meshes,
-    surface points, each object's body; None in a file without them). The version-1 keys (``RENAMED_VARIABLES``) still read, with a
-    deprecation warning."""
+    surface points, each object's body; None in a file without them). The version-1 keys
+    (``RENAMED_VARIABLES``) still read, with a deprecation warning."""
 
     ALIASES = RENAMED_VARIABLES
 
@@ -121,7 +120,6 @@ def read_run(path, *, rows=None):
             if name not in out:
                 out[name] = np.full(out["id"].shape, fill, dtype=dtype)
         # the distinct bodies' meshes and surface points (GeometryTable.file_arrays), None in older files
-        out["geometry"] = read_file_arrays(f[GEOMETRY_GROUP]) if GEOMETRY_GROUP in f else None
         out["geometry"] = read_file_arrays(f[GEOMETRY_GROUP]) if GEOMETRY_GROUP in f else None
         for name in logs.GROUPS:
             out[name] = logs.read_group(f, name)
