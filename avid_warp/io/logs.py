@@ -227,5 +227,31 @@ def end_rows(ends, written):
             "reason": [str(x) for x, keep in zip(list(ends["reason"]), new) if keep]}
 
 
+# -- per-object columns of /objects and /geometry ----------------------------------------------------
+def geometry_bytes(sim, n):
+    """Bytes the /geometry group may take for ``n`` objects (every distinct body's mesh and points, the
+    per-object indices), for the space reservation."""
+    table = getattr(sim, "geometry", None)
+    if table is None:
+        return 0
+    total = 4 * n + 4096
+    for body in table.bodies:
+        shape = body.shape
+        total += 128 + 24 * (len(getattr(shape, "vertices_body", ())) + len(getattr(shape, "faces", ())))
+        total += 0 if body.surface_points is None else 24 * len(body.surface_points)
+    return total
+
+
+def lineage_columns(sim, start, stop):
+    """Lineage columns of objects start .. stop - 1 (``sim.lineage``); a simulation without one: unknown
+    (parent -1, generation 0, birth_event -1, birth_time NaN)."""
+    lineage = getattr(sim, "lineage", None)
+    if lineage is not None and len(lineage) >= stop:
+        return lineage.arrays(start, stop)
+    n = stop - start
+    return {"parent": np.full(n, -1, dtype=np.int64), "generation": np.zeros(n, dtype=np.int32),
+            "birth_event": np.full(n, -1, dtype=np.int64), "birth_time": np.full(n, np.nan)}
+
+
 __all__ = ["GROUPS", "EVENT_FIELDS", "END_FIELDS", "create_group", "checked_columns", "append", "read_group",
-           "units", "params_json", "event_rows", "end_rows"]
+           "units", "params_json", "event_rows", "end_rows", "geometry_bytes", "lineage_columns"]

@@ -27,8 +27,9 @@ between outputs (SIGKILL included) leaves a readable file whose first ``complete
 and bit-identical to an uninterrupted run (``read_run`` returns only those); ``complete`` is set True
 only by a clean end of the run. The log groups follow the same rule with their own ``count``
 (``io/logs.py``): collision and conjunction rows are written as they are logged, and the events and
-object ends the simulation has recorded are written before each output row, so every event and
-end up to ``complete_until`` is in a killed run's file. Rows are always written uncompressed while the run goes, whatever
+object ends the simulation has recorded (its whole history, as /objects lists every object) are
+written before each output row, so every event and end up to ``complete_until`` is in a killed run's
+file. Rows are always written uncompressed while the run goes, whatever
 the compression asked for (the path this guarantee is proven on; compressed chunks change size and
 move on every flush, and killed gzip runs were seen to leave no readable row, "filter returned
 failure"); the compression is applied when the run closes, see below.
@@ -393,7 +394,7 @@ class Recorder:
         layout = (self.chunk_times_used, self._chunk_n)
         need = _chunk_bytes(self.rows + 1, max(n, self.obj_count), layout) - _chunk_bytes(self.rows, self.obj_count,
                                                                                           layout)
-        grow = _OBJECT_CHUNK * 100 + _geometry_bytes(self._sim, n) if n > self.obj_count else 0
+        grow = _OBJECT_CHUNK * 100 + logs.geometry_bytes(self._sim, n) if n > self.obj_count else 0
         try:
             self._reserve(need + grow)
         except OSError as exc:  # nothing of this row reached HDF5: the file is as the last flush left it
@@ -682,7 +683,7 @@ class Recorder:
             "mass": pop.numpy("obj_mass")[old:n],
             "first_row": np.full(n - old, self.rows, dtype=np.int64),
         }
-        columns.update(_lineage_of(self._sim, old, n))
+        columns.update(logs.lineage_columns(self._sim, old, n))
         for name, values in columns.items():
             g[name].resize(n, axis=0)
             g[name][old:n] = values
@@ -690,31 +691,6 @@ class Recorder:
         if table is not None:  # the real meshes and surface points, appended (avid_warp.geometry; USD draws them)
             table.write_file(f.require_group(GEOMETRY_GROUP), count=n)
         self.obj_count = n
-
-
-def _geometry_bytes(sim, n):
-    """Bytes the /geometry group may take for ``n`` objects (every distinct body's mesh and points, the
-    per-object indices), for the space reservation."""
-    table = getattr(sim, "geometry", None)
-    if table is None:
-        return 0
-    total = 4 * n + 4096
-    for body in table.bodies:
-        shape = body.shape
-        total += 128 + 24 * (len(getattr(shape, "vertices_body", ())) + len(getattr(shape, "faces", ())))
-        total += 0 if body.surface_points is None else 24 * len(body.surface_points)
-    return total
-
-
-def _lineage_of(sim, start, stop):
-    """Lineage columns of objects start .. stop - 1 (``sim.lineage``); a simulation without one: unknown
-    (parent -1, generation 0, birth_event -1, birth_time NaN)."""
-    lineage = getattr(sim, "lineage", None)
-    if lineage is not None and len(lineage) >= stop:
-        return lineage.arrays(start, stop)
-    n = stop - start
-    return {"parent": np.full(n, -1, dtype=np.int64), "generation": np.zeros(n, dtype=np.int32),
-            "birth_event": np.full(n, -1, dtype=np.int64), "birth_time": np.full(n, np.nan)}
 
 
 def _expected_rows(meta):
