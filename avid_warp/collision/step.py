@@ -169,8 +169,11 @@ class CollisionStepper:
                 sim._advance(integ, t_from, t_to, sim._state_arrays(), pop.obj_h, dense=dense)
             finally:
                 sim.wp.copy(pop.obj_active, saved)
-        if np.any(rows(sim.population.obj_status, ids) != 0):  # only these rows can have failed
-            _check(sim, min(t_from, t_to), max(t_from, t_to))
+        check = getattr(sim, "check_integration", None)
+        if check is not None:
+            check(min(t_from, t_to), ids=ids)  # O(len(ids)): only these rows were propagated
+        elif np.any(rows(sim.population.obj_status, ids) != 0):
+            sim._check_status(min(t_from, t_to), None)
 
     def _dense_arrays(self, m):
         """Dense-output buffers (obj_capacity, m + 1), kept for the next stretch of the same shape."""
