@@ -346,3 +346,75 @@ def test_start_overlap_check_uses_the_true_shapes(device):
     sim.add(Body("ball", 1.0, shape=Sphere(0.5)), r=r0 + [0.0, 0.0, 3.2], v=v0)
     with pytest.raises(OverlapError, match="overlap"):
         sim.run(10.0)
+
+
+def test_a_spinning_mesh_meets_a_slow_ball_where_trimesh_says(device):
+    """The octahedron spins about its body z (a principal axis: a steady spin) at 0.5 rad/s while a ball
+    comes in at 2 m/s, so it turns by ~0.5 rad during the approach. Reference: trimesh's exact closest
+    point of the rotating mesh to the ball's straight relative path, first distance = R by bisection."""
+    trimesh = pytest.importorskip("trimesh")
+    a, b, c = 2.0, 1.5, 1.0
+    shape = octahedron(a, b, c)
+    radius, speed, spin, t_meet = 0.5, 2.0, 0.5, 30.0
+    r_a, v_a = elements_to_state(7000e3, 0.0, 0.3, 0.0, 0.0, 0.0)
+    x = v_a / np.linalg.norm(v_a)  # the ball overtakes along the velocity, in the orbit plane
+    z = np.cross(r_a, v_a)
+    z /= np.linalg.norm(z)
+    ref = np.stack([x, np.cross(z, x), z], axis=1)  # body axes at T_MEET - t_meet: the reference axes
+    (ra0, va0), (rb0, vb0) = (kepler.propagate(r, v, -t_meet, mu=MU) for r, v in ((r_a, v_a), (r_a, v_a + speed * x)))
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=True, collisions=config())
+    sim.add(Body("octahedron", 200.0, shape=shape), r=ra0, v=va0, q=matrix_to_quat(ref), omega=[0.0, 0.0, spin])
+    sim.add(Body("ball", 1.0, shape=Sphere(radius)), r=rb0, v=vb0)
+    sim.run(2 * t_meet, record_every=2 * t_meet)
+    log = sim.collision_log
+    assert sim.collision_count >= 1 and (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    mesh = shape.to_trimesh()
+
+    def body_point(t):
+        """Ball centre in the octahedron's body frame at t (straight relative path; the body turns by spin t)."""
+        rel = -speed * (t_meet - t) * np.array([1.0, 0.0, 0.0])  # reference axes
+        turn = np.array([[np.cos(spin * t), -np.sin(spin * t), 0], [np.sin(spin * t), np.cos(spin * t), 0], [0, 0, 1]])
+        return turn.T @ rel
+
+    triangles = mesh.triangles
+
+    def closest(p):
+        """Point of the mesh surface nearest p (trimesh's per-triangle closest points, the nearest of them)."""
+        points = trimesh.triangles.closest_point(triangles, np.repeat(p[None], len(triangles), axis=0))
+        return points[np.argmin(np.linalg.norm(points - p, axis=1))]
+
+    def gap(t):
+        p = body_point(t)
+        return float(np.linalg.norm(p - closest(p))) - radius
+
+    ts = np.arange(t_meet - 3.0, t_meet, 1e-3)
+    k = next(i for i, t in enumerate(ts) if gap(t) <= 0.0)
+    lo, hi = ts[k - 1], ts[k]
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if gap(mid) > 0.0 else (lo, mid)
+    t_hit = hi
+    assert log["time"][0] == pytest.approx(t_hit, abs=2e-5)  # 40 um along the path at 2 m/s
+    p_body = body_point(t_hit)
+    foot = closest(p_body)
+    turn = ref @ np.array([[np.cos(spin * t_hit), -np.sin(spin * t_hit), 0],
+                           [np.sin(spin * t_hit), np.cos(spin * t_hit), 0], [0, 0, 1]])
+    normal = turn @ (p_body - foot) / np.linalg.norm(p_body - foot)
+    assert np.allclose(log["normal"][0], normal, atol=1e-4)
+    # the contact point from the octahedron's centre at the logged time (a collision-free run: the same
+    # integration error, ~rtol x 7e6 m = 0.7 mm against Kepler, as the logged run)
+    free = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=True)
+    free.add(Body("octahedron", 200.0, shape=shape), r=ra0, v=va0, q=matrix_to_quat(ref), omega=[0.0, 0.0, spin])
+    free.run(float(log["time"][0]))
+    centre = free.state()["r"][0]
+    assert np.linalg.norm(log["point"][0] - (centre + turn @ foot)) < 1e-4
+    # the turn matters: the mesh held at the attitude it has 1 s before the contact would be met > 1 mm
+    # of path (0.5 ms) away from the logged time
+    def gap_held(t, angle=spin * (t_hit - 1.0)):
+        rel = -speed * (t_meet - t) * np.array([1.0, 0.0, 0.0])
+        turn_held = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+        p = turn_held.T @ rel
+        return float(np.linalg.norm(p - closest(p))) - radius
+
+    t_held = next(t for t in ts if gap_held(t) <= 0.0)
+    assert abs(t_held - log["time"][0]) > 5e-4
