@@ -15,6 +15,10 @@ rebuilds such an object's Body from the population.
 ``avid_warp.kernels.contact`` with ``avid_warp.collision.contact.pack_geometry`` (the one home of
 the packing): a ``Mesh`` enters as the vertices of its convex hull, a Body's ``surface_points`` join
 its shape's hull. See ``DeviceGeometry`` for the layout.
+
+``file_arrays`` / ``write_file`` put the same geometry in a run file (group ``FILE_GROUP``, appended as
+objects arrive; the recorder does it), so that a stage exported from the file (``io/usd.py``) draws the
+real meshes and surface points; ``read_file_arrays``, ``mesh_of`` and ``points_of`` read it back.
 """
 
 import numbers
@@ -105,7 +109,7 @@ class GeometryTable:
         self._version = 0  # bumped on every change; device caches compare it
         self._packed = None  # pack_geometry of _bodies[:n_packed] (host), grown as bodies arrive
         self._n_packed = 0
-        self._device = {}  # device name -> (version, DeviceGeometry)
+        self._device = {}  # device name -> ((version, capacity), DeviceGeometry, distinct bodies packed in it)
 
     def __len__(self):
         return self._count
