@@ -17,6 +17,7 @@ from avid_warp.attitude import matrix_to_quat, quat_to_matrix
 from avid_warp.collision.contact import Motion, narrow_phase, time_of_impact
 from avid_warp.collision.overlaps import OverlapError
 from avid_warp.collision.screen import CollisionConfig
+from avid_warp.collision.step import Cascade
 from avid_warp.dynamics import kepler
 from avid_warp.events.separation import ChildPose, composite_body
 from avid_warp.shapes import Box, Cone, Cylinder, Ellipsoid, Mesh
@@ -418,3 +419,32 @@ def test_a_spinning_mesh_meets_a_slow_ball_where_trimesh_says(device):
 
     t_held = next(t for t in ts if gap_held(t) <= 0.0)
     assert abs(t_held - log["time"][0]) > 5e-4
+
+
+def test_catastrophic_hit_on_a_mesh_breaks_it_up_from_its_real_body(device):
+    """Cascade mode: a 10 kg ball at 7.5 km/s on a 200 kg octahedron (specific energy ~1.4e6 J/kg, far over
+    the NASA threshold) is a break-up of the real Mesh body: the logged contact is at its face (time
+    closed form as above), the fragments keep the pair's mass and are registered bare (their boxes)."""
+    a, b, c = 2.0, 1.5, 1.0
+    n_body, h = face_frame(a, b, c)
+    e1 = -n_body
+    e2 = np.cross([0.0, 0.0, 1.0], e1)
+    e2 /= np.linalg.norm(e2)
+    m = np.stack([e1, e2, np.cross(e1, e2)], axis=0)
+    target = Body("octahedron", 200.0, shape=octahedron(a, b, c))
+    ball = Body("ball", 10.0, shape=Sphere(BALL_RADIUS))
+    sim, speed, _, _ = encounter(target, m, np.zeros(3), ball=ball, device=device)  # its initial states
+    cascade_sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False,
+                             collisions=config(), cascade=Cascade(lc_min=0.5))
+    st = sim.state()
+    for k, body in enumerate((target, ball)):
+        cascade_sim.add(body, r=st["r"][k], v=st["v"][k], q=st["q"][k])
+    log = run_logged(cascade_sim)
+    assert (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    assert log["time"][0] == pytest.approx(T_MEET - (h + BALL_RADIUS) / speed, abs=1e-6)
+    pop = cascade_sim.population
+    assert cascade_sim.events.log()["kind"][0] == "collision_breakup" and pop.obj_count > 2
+    active = pop.numpy("obj_active").astype(bool)
+    assert not active[0] and not active[1]
+    assert np.isclose(pop.numpy("obj_mass")[2:].sum(), 210.0, rtol=1e-12)
+    assert all(cascade_sim.geometry.is_bare(i) for i in range(2, pop.obj_count))
