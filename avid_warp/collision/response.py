@@ -46,6 +46,11 @@ from .screen import RECORD_DTYPE, empty_records, sort_records
 RESUMES_OF_TOI = 4
 """Times a time-of-impact search that ran out of iterations is resumed from its lower bound [-]."""
 
+CONFIRM_FACTOR = 1000.0
+"""A hit of the time-of-impact search counts when the narrow phase on the propagated state gives a
+distance below this many search tolerances (1e-6 of the two bounding radii) [-]; else the search
+goes on from there (its attitude model, a constant body rate, is only a short-time one)."""
+
 SAME_TIME_CONTACTS = 8
 """Contact impulses one pair may get at one instant before it is left to separate [-]."""
 
@@ -158,12 +163,19 @@ class Stretch:
         window = 2.0 * reach / max(float(rec["rel_speed"]), 1e-9)
         t1 = min(t_c + window, self.t_end)
         t = t_c
+        tol = TOI_REL_TOL * float(radius.sum())
         for attempt in range(RESUMES_OF_TOI + 1):
             self._set_acceleration(pair, t)
-            status, t_hit = st.toi(a, b, t, t1, TOI_REL_TOL * float(radius.sum()), TOI_MAX_ITERATIONS)
+            status, t_hit = st.toi(a, b, t, t1, tol, TOI_MAX_ITERATIONS)
             if status != "none" and t_hit > t:
                 st.subset(self.integ, pair, t, t_hit)
                 t = t_hit
+            if status == "hit":
+                # the search turned the bodies at a constant body rate: confirm on the propagated attitude
+                dist, normal, point = st.pair_contacts(np.array([a]), np.array([b]))
+                if dist[0] <= CONFIRM_FACTOR * tol:
+                    break
+                status = "max_iterations"  # apart on the true attitude: search on from here
             if status != "max_iterations":
                 break
         if status == "max_iterations":
@@ -181,7 +193,6 @@ class Stretch:
                 st.ignored[(a, b)] = self.t_end
             self._restore(pair, saved)
             return [], t_c
-        dist, normal, point = st.pair_contacts(np.array([a]), np.array([b]))
         return self._respond(pair, t, point[0], normal[0], saved)
 
     def _respond(self, pair, t, point, normal, saved):
@@ -270,7 +281,8 @@ class Stretch:
         if s > 1.0 - 1e-9:
             j, s = j + 1, 0.0
         s = 0.0 if s < 1e-12 else s
-        times = np.concatenate([[self.node(j) if s == 0.0 else t_from], self.t0 + self.h * np.arange(j + 1, self.m + 1)])
+        later = self.t0 + self.h * np.arange(j + 1, self.m + 1)
+        times = np.concatenate([[self.node(j) if s == 0.0 else t_from], later])
         times[-1] = self.t_end
         m_out = self.m - j
         live = [int(i) for i in new if int(i) not in self.dead]
@@ -296,5 +308,5 @@ class Stretch:
         return sort_records(out[mine])
 
 
-__all__ = ["Stretch", "TimeOfImpactWarning", "RESUMES_OF_TOI", "SAME_TIME_CONTACTS", "approach_speed", "rows",
-           "put_rows"]
+__all__ = ["Stretch", "TimeOfImpactWarning", "RESUMES_OF_TOI", "CONFIRM_FACTOR", "SAME_TIME_CONTACTS",
+           "approach_speed", "rows", "put_rows"]
