@@ -284,7 +284,9 @@ def test_a_killed_run_keeps_whole_event_rows_up_to_its_last_row(tmp_path):
     got = run["events"]
     n = got["time"].size
     with h5py.File(path, "r") as f:
-        assert f["events"].attrs["count"] == n and all(f["events"][k].shape[0] >= n for k in EVENT_FIELDS)
+        g = f["events"]
+        assert g.attrs["count"] == n
+        assert all(g[k if k not in ("ids", "removed", "spawned") else k + "_end"].shape[0] >= n for k in EVENT_FIELDS)
     # whole rows, in order, as scheduled; every event up to the last complete row is there
     k = np.arange(1, n + 1)
     np.testing.assert_array_equal(got["time"], 20.0 * k)

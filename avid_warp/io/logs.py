@@ -8,8 +8,11 @@
 Each group is a set of equal-length 1-D datasets (chunked, resizable) and a ``count`` attribute.
 Appending M rows: every dataset is resized and written, the file flushed, then ``count`` raised and
 the file flushed again, so a process killed at any point leaves whole rows below ``count`` (the
-reader reads only those). ``ids``, ``removed`` and ``spawned`` are variable-length int64 rows;
-``kind``, ``params`` (the event's parameters as JSON) and ``reason`` are UTF-8 strings.
+reader reads only those). ``ids``, ``removed`` and ``spawned`` are variable-length int64 rows, kept
+in CSR form: the flat ids in ``<field>`` and each row's end offset in ``<field>_end`` (row k is
+``<field>[end[k - 1]:end[k]]``), so M rows are two bulk writes (an HDF5 variable-length dataset
+takes ~60 us per row: 20 s for a cascade's 1e5 re-entries). ``kind``, ``params`` (the event's
+parameters as JSON) and ``reason`` are UTF-8 strings.
 """
 
 import dataclasses
@@ -50,11 +53,7 @@ _CHUNK = 1024  # rows of one chunk of a log dataset
 
 
 def _h5_dtype(dtype, h5py):
-    if dtype == STR:
-        return h5py.string_dtype()
-    if dtype == IDS:
-        return h5py.vlen_dtype(np.int64)
-    return dtype
+    return h5py.string_dtype() if dtype == STR else np.int64 if dtype == IDS else dtype
 
 
 def create_group(f, h5py, name, **attrs):
@@ -68,6 +67,11 @@ def create_group(f, h5py, name, **attrs):
                               dtype=_h5_dtype(dtype, h5py), chunks=(_CHUNK,) + trailing)
         ds.attrs["units"] = units
         ds.attrs["meaning"] = meaning
+        if dtype == IDS:
+            ds.attrs["meaning"] = meaning + f" (flat; row k is {field}[{field}_end[k - 1]:{field}_end[k]])"
+            end = g.create_dataset(field + "_end", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(_CHUNK,))
+            end.attrs["units"] = "1"
+            end.attrs["meaning"] = f"end offset of each row's ids in {field}"
     return g
 
 
@@ -130,11 +134,19 @@ def append(f, name, values, m):
     start = int(g.attrs["count"])
     for field, arr in values.items():
         ds = g[field]
-        ds.resize(start + m, axis=0)
-        if isinstance(arr, list) and (m == 1 or GROUPS[name][field][1] == IDS):
-            for k, x in enumerate(arr):  # h5py broadcasts object arrays of equal-length rows: one by one
-                ds[start + k] = x
+        dtype = GROUPS[name][field][1]
+        if dtype == IDS:  # CSR: the flat ids, then each row's end offset
+            end = g[field + "_end"]
+            base = int(end[start - 1]) if start else 0
+            sizes = np.array([x.size for x in arr], dtype=np.int64)
+            flat = np.concatenate(arr) if arr else np.zeros(0, dtype=np.int64)
+            ds.resize(base + flat.size, axis=0)
+            if flat.size:
+                ds[base:] = flat
+            end.resize(start + m, axis=0)
+            end[start:] = base + np.cumsum(sizes)
             continue
+        ds.resize(start + m, axis=0)
         if isinstance(arr, list):  # strings: one object array, one write
             obj = np.empty(m, dtype=object)
             obj[:] = arr
@@ -161,7 +173,9 @@ def read_group(f, name):
         if dtype == STR:
             out[field] = list(ds.asstr()[:count])
         elif dtype == IDS:
-            out[field] = [np.asarray(x, dtype=np.int64) for x in ds[:count]]
+            end = g[field + "_end"][:count]
+            flat = ds[: int(end[-1])] if count else np.zeros(0, dtype=np.int64)
+            out[field] = np.split(flat, end[:-1]) if count else []
         else:
             out[field] = ds[:count]
     if name == "events":
