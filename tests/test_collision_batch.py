@@ -13,8 +13,9 @@ import pytest
 from avid_warp import Body, GravityModel, Simulation, Sphere
 from avid_warp.attitude import matrix_to_quat, rotate
 from avid_warp.collision import response
-from avid_warp.collision.screen import CollisionConfig
+from avid_warp.collision.screen import CollisionConfig, Screener
 from avid_warp.collision.step import Cascade
+from avid_warp.device import init_warp
 from avid_warp.shapes import Box
 
 from helpers import MU, elements_to_state
@@ -171,3 +172,46 @@ def test_break_up_rel_speed_is_the_normal_approach_speed(device):
     cos = np.sqrt(1.0 - 0.6**2)  # centres 1 m apart at contact, 0.6 m sideways
     assert abs(normal @ z) == pytest.approx(cos, rel=1e-4)
     assert log["rel_speed"][0] == pytest.approx(2.0 * cos, rel=1e-4)
+
+
+def test_grid_partners_of_new_paths_match_all_pairs(device):
+    """``Screener.partners`` (the re-screen's broad phase: new paths of a few objects queried against
+    the stretch's hash grid) finds exactly the objects the all-pairs broad phase pairs them with."""
+    wp = init_warp()
+    rng = np.random.default_rng(7)
+    n, m, h = 3000, 4, 10.0
+    r0 = np.array([7.0e6, 0.0, 0.0]) + rng.uniform(-5e3, 5e3, (n, 3))
+    v = rng.uniform(-100.0, 100.0, (n, 3))
+    t = h * np.arange(m + 1)
+    path = lambda r_, v_: (r_[:, None] + v_[:, None] * t[None, :, None], np.repeat(v_[:, None], m + 1, 1))  # noqa: E731
+    r, vv = path(r0, v)
+    zero = np.zeros_like(r)
+    rad, act = rng.uniform(20.0, 100.0, n), np.ones(n, np.int32)
+    cfg = CollisionConfig(interval=h, margin=10.0)
+    grid = Screener(cfg, device)
+    grid.screen(t, r, vv, zero, rad, act, n)
+    ids = np.sort(rng.choice(n, 8, replace=False))
+    v_new = v[ids] + rng.uniform(-300.0, 300.0, (ids.size, 3))
+    r_new, vv_new = path(r0[ids], v_new)
+    # the reference: all pairs on the population with the new paths in place
+    r_all, vv_all = r.copy(), vv.copy()
+    r_all[ids], vv_all[ids] = r_new, vv_new
+    ref = Screener(cfg, device)
+    ref.screen(t, r_all, vv_all, zero, rad, act, n, method="all_pairs")
+    cand = ref.candidates()
+    mine_a, mine_b = np.isin(cand[:, 1], ids), np.isin(cand[:, 2], ids)
+    expected = set(cand[mine_a & ~mine_b, 2].tolist()) | set(cand[mine_b & ~mine_a, 1].tolist())
+    assert len(expected) > 20
+    dev = wp.get_device(device)
+    vec = lambda x: wp.array(np.ascontiguousarray(x), dtype=wp.vec3d, device=dev)  # noqa: E731
+    skip = np.zeros(n, np.int32)
+    skip[ids] = 1
+    found = grid.partners(t, vec(r_new), vec(vv_new), vec(np.zeros_like(r_new)), ids, 0,
+                          wp.array(skip, dtype=wp.int32, device=dev), wp.array(rad, dtype=wp.float64, device=dev))
+    assert set(found.tolist()) == expected
+    # from inside interval 1 on (the rest of a cut interval): a subset of the whole-span partners
+    later = grid.partners(t[1:], vec(r_new[:, 1:]), vec(vv_new[:, 1:]), vec(np.zeros_like(r_new[:, 1:])), ids, 1,
+                          wp.array(skip, dtype=wp.int32, device=dev), wp.array(rad, dtype=wp.float64, device=dev))
+    late = set(cand[(cand[:, 0] >= 1) & mine_a & ~mine_b, 2].tolist()) | set(
+        cand[(cand[:, 0] >= 1) & mine_b & ~mine_a, 1].tolist())
+    assert set(later.tolist()) == late
