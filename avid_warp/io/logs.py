@@ -166,7 +166,8 @@ def read_group(f, name):
         return {field: ([] if dtype in (STR, IDS) else np.zeros((0,) + trailing, dtype=dtype))
                 for field, (trailing, dtype, _, _) in fields.items()}
     g = f[name]
-    count = int(g.attrs.get("count", min(g[field].shape[0] for field in fields)))
+    count = int(g.attrs["count"]) if "count" in g.attrs else min(
+        g[field if spec[1] != IDS else field + "_end"].shape[0] for field, spec in fields.items())
     out = {}
     for field, (_, dtype, _, _) in fields.items():
         ds = g[field]
