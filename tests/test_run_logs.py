@@ -310,3 +310,27 @@ def test_avid_warp_run_prints_the_counts_the_file_holds(tmp_path, capsys):
     assert np.all(run["conjunctions"]["miss"] < 1000.0)  # the scenario's conjunction threshold [m]
     np.testing.assert_allclose(np.linalg.norm(run["conjunctions"]["r_rtn"], axis=1), run["conjunctions"]["miss"],
                                rtol=1e-12)
+
+
+def test_rows_past_a_groups_count_are_not_read(tmp_path):
+    """What a process killed inside an append leaves (datasets grown and written, count not yet raised)
+    is not returned: only whole rows below count."""
+    from avid_warp.events import Event, Outcome
+    from avid_warp.io import logs
+
+    applied = [(Event(float(k), (k, k + 1), k, "removal", {"note": [k]}),
+                Outcome(removed=np.arange(k % 3), spawned=np.zeros(0, dtype=np.int64))) for k in range(5)]
+    with h5py.File(tmp_path / "x.h5", "w") as f:
+        logs.create_group(f, h5py, "events")
+        values, m = logs.checked_columns(logs.event_rows(applied[:3]), "events", "event")
+        logs.append(f, "events", values, m)
+        values, m = logs.checked_columns(logs.event_rows(applied[3:]), "events", "event")
+        logs.append(f, "events", values, m)
+        f["events"].attrs["count"] = 3  # as if killed before the second append raised count
+    with h5py.File(tmp_path / "x.h5", "r") as f:
+        got = logs.read_group(f, "events")
+    assert got["time"].tolist() == [0.0, 1.0, 2.0] and got["kind"] == ["removal"] * 3
+    assert [x.tolist() for x in got["ids"]] == [[0, 1], [1, 2], [2, 3]]
+    assert [x.tolist() for x in got["removed"]] == [[], [0], [0, 1]]
+    assert got["params"] == [{"note": [0]}, {"note": [1]}, {"note": [2]}]
+    assert all(len(v) == 3 for v in got.values())
