@@ -215,3 +215,31 @@ def test_grid_partners_of_new_paths_match_all_pairs(device):
     late = set(cand[(cand[:, 0] >= 1) & mine_a & ~mine_b, 2].tolist()) | set(
         cand[(cand[:, 0] >= 1) & mine_b & ~mine_a, 1].tolist())
     assert set(later.tolist()) == late
+
+
+def test_fragments_of_a_break_up_hit_a_third_body_in_the_same_stretch(device):
+    """A catastrophic impact 15 m from a large sphere: the fragments flying towards it hit its surface
+    within the stretch (found by the re-screen of the fragments from their birth)."""
+    kepler = pytest.importorskip("avid_warp.dynamics.kepler")
+    r0, v0, z = frame()
+    y = np.cross(z, r0 / np.linalg.norm(r0))
+    sim = new_sim(device, CollisionConfig(interval=5.0), cascade=Cascade(lc_min=0.2))
+    sim.add(Body("a", 50.0, shape=Sphere(0.5)), r=r0 - 3.0 * y, v=v0 + 2000.0 * y)
+    sim.add(Body("b", 400.0, shape=Sphere(1.0)), r=r0, v=v0)
+    r_wall = r0 + 16.0 * z
+    sim.add(Body("wall", 1e6, shape=Sphere(10.0)), r=r_wall, v=v0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", response.TimeOfImpactWarning)
+        sim.run(10.0, rtol=1e-12, atol=1e-9)
+    log = sim.collision_log
+    assert int(log["id_a"][0]) == 0 and int(log["id_b"][0]) == 1  # the break-up first
+    t_break = log["time"][0]
+    hits = (log["id_b"] == 2) & (log["id_a"] >= 3) | (log["id_a"] == 2) & (log["id_b"] >= 3)
+    assert hits.sum() >= 3
+    assert np.all(log["time"][hits] > t_break) and np.all(log["time"][hits] < 10.0)
+    for t, p in zip(log["time"][hits], log["point"][hits]):
+        centre, _ = kepler.propagate(r_wall, v0, t, mu=MU)  # the wall barely moves under 1e6 kg
+        assert np.linalg.norm(p - centre) == pytest.approx(10.0, abs=3e-3)  # on its surface (a missed hit: > 0.1 m)
+    pop = sim.population
+    active = pop.numpy("obj_active").astype(bool)
+    assert pop.numpy("obj_mass")[active].sum() == pytest.approx(450.0 + 1e6, rel=1e-13)

@@ -109,12 +109,19 @@ class Stretch:
         try:
             while pending.size:
                 batch, pending = self._batch(pending)
-                changed, t_from = [], math.inf
+                changed, t_from, deferred = [], math.inf, []
                 for rec in batch:
-                    ids, t_hit = self._member(rec)
+                    ids, t_hit = self._member(rec, self._horizon(pending, rec))
+                    if ids is None:  # the shapes touch after a pending impact of a or b: back in the queue
+                        later = rec.copy()
+                        later["time"] = t_hit
+                        deferred.append(later)
+                        continue
                     changed += ids
                     if ids:
                         t_from = min(t_from, t_hit)
+                if deferred:
+                    pending = sort_records(np.concatenate([pending, np.array(deferred, dtype=RECORD_DTYPE)]))
                 pending = st.relevant(pending)  # pairs just found apart or separating are ignored now
                 if not changed:
                     continue
@@ -141,9 +148,18 @@ class Stretch:
         keep[take] = False
         return pending[take], pending[keep]
 
+    @staticmethod
+    def _horizon(pending, rec):
+        """Earliest time of a pending impact of either object of ``rec`` [s] (inf if none)."""
+        a, b = int(rec["id_a"]), int(rec["id_b"])
+        mine = np.isin(pending["id_a"], (a, b)) | np.isin(pending["id_b"], (a, b))
+        return float(pending["time"][mine].min()) if mine.any() else math.inf
+
     # -- one pair ------------------------------------------------------------------------------------
-    def _member(self, rec):
-        """Resolve one impact record; returns (ids whose path changed, hit time)."""
+    def _member(self, rec, horizon=math.inf):
+        """Resolve one impact record; returns (ids whose path changed, hit time), or (None, hit time) when
+        the shapes first touch after ``horizon`` (a pending impact of a or b comes first: the pair is
+        left as it was and queued again at its hit time)."""
         st, sim, wp = self.st, self.sim, self.wp
         pop = sim.population
         a, b = int(rec["id_a"]), int(rec["id_b"])
@@ -186,6 +202,9 @@ class Stretch:
             st.ignored[(a, b)] = t_c + window
             self._restore(pair, saved)
             return [], t_c
+        if status == "hit" and t > horizon + 1e-12 * max(abs(t), 1.0):
+            self._restore(pair, saved)
+            return None, t
         if status != "hit":
             if t_c + window <= self.t_end:
                 st.ignored[(a, b)] = t_c + window

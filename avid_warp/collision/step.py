@@ -346,8 +346,11 @@ class CollisionStepper:
         vec = lambda x: wp.array(np.ascontiguousarray(x, dtype=np.float64), dtype=wp.vec3d, device=dev)  # noqa: E731
         f64 = lambda x: wp.array(np.ascontiguousarray(x, dtype=np.float64), dtype=wp.float64, device=dev)  # noqa: E731
         out = [wp.zeros(n, dtype=wp.vec3d, device=dev)] + [wp.zeros(n, dtype=wp.float64, device=dev) for _ in range(3)]
+        # without attitude (3-DOF) the bodies cannot turn: zero moments give no angular response, so the
+        # impulse acts on the centres alone (a spin the run drops would take energy and let bodies overlap)
+        inertia = pop.obj_inertia if getattr(sim, "attitude", True) else self._scratch_array("no_inertia", wp.vec3d)
         wp.launch(ki.resolve_sequential_kernel, dim=1, device=dev, inputs=[
-            pop.obj_mass, pop.obj_inertia, pop.obj_r, pop.obj_q,
+            pop.obj_mass, inertia, pop.obj_r, pop.obj_q,
             wp.array(a[order].astype(np.int32), dtype=wp.int32, device=dev),
             wp.array(b[order].astype(np.int32), dtype=wp.int32, device=dev),
             vec(np.asarray(point)[order]), vec(np.asarray(normal)[order]), f64(loss),
