@@ -8,7 +8,9 @@ stretch end t_m and every dense-output row is valid from the object's last colli
 1. The pending impacts are ordered by (time, id_a, id_b). A batch is the earliest impact and every
    other pending impact at the same time (within 1e-9 h) whose objects are in no earlier pending
    impact (each object in at most one, earliest first). A later impact can depend on the paths an
-   earlier one changes, so later times wait for the re-screen of step 4.
+   earlier one changes, so later times wait for the re-screen of step 4. The order is that of the
+   bounding spheres' contact: a pair whose shapes first touch after a pending impact of one of its
+   objects is left as it was and queued again at its hit time, so responses follow the true order.
 2. Per pair: its two rows are propagated back from t_m to the screened impact time t_c
    (``Simulation.advance_subset``: only those objects), with the acceleration at t_c read from the
    dense output (the quintic Hermite of the interval). Time of impact of the true shapes
@@ -24,7 +26,8 @@ stretch end t_m and every dense-output row is valid from the object's last colli
    continued backwards) and the population row holds the state at t_m again.
 4. Re-screen: the new paths are queried against the stretch's hash grid (``Screener.partners``;
    grid points of changed objects are stale and skipped) and the objects found, the changed ones
-   and those changed earlier in the stretch are screened together from the hit time to t_m, the
+   and those changed earlier in the stretch whose paths' bounding spheres (Bernstein control points)
+   come within reach are screened together from the hit time to t_m, the
    first interval cut short (``Screener.screen(short_first=True)``). Impacts of a changed object
    left from before are dropped; the new ones join the pending list. Chains (a fragment hitting a
    third object, a struck object hitting another) are found this way.
@@ -93,6 +96,7 @@ class Stretch:
         self.dense = dense
         self.screener = screener
         self.changed = []  # objects whose path changed in this stretch (their grid points are stale)
+        self.bounds = {}  # changed object -> (centre [m], radius [m]) of a sphere holding its path to the end
         self.dead = set()
         self.k_contact = None
 
@@ -254,6 +258,22 @@ class Stretch:
         st.subset(self.integ, ids, t_j, self.t_end, dense=(self.h, *views))
         self._mark(ids)
         self.changed += [i for i in ids if i not in self.changed]
+        self._bound(ids, j)
+
+    def _bound(self, ids, j):
+        """Spheres holding the rows of ``ids`` from node j to the end (their Bernstein control points, which
+        bound the quintic paths, plus the bounding radius) for the re-screen's choice of changed objects."""
+        pop = self.sim.population
+        r, v, a = (x.numpy() for x in self.st.compact(self.dense, ids, j, 0.0, self.m - j, self.h))
+        h = self.h
+        pts = [r, r + h * v / 5.0, r + 2.0 * h * v / 5.0 + h * h * a / 20.0,
+               r - h * v / 5.0, r - 2.0 * h * v / 5.0 + h * h * a / 20.0]  # b0..b2 forwards, b3..b4 backwards
+        pts = np.concatenate(pts, axis=1)
+        lo, hi = pts.min(axis=1), pts.max(axis=1)
+        centre = 0.5 * (lo + hi)
+        radius = np.linalg.norm(pts - centre[:, None], axis=2).max(axis=1) + rows(pop.obj_bounding_radius, ids)
+        for k, i in enumerate(ids):
+            self.bounds[int(i)] = (centre[k], float(radius[k]))
 
     # -- rows ------------------------------------------------------------------------------------------
     def _save(self, ids):
@@ -288,6 +308,20 @@ class Stretch:
             skip = self.st.skip_array()
             put_rows(self.wp, skip, ids, np.zeros(len(ids), dtype=np.int32), self.wp.int32)
 
+    def _near(self, live, others):
+        """Objects of ``others`` (changed earlier) whose bounding spheres come within reach of those of
+        ``live``: the others cannot meet the live objects in this stretch."""
+        if not others:
+            return []
+        cfg = self.st.config
+        reach = max(cfg.margin, cfg.threshold)
+        cl = np.array([self.bounds[int(i)][0] for i in live])
+        rl = np.array([self.bounds[int(i)][1] for i in live])
+        co = np.array([self.bounds[int(i)][0] for i in others])
+        ro = np.array([self.bounds[int(i)][1] for i in others])
+        gap = np.linalg.norm(co[:, None] - cl[None], axis=2) - ro[:, None] - rl[None]
+        return [i for i, g in zip(others, gap.min(axis=1)) if g <= reach]
+
     # -- re-screen -------------------------------------------------------------------------------------
     def _rescreen(self, new, t_from):
         """Impacts (records, stretch interval indices) of the objects ``new`` from t_from to the end."""
@@ -309,7 +343,7 @@ class Stretch:
             return empty_records()
         cr, cv, ca = st.compact(self.dense, live, j, s, m_out, self.h)
         partners = self.screener.partners(times, cr, cv, ca, live, j, st.skip_array(), pop.obj_bounding_radius)
-        others = [i for i in self.changed if i not in self.dead and i not in live]
+        others = self._near(live, [i for i in self.changed if i not in self.dead and i not in live])
         group = np.array(sorted(set(live) | set(others) | set(int(p) for p in partners) - self.dead), dtype=np.int64)
         if group.size < 2:
             return empty_records()
