@@ -54,6 +54,10 @@ CONFIRM_FACTOR = 1000.0
 distance below this many search tolerances (1e-6 of the two bounding radii) [-]; else the search
 goes on from there (its attitude model, a constant body rate, is only a short-time one)."""
 
+ALL_PAIRS_MAX = 128
+"""Re-screens of at most this many objects test every pair (the grid's sphere and radial tests, exact
+the same candidates) instead of building a hash grid (~2.5 ms on a CPU core) [-]."""
+
 SAME_TIME_CONTACTS = 8
 """Contact impulses one pair may get at one instant before it is left to separate [-]."""
 
@@ -351,7 +355,9 @@ class Stretch:
         radius = wp.array(rows(pop.obj_bounding_radius, group), dtype=wp.float64, device=sim.device)
         active = wp.full(group.size, 1, dtype=wp.int32, device=sim.device)
         screener = st.compact_screener(self.h)
-        rec = screener.screen(times, dr, dv, da, radius, active, group.size, short_first=s > 0.0)
+        # a few objects: every pair (the grid's own tests) costs less than building a hash grid
+        method = "all_pairs" if group.size <= ALL_PAIRS_MAX else "grid"
+        rec = screener.screen(times, dr, dv, da, radius, active, group.size, short_first=s > 0.0, method=method)
         if rec.size == 0:
             return rec
         out = np.array(rec, dtype=RECORD_DTYPE)
@@ -361,5 +367,5 @@ class Stretch:
         return sort_records(out[mine])
 
 
-__all__ = ["Stretch", "TimeOfImpactWarning", "RESUMES_OF_TOI", "CONFIRM_FACTOR", "SAME_TIME_CONTACTS",
+__all__ = ["Stretch", "TimeOfImpactWarning", "RESUMES_OF_TOI", "CONFIRM_FACTOR", "ALL_PAIRS_MAX", "SAME_TIME_CONTACTS",
            "approach_speed", "rows", "put_rows"]
