@@ -134,7 +134,8 @@ class Stretch:
                 if not changed:
                     continue
                 new = np.array(sorted(set(changed)), dtype=np.int64)
-                pending = pending[~(np.isin(pending["id_a"], new) | np.isin(pending["id_b"], new))]
+                gone = np.array(sorted(set(changed) | self.dead), dtype=np.int64)  # broken-up pairs too
+                pending = pending[~(np.isin(pending["id_a"], gone) | np.isin(pending["id_b"], gone))]
                 found = self._rescreen(new, t_from)
                 found = st.relevant(found[found["impact"]])
                 pending = sort_records(np.concatenate([pending, found]))
@@ -173,6 +174,8 @@ class Stretch:
         a, b = int(rec["id_a"]), int(rec["id_b"])
         pair = [a, b]
         t_c = float(rec["time"])
+        if a in self.dead or b in self.dead or not np.all(rows(pop.obj_active, pair)):
+            return [], t_c  # removed meanwhile (a break-up, a re-entry found on the way)
         saved = self._save(pair)
         st.subset(self.integ, pair, self.t_end, t_c)
         if st.cascade is not None and st.cascade.sphere_contact:
