@@ -243,3 +243,20 @@ def test_fragments_of_a_break_up_hit_a_third_body_in_the_same_stretch(device):
     pop = sim.population
     active = pop.numpy("obj_active").astype(bool)
     assert pop.numpy("obj_mass")[active].sum() == pytest.approx(450.0 + 1e6, rel=1e-13)
+
+
+def test_a_broken_up_body_has_no_later_collision(device):
+    """a breaks up on b; its old path would go on to hit c later in the same stretch: that impact is
+    dropped (c may still be hit by fragments)."""
+    r0, v0, z = frame()
+    sim = new_sim(device, CollisionConfig(interval=5.0), cascade=Cascade(lc_min=0.2))
+    sim.add(Body("a", 50.0, shape=Sphere(0.5)), r=r0 - 3.0 * z, v=v0 + 1000.0 * z)
+    sim.add(Body("b", 400.0, shape=Sphere(1.0)), r=r0, v=v0)
+    sim.add(Body("c", 400.0, shape=Sphere(1.0)), r=r0 + 5.0 * z, v=v0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", response.TimeOfImpactWarning)
+        sim.run(5.0, rtol=1e-12, atol=1e-9)
+    log = sim.collision_log
+    assert (int(log["id_a"][0]), int(log["id_b"][0])) == (0, 1)
+    assert not np.any((log["id_a"][1:] <= 1) | (log["id_b"][1:] <= 1))  # neither parent collides again
+    assert sim.population.numpy("obj_active")[:2].sum() == 0
