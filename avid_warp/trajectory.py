@@ -61,6 +61,8 @@ class Trajectory:
     "18-variable state". ``propagator`` (N,) names the method each object used; ``steps`` (N,)
     counts accepted steps; ``backprop_error`` (N, 2) the worst |dr| [m], |dv| [m/s] of the
     back-propagation check (None when off) and ``backprop_ok`` (N,) whether it met the threshold.
+    ``ends``: ``Simulation.ends`` at the end of the run (id, time, reason of every object that stopped:
+    re-entries, integration failures, removals).
     """
 
     VARIABLES = VARIABLES  # the per-row datasets of a run file, in its order (one tuple: run_file.VARIABLES)
@@ -73,6 +75,7 @@ class Trajectory:
         self.steps = None
         self.backprop_error = None
         self.backprop_ok = None
+        self.ends = None
 
     def append(self, t, **values):
         self._rows["t"].append(t)
