@@ -21,8 +21,8 @@ from .frames import Earth, check_frame
 from .geometry import GeometryTable
 from .population import Population
 from .run_checks import RK4_MAX_TURN, RunChecks
-from .stepping import Stepping, cpu_threads
-from .trajectory import OUTCOME_KINDS, SimulationError, StepOutcome, Trajectory
+from .stepping import SimulationError, Stepping, cpu_threads
+from .trajectory import OUTCOME_KINDS, StepOutcome, Trajectory
 from .validation import as_float_array, positive
 
 __all__ = ["Simulation", "Trajectory", "SimulationError", "StepOutcome", "OUTCOME_KINDS", "cpu_threads",

@@ -15,7 +15,6 @@ from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
 from .kernels import ids as kernel_ids
 from .kernels.ids import STATUS_REASONS
 from .population import STATE_FIELDS
-from .trajectory import SimulationError
 from .validation import positive
 
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
@@ -36,6 +35,15 @@ def cpu_threads():
             raise ValueError(f"AVID_WARP_CPU_THREADS must be an integer >= 1, got {value!r}")
         return int(value)
     return os.cpu_count() or 1
+
+
+class SimulationError(RuntimeError):
+    """An object's integration failed; ``partial`` holds the trajectory recorded up to the failure."""
+
+    def __init__(self, message, partial=None, objects=None):
+        super().__init__(message)
+        self.partial = partial
+        self.objects = objects
 
 
 class _Rows:

@@ -1,5 +1,6 @@
-"""What a run gives back: the per-output-time ``Trajectory``, the ``StepOutcome`` of one
-``Simulation.propagate_until`` call, and ``SimulationError`` (a failure of the whole run)."""
+"""What a run gives back: the per-output-time ``Trajectory`` and the ``StepOutcome`` of one
+``Simulation.propagate_until`` call (``SimulationError``, a failure of the whole run, is in
+avid_warp.stepping, a leaf that the collision screening imports too)."""
 
 from dataclasses import dataclass, field
 
@@ -37,15 +38,6 @@ class StepOutcome:
             raise ValueError(f"StepOutcome.kind must be one of {OUTCOME_KINDS}, got {self.kind!r}")
         self.ids = np.asarray(self.ids, dtype=np.int64).reshape(-1)
         self.t = float(self.t)
-
-
-class SimulationError(RuntimeError):
-    """An object's integration failed; ``partial`` holds the trajectory recorded up to the failure."""
-
-    def __init__(self, message, partial=None, objects=None):
-        super().__init__(message)
-        self.partial = partial
-        self.objects = objects
 
 
 class Trajectory:

@@ -21,8 +21,8 @@ from . import dop853_tableau as T
 from . import ids
 from .attitude import quat_axis
 from .dynamics import FRAME_ECF, FRAME_ECI, DynParams, State, state_axpy
-from .frames import surface_radius
 from .kepler import arc_passes_periapsis, kepler_propagate
+from .population import ellipsoid_radius
 from .torque_free import torque_free_step
 
 STATUS_OK = wp.constant(ids.STATUS_OK)
@@ -179,9 +179,9 @@ def earth_turn(p: DynParams, dt: wp.float64) -> wp.quatd:
 
 @wp.func
 def height_over_stop(p: DynParams, x: wp.vec3d) -> wp.float64:
-    """Height [m] of x over the spheroid (kernels.frames.surface_radius) less the re-entry altitude:
-    negative below it."""
-    return wp.length(x) - surface_radius(x, p.radius_equator, p.flattening) - p.stop_altitude
+    """Height [m] of x over the spheroid along its radius (kernels.population.ellipsoid_radius: the
+    geodetic height h within 5.6e-6 |h|) less the re-entry altitude: negative below it."""
+    return wp.length(x) - ellipsoid_radius(x, p.radius_equator, p.flattening) - p.stop_altitude
 
 
 CROSSING_ITERATIONS = 60  # bisection halvings of a step when locating a crossing (2^-60 of the step)

@@ -4,9 +4,20 @@ from typing import Any
 
 import warp as wp
 
-from .frames import surface_radius
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
+
+@wp.func
+def ellipsoid_radius(x: wp.vec3d, radius_equator: wp.float64, flattening: wp.float64) -> wp.float64:
+    """Distance [m] from the centre to the spheroid (equatorial radius a, flattening f) along the
+    direction of x: a b / sqrt(b^2 cos^2 phi + a^2 sin^2 phi), phi the geocentric latitude. |x| minus it
+    is the height along the radius: it differs from the geodetic height h by at most
+    5.6e-6 |h| (the radius and the normal part by <= 0.19 deg: 6 mm at 1 km, 0.56 m at 100 km); frame-independent (only z matters)."""
+    b = radius_equator * (wp.float64(1.0) - flattening)
+    rho2 = x[0] * x[0] + x[1] * x[1]
+    z2 = x[2] * x[2]
+    return radius_equator * b * wp.sqrt((rho2 + z2) / (b * b * rho2 + radius_equator * radius_equator * z2))
 
 
 @wp.kernel
@@ -77,17 +88,14 @@ def detect_reentry(
     event_obj_out: wp.array(dtype=wp.int32),
     overflow_out: wp.array(dtype=wp.int32),
 ):
-    """Append objects whose height over the spheroid (approximate, < 30 m error) is below altitude_min.
-
-    The height uses the geocentric-latitude radius of the spheroid, r_s = a (1 - f sin^2 phi)
-    (kernels.frames.surface_radius), which is exact enough for a re-entry threshold (~100 km) and
-    frame-independent (only z matters): the positions may be in ECI or ECF.
-    """
+    """Append objects whose height over the spheroid is below altitude_min: |x| less the spheroid's
+    radius in the direction of x (``ellipsoid_radius``: the same height the integrators stop at);
+    frame-independent, so the positions may be in ECI or ECF."""
     i = wp.tid()
     if active[i] == 0:
         return
     x = r[i]
-    if wp.length(x) - surface_radius(x, radius_equator, flattening) < altitude_min:
+    if wp.length(x) - ellipsoid_radius(x, radius_equator, flattening) < altitude_min:
         slot = wp.atomic_add(event_count, 0, 1)
         if slot < capacity:
             event_obj_out[slot] = i

@@ -216,3 +216,33 @@ def test_check_integration_of_a_subset_settles_only_its_objects(device):
     assert list(sim.ends["reason"]) == ["step_underflow"] and list(sim.ends["id"]) == [1]
     assert list(sim.population.numpy("obj_active")) == [1, 0, 1]
     assert sim.check_integration(0.0).size == 0  # settled: nothing left to report
+
+
+def test_reentry_height_is_the_geodetic_height_near_the_ground(device):
+    """The kernels' height (|x| less the spheroid's radius along x) against the host's geodetic altitude:
+    they part by at most |h| (1 - cos 0.19 deg) = 5.6e-6 |h| (6 mm at 1 km, 0.56 m at 100 km), 0 on the ground."""
+    import warp as wp  # noqa: PLC0415 - the test itself launches a kernel
+
+    from avid_warp.constants import WGS84_F
+    from avid_warp.dynamics.surface import geodetic_altitude
+    from avid_warp.kernels.population import ellipsoid_radius
+
+    @wp.kernel
+    def heights(x: wp.array(dtype=wp.vec3d), a: wp.float64, f: wp.float64, out: wp.array(dtype=wp.float64)):
+        i = wp.tid()
+        out[i] = wp.length(x[i]) - ellipsoid_radius(x[i], a, f)
+
+    rng = np.random.default_rng(5)
+    lat = np.arcsin(rng.uniform(-1, 1, 400))
+    lon = rng.uniform(-np.pi, np.pi, 400)
+    h = np.concatenate([rng.uniform(-1e3, 1e3, 200), rng.uniform(99e3, 101e3, 200)])
+    e2 = WGS84_F * (2 - WGS84_F)
+    n_rad = WGS84_A / np.sqrt(1 - e2 * np.sin(lat) ** 2)
+    x = np.stack([(n_rad + h) * np.cos(lat) * np.cos(lon), (n_rad + h) * np.cos(lat) * np.sin(lon),
+                  (n_rad * (1 - e2) + h) * np.sin(lat)], 1)
+    np.testing.assert_allclose(geodetic_altitude(x), h, atol=1e-6)  # the host reference itself
+    out = wp.zeros(400, dtype=wp.float64, device=device)
+    wp.launch(heights, dim=400, inputs=[wp.array(x, dtype=wp.vec3d, device=device), WGS84_A, WGS84_F, out],
+              device=device)
+    err = np.abs(out.numpy() - h)
+    assert np.all(err <= 5.7e-6 * np.abs(h) + 1e-6)

@@ -40,10 +40,10 @@ def flagged(device, r, v, duration):
     t_hit = ends["time"][0]
     assert 0 < abs(t_hit) < abs(duration) and np.sign(t_hit) == np.sign(duration)
     r_hit, _ = propagate(np.asarray(r), np.asarray(v), t_hit, mu=MU)
-    assert abs(geodetic_altitude(r_hit)[0]) < 50.0  # the kernel's spheroid radius is within 30 m of WGS84
+    assert abs(geodetic_altitude(r_hit)[0]) < 0.01  # the geodetic surface (the kernel's radial height: < 1 mm off)
     np.testing.assert_allclose(sim.population.numpy("obj_r")[0], r_hit, atol=1e-3 * np.linalg.norm(r_hit) * 1e-6)
     before = np.array([propagate(np.asarray(r), np.asarray(v), f * t_hit, mu=MU)[0] for f in np.linspace(0, 0.99, 100)])
-    assert np.all(geodetic_altitude(before) > -30.0)
+    assert np.all(geodetic_altitude(before) > -0.01)
     return True
 
 
