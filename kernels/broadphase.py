@@ -525,6 +525,7 @@ def query_pairs(
     points: wp.array(dtype=wp.vec3d),
     order: wp.array(dtype=wp.int32),
     wide_count: wp.array(dtype=wp.int32),
+    member: wp.array(dtype=wp.int32),
     # params
     n: int,
     bins: RadialBins,
@@ -543,10 +544,12 @@ def query_pairs(
 ):
     """Candidate pairs (a < b, interval j) whose swept spheres overlap and whose radial ranges are
     within reach: grid queries in every radial bin a partner can start in, and in the wide bin.
-    Thread t queries point order[t]."""
+    Thread t queries point order[t]. Points with member[p] != 0 (the co-moving cloud: their pairs
+    come from ``comoving.query_cloud_pairs``) issue no query; pairs of a non-member with a member are
+    found from the non-member's side."""
     p = order[wp.tid()]
     hull_a = sphere_hull[p]
-    if hull_a < wp.float64(0.0):
+    if hull_a < wp.float64(0.0) or member[p] != 0:
         return
     j = p / n
     ia = p - j * n
@@ -573,11 +576,12 @@ def query_pairs(
         q = int(0)
         while wp.hash_grid_query_next(query, q):
             visits += wp.int64(1)
-            if q > p:
+            if q > p or member[q] != 0:
                 ib = pair_is_candidate(p, q, n, j, ia, ca, hull_a, ra, rad_a, obj_bounding_radius, sphere_centre,
                                        sphere_hull, radial, margin, threshold, mode)
                 if ib >= 0:
-                    append_candidate(ia, ib, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_interval_out)
+                    append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
+                                     cand_b_out, cand_interval_out)
     wp.atomic_add(cand_visits_out, 0, visits)
 
 

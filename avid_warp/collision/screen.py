@@ -45,6 +45,7 @@ distance below ``conjunction_threshold``. Minima and impacts are assigned to int
 """
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,8 +53,10 @@ import numpy as np
 from .._deprecated import renamed_kwargs
 from ..device import init_warp, pick_device
 from ..kernels import ids
+from ..stepping import cpu_threads
 from ..validation import positive
 from .log import COLLISION_FIELDS, LOG_FIELDS, CollisionLog  # noqa: F401 (re-exported: the log's old home)
+from .reference import REF_CHUNK, ref_may_approach, ref_pair
 from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning,
     empty_overlaps, sphere_overlaps)
 
@@ -83,6 +86,9 @@ RECORD_DTYPE = np.dtype({
 ``interval`` is a deprecated alias field of ``interval_index`` for one release: it sits at the same
 offset, so it reads and writes the same bytes (a NumPy field cannot warn; use ``interval_index``).
 It is the last field, so a record written as a tuple ends with the interval index a second time."""
+
+_PART_MIN = 4096
+"""Fewest launch indices per CPU thread (smaller launches run on one thread)."""
 
 _FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = ids.FLAG_IMPACT, ids.FLAG_LOCAL_MIN, ids.FLAG_START_OVERLAP
 
@@ -247,9 +253,10 @@ class Screener:
         if not isinstance(config, CollisionConfig):
             raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
         self.wp = init_warp()
-        from ..kernels import broadphase  # lazy: Warp kernels (0.3-0.5 s)
+        from ..kernels import broadphase, comoving  # lazy: Warp kernels (0.3-0.5 s)
 
         self.k = broadphase
+        self.kc = comoving
         self.config = config
         self.device = None if device is None else pick_device(device)
         self.local_origin = bool(local_origin)
@@ -266,6 +273,14 @@ class Screener:
         # queries in (group, cell) order: None = on CUDA only (on one CPU thread the sort did not pay:
         # 2e4 LEO objects screened 1.2x slower with it)
         self.sort_queries = None
+        # co-moving cloud (kernels/comoving.py): objects whose hull relative to the interval's mean path
+        # is at most this fraction of their absolute hull are screened in the moving frame (0: never)
+        self.cloud_factor = 0.25
+        # cell edge of the moving-frame grid / typical relative swept radius (queries reach 2 h + reach)
+        self.cloud_cell_factor = 3.0
+        # CPU threads of the broad phase and closest approach (None: $AVID_WARP_CPU_THREADS, else cores)
+        self.threads = None
+        self._pool = None
         self.cand_capacity = config.candidate_capacity
         self.event_capacity = config.event_capacity
         self.stats = {}
@@ -338,7 +353,7 @@ class Screener:
         bins.r_min, bins.width, bins.count = float(pop["radial_min"]), float(width), count
         return bins
 
-    def _grid_layout(self, pop, total_active):
+    def _grid_layout(self, pop, total_active, factor=None, worst_cells=8.0):
         """Cell [m] and dims from the population: cells ~ 2x a typical swept sphere, at most ~8 cells
         per query radius, a cell index well inside int32, and about two cells per point."""
         cfg = self.config
@@ -349,7 +364,7 @@ class Screener:
         span = float(np.max(extent)) + worst
         if not self.local_origin:
             span = float(np.max(np.abs(np.concatenate([pop["lo"], pop["hi"]])))) + worst
-        cell = max(self.cell_factor * typical, worst / 8.0)
+        cell = max((self.cell_factor if factor is None else factor) * typical, worst / worst_cells)
         if self.local_origin:
             cell = max(cell, span / 1.0e9)  # int32 cell coordinates with room to spare
         if not cell > 0.0 or not math.isfinite(cell):
@@ -390,60 +405,174 @@ class Screener:
         self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
         return points
 
-    def _candidates(self, method, bounding_radius, centre, hull, radial, bins, points, n, m, pop):
+    # -- CPU threads -------------------------------------------------------------------------------
+    def _parts(self, total):
+        """Ranges [(a, b)] of launch indices, one per CPU thread (one Warp CPU launch runs on one core;
+        CUDA: one range). Each range gets its own counters and output buffers (CPU atomics are plain
+        adds, so threads never share a counter)."""
+        workers = 1 if self.device.is_cuda else (self.threads or cpu_threads())
+        if workers == 1 or total < 2 * _PART_MIN:
+            return [(0, total)]
+        bounds = np.linspace(0, total, workers + 1).astype(int)
+        return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+    def _run_parts(self, fn, parts):
+        """fn(k, a, b) for every part, in parallel threads when there are several (Warp releases the GIL)."""
+        if len(parts) == 1:
+            fn(0, *parts[0])
+            return
+        if self._pool is None or self._pool._max_workers < len(parts):
+            self._pool = ThreadPoolExecutor(max_workers=len(parts))
+        for f in [self._pool.submit(fn, k, a, b) for k, (a, b) in enumerate(parts)]:
+            f.result()
+
+    def _interleaved(self, total, parts):
+        """Query order for CPU threads: part k takes every len(parts)-th point (a co-moving cloud of
+        consecutive ids, or a dense interval, is shared evenly instead of landing on one thread)."""
+        key = (total, len(parts))
+        if getattr(self, "_interleave_key", None) != key:
+            host = np.concatenate([np.arange(k, total, len(parts), dtype=np.int32) for k in range(len(parts))])
+            self._interleave = self.wp.array(host, dtype=self.wp.int32, device=self.device)
+            self._interleave_key = key
+            sizes = [len(range(k, total, len(parts))) for k in range(len(parts))]
+            self._interleave_parts = [(int(a), int(a + b)) for a, b in zip(np.cumsum([0] + sizes[:-1]), sizes)]
+        return self._interleave, self._interleave_parts
+
+    # -- co-moving cloud -----------------------------------------------------------------------------
+    def _cloud(self, times_d, r, v, a, active, bounding_radius, hull, radial, n, m):
+        """Moving-frame pass (``kernels/comoving.py``): reference = mean control points of the active
+        objects per interval; returns (member flags, cloud context or None). Members' pairs come from
+        the moving-frame grid, all others from the absolute grid."""
+        wp, kc = self.wp, self.kc
+        total = n * m
+        member = self._buffer("member", total, wp.int32)
+        if not self.cloud_factor:
+            member.zero_()
+            return member, None
+        block = max(256, -(-n // 512))
+        n_blocks = -(-n // block)
+        key = (m, n_blocks)
+        if self._buffers.get("ref_key") != key:
+            self._buffers["ref_key"] = key
+            self._buffers["ref_sums"] = wp.empty((m, n_blocks, 6), dtype=wp.vec3d, device=self.device)
+            self._buffers["ref_counts"] = wp.empty((m, n_blocks), dtype=wp.float64, device=self.device)
+        sums, counts = self._buffers["ref_sums"], self._buffers["ref_counts"]
+        wp.launch(kc.control_point_sums, dim=(m, n_blocks), inputs=[times_d, r, v, a, active, n, block, sums, counts],
+                  device=self.device)
+        ref = sums.numpy().sum(axis=1) / np.maximum(counts.numpy().sum(axis=1), 1.0)[:, None, None]
+        ref_d = wp.array(ref, dtype=wp.vec3d, device=self.device)
+        rel_centre = self._buffer("rel_centre", total, wp.vec3d)
+        rel_hull = self._buffer("rel_hull", total, wp.float64)
+        wp.launch(kc.relative_spheres, dim=(m, n), inputs=[times_d, r, v, a, hull, ref_d, n, float(self.cloud_factor),
+                                                         rel_centre, rel_hull, member], device=self.device)
+        pop = self._population_stats(rel_centre, rel_hull, radial, bounding_radius, n, total)
+        self.stats["cloud"] = pop["active"]
+        if pop["active"] < 2:
+            member.zero_()
+            self.stats["cloud"] = 0
+            return member, None
+        cell, dims = self._grid_layout(pop, pop["active"], factor=self.cloud_cell_factor, worst_cells=1.0e9)
+        points = self._buffer("rel_points", total, wp.vec3d)
+        groups = self._buffer("rel_groups", total, wp.int32)
+        wp.launch(kc.cloud_grid_inputs, dim=total, inputs=[rel_centre, rel_hull, n, wp.vec3d(*pop["lo"]), points,
+                                                           groups], device=self.device)
+        if getattr(self, "_cloud_grid", None) is None or self._cloud_dims != dims:
+            self._cloud_grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
+            self._cloud_dims = dims
+        self._cloud_grid.build(points[:total], cell, groups=groups[:total])
+        self.stats.update(cloud_cell=cell, cloud_dims=dims)
+        return member, dict(rel_centre=rel_centre, rel_hull=rel_hull, points=points)
+
+    def _candidates(self, method, bounding_radius, centre, hull, radial, bins, points, n, m, pop, member=None,
+                    cloud=None):
         wp = self.wp
         cfg = self.config
         total = n * m
+        parts = self._parts(total) if method == "grid" else [(0, total)]
+        order = self._order if method == "grid" else None
+        if len(parts) > 1 and not (self.sort_queries or False):
+            order, parts = self._interleaved(total, parts)
         grows = 0
         while True:
             cap = self.cand_capacity
-            cand = [self._buffer(f"cand_{c}", cap, wp.int32) for c in ("a", "b", "interval")]
-            count = self._counter("cand_count")
-            visits = self._counter("cand_visits", wp.int64)
+            bufs = [[self._buffer(f"cand_{c}_{k}", cap, wp.int32) for c in ("a", "b", "interval")]
+                    for k in range(len(parts))]
+            counts = [self._counter(f"cand_count_{k}") for k in range(len(parts))]
+            visits = [self._counter(f"cand_visits_{k}", wp.int64) for k in range(len(parts))]
+
+            def run(k, lo, hi):
+                args = [float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, counts[k],
+                        visits[k]] + bufs[k]
+                wp.launch(self.k.query_pairs, dim=hi - lo,
+                          inputs=[self._grid.id, bounding_radius, centre, hull, radial, points, order[lo:hi], self._wide,
+                                  member, n, bins, float(pop["hull_max"])] + args, device=self.device)
+                if cloud is not None:
+                    wp.launch(self.kc.query_cloud_pairs, dim=hi - lo,
+                              inputs=[self._cloud_grid.id, bounding_radius, centre, hull, radial, cloud["rel_centre"],
+                                      cloud["rel_hull"], cloud["points"], order[lo:hi], n] + args, device=self.device)
+
             if method == "grid":
-                wp.launch(self.k.query_pairs, dim=total,
-                          inputs=[self._grid.id, bounding_radius, centre, hull, radial, points, self._order,
-                                  self._wide, n, bins,
-                                  float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold,
-                                  cfg.mode_id, cap, count, visits] + cand, device=self.device)
+                self._run_parts(run, parts)
             else:
                 wp.launch(self.k.all_pairs, dim=(m, n),
                           inputs=[bounding_radius, centre, hull, radial, n, cfg.margin, cfg.threshold, cfg.mode_id, cap,
-                                  count] + cand,
+                                  counts[0]] + bufs[0],
                           device=self.device)
-            found = int(count.numpy()[0])
-            if found <= cap:
+            found = [int(c.numpy()[0]) for c in counts]
+            if max(found) <= cap:
                 break
-            self.cand_capacity = 1 << (found - 1).bit_length()  # grow and retry: never drop a pair
+            self.cand_capacity = 1 << (max(found) - 1).bit_length()  # grow and retry: never drop a pair
             grows += 1
-        self.stats.update(candidates=found, visits=int(visits.numpy()[0]) if method == "grid" else None,
-                          candidate_grows=grows)
-        self._cand = (cand, found)
-        return cand, found
+        n_found = sum(found)
+        cand = bufs[0]
+        if len(parts) > 1:  # one contiguous list, split evenly again for the closest approach
+            cand = [self._buffer(f"cand_{c}", max(n_found, 1), wp.int32) for c in ("a", "b", "interval")]
+            offset = 0
+            for k, f in enumerate(found):
+                for dst, src in zip(cand, bufs[k]):
+                    if f:
+                        wp.copy(dst, src, dest_offset=offset, src_offset=0, count=f)
+                offset += f
+        self.stats.update(candidates=n_found, candidate_grows=grows,
+                          visits=sum(int(x.numpy()[0]) for x in visits) if method == "grid" else None)
+        self._cand = (cand, n_found)
+        return cand, n_found
 
     def _closest_approach(self, times_d, r, v, a, bounding_radius, cand, n_cand, m):
         wp = self.wp
         cfg = self.config
+        parts = self._parts(n_cand) if n_cand else [(0, 0)]
         grows = 0
         while True:
             cap = self.event_capacity
-            ints = [self._buffer(f"ev_{c}", cap, wp.int32) for c in ("a", "b", "interval", "flags")]
-            floats = [self._buffer(f"ev_{c}", cap, wp.float64) for c in ("time", "tca", "miss", "toi", "contact")]
-            vecs = [self._buffer(f"ev_{c}", cap, wp.vec3d) for c in ("r_rel", "v_rel")]
-            count = self._counter("ev_count")
-            if n_cand:
-                wp.launch(self.k.screen_pairs, dim=n_cand,
-                          inputs=[bounding_radius, times_d, r, v, a] + cand
-                          + [m, cfg.margin, cfg.threshold, cfg.mode_id, int(cfg.edges), cfg.samples, cfg.refine, cap,
-                             count] + ints + floats + vecs,
-                          device=self.device)
-            found = int(count.numpy()[0])
-            if found <= cap:
+            ints = [[self._buffer(f"ev_{c}_{k}", cap, wp.int32) for c in ("a", "b", "interval", "flags")]
+                    for k in range(len(parts))]
+            floats = [[self._buffer(f"ev_{c}_{k}", cap, wp.float64) for c in ("time", "tca", "miss", "toi", "contact")]
+                      for k in range(len(parts))]
+            vecs = [[self._buffer(f"ev_{c}_{k}", cap, wp.vec3d) for c in ("r_rel", "v_rel")] for k in range(len(parts))]
+            counts = [self._counter(f"ev_count_{k}") for k in range(len(parts))]
+
+            def run(k, lo, hi):
+                if hi > lo:
+                    wp.launch(self.k.screen_pairs, dim=hi - lo,
+                              inputs=[bounding_radius, times_d, r, v, a] + [c[lo:hi] for c in cand]
+                              + [m, cfg.margin, cfg.threshold, cfg.mode_id, int(cfg.edges), cfg.samples, cfg.refine,
+                                 cap, counts[k]] + ints[k] + floats[k] + vecs[k],
+                              device=self.device)
+
+            self._run_parts(run, parts)
+            found = [int(c.numpy()[0]) for c in counts]
+            if max(found) <= cap:
                 break
-            self.event_capacity = 1 << (found - 1).bit_length()
+            self.event_capacity = 1 << (max(found) - 1).bit_length()
             grows += 1
-        self.stats.update(events=found, event_grows=grows)
-        return _records_from_buffers(ints, floats, vecs, found)
+        self.stats.update(events=sum(found), event_grows=grows)
+        if len(parts) == 1:
+            return _records_from_buffers(ints[0], floats[0], vecs[0], found[0])
+        rec = np.zeros(sum(found), dtype=RECORD_DTYPE)  # (np.concatenate would drop the alias field)
+        for k, lo in enumerate(np.cumsum([0] + found[:-1])):
+            rec[lo:lo + found[k]] = _records_from_buffers(ints[k], floats[k], vecs[k], found[k])
+        return sort_records(rec)
 
     # -- public ----------------------------------------------------------------------------------------
     @renamed_kwargs(radius="bounding_radius")
@@ -471,7 +600,7 @@ class Screener:
         bounding_radius = _to_device(wp, bounding_radius, wp.float64, self.device, "bounding_radius")
         active = _to_device(wp, active, wp.int32, self.device, "active")
         m = times.size - 1
-        self.stats = {"n_points": n * m, "candidates": 0, "events": 0, "active": 0}
+        self.stats = {"n_points": n * m, "candidates": 0, "events": 0, "active": 0, "cloud": 0}
         self._cand = None
         if n < 2:
             return empty_records()
@@ -486,7 +615,10 @@ class Screener:
         if method == "grid":
             self._ctx = dict(centre=centre, hull=hull, radial=radial, bins=bins, pop=pop, n=n, m=m,
                              origin=self.stats["origin"])
-        cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop)
+        member, cloud = (self._cloud(times_d, r, v, a, active, bounding_radius, hull, radial, n, m)
+                         if method == "grid" else (None, None))
+        cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop, member,
+                                        cloud)
         return self._closest_approach(times_d, r, v, a, bounding_radius, cand, n_cand, m)
 
     def partners(self, times, dense_r, dense_v, dense_a, rows, j0, skip, bounding_radius):
@@ -613,14 +745,14 @@ def brute_force_screen(times, dense_r, dense_v, dense_a, bounding_radius, active
     m = times.size - 1
     for j in range(m):
         collision_interval = times[j + 1] - times[j]
-        for start in range(0, ia_all.size, _REF_CHUNK):
-            ia, ib = idx[ia_all[start:start + _REF_CHUNK]], idx[ib_all[start:start + _REF_CHUNK]]
+        for start in range(0, ia_all.size, REF_CHUNK):
+            ia, ib = idx[ia_all[start:start + REF_CHUNK]], idx[ib_all[start:start + REF_CHUNK]]
             node = [x[ib, k] - x[ia, k] for k in (j, j + 1) for x in (r, v, a)]
             contact = rad[ia] + rad[ib] + config.margin
             scan = np.maximum(contact, config.threshold) if config.mode == "conjunction" else contact
-            keep = _ref_may_approach(node, collision_interval, scan)
+            keep = ref_may_approach(node, collision_interval, scan)
             for p in np.nonzero(keep)[0]:
-                row = _ref_pair([x[p] for x in node], collision_interval, contact[p], scan[p], j, m, config)
+                row = ref_pair([x[p] for x in node], collision_interval, contact[p], scan[p], j, m, config)
                 if row is not None:
                     rows.append((times[j] + row[0] * collision_interval, ia[p], ib[p], j) + row[1:])
     rec = np.zeros(len(rows), dtype=RECORD_DTYPE)
@@ -633,114 +765,3 @@ def brute_force_screen(times, dense_r, dense_v, dense_a, bounding_radius, active
                   bool(flags & _FLAG_IMPACT), bool(flags & _FLAG_LOCAL_MIN), bool(flags & _FLAG_START_OVERLAP),
                   r_rel, v_rel, np.linalg.norm(v_rel), j)  # j twice: interval_index and its alias field
     return sort_records(rec)
-
-
-_REF_CHUNK = 1 << 17  # pairs per NumPy batch of the reference
-
-
-def _ref_quintic(node, collision_interval):
-    """Monomial coefficients (P, 6, 3) (or (6, 3)) of relative paths from node data (r0, v0, a0, r1, v1, a1)."""
-    p0, v0, a0, p1, v1, a1 = node
-    ci, ci2 = collision_interval, collision_interval * collision_interval
-    d, hv0, hv1, ha0, ha1 = p0 - p1, ci * v0, ci * v1, ci2 * a0, ci2 * a1
-    c3 = -10.0 * d - 6.0 * hv0 - 4.0 * hv1 - 1.5 * ha0 + 0.5 * ha1
-    c4 = 15.0 * d + 8.0 * hv0 + 7.0 * hv1 + 1.5 * ha0 - ha1
-    c5 = -6.0 * d - 3.0 * hv0 - 3.0 * hv1 - 0.5 * ha0 + 0.5 * ha1
-    return np.stack([p0, hv0, 0.5 * ha0, c3, c4, c5], axis=-2)
-
-
-def _ref_may_approach(node, collision_interval, scan):
-    """Pairs whose distance may fall to ``scan``: sampled minimum - (speed bound) x (half spacing) <= scan,
-    a rigorous bound (|dp/ds| <= largest Bernstein control point of dp/ds); refined on a finer grid."""
-    p0, v0, a0, p1, v1, a1 = node
-    ci, ci2 = collision_interval, collision_interval * collision_interval
-    ctrl = [p0, p0 + ci * v0 / 5, p0 + 2 * ci * v0 / 5 + ci2 * a0 / 20, p1 - 2 * ci * v1 / 5 + ci2 * a1 / 20,
-            p1 - ci * v1 / 5, p1]
-    rate = 5.0 * np.max([np.linalg.norm(b - a, axis=-1) for a, b in zip(ctrl[:-1], ctrl[1:])], axis=0)
-    keep = np.ones(p0.shape[0], dtype=bool)
-    for k in (8, 64):
-        sel = np.nonzero(keep)[0]
-        c = _ref_quintic([x[sel] for x in node], collision_interval)
-        d_min = np.full(sel.size, np.inf)
-        for s in np.arange(k + 1) / k:
-            d_min = np.minimum(d_min, np.linalg.norm(_ref_eval(c, s), axis=-1))
-        keep[sel] = d_min - rate[sel] / (2 * k) <= scan[sel]
-    return keep
-
-
-def _ref_eval(c, s):
-    out = c[..., 5, :]
-    for k in range(4, -1, -1):
-        out = out * s + c[..., k, :]
-    return out
-
-
-def _ref_roots(coef):
-    """Real roots in (0, 1] of the polynomial with ascending coefficients, polished by Newton steps."""
-    from numpy.polynomial import polynomial as P
-
-    coef = np.trim_zeros(np.asarray(coef, dtype=np.float64), "b")
-    if coef.size < 2:
-        return np.zeros(0)
-    der = P.polyder(coef)
-    out = []
-    for z in P.polyroots(coef):
-        if abs(z.imag) > 1e-6 * max(1.0, abs(z)) or not -1e-6 <= z.real <= 1.0 + 1e-6:
-            continue
-        s = z.real
-        for _ in range(8):
-            slope = P.polyval(s, der)
-            if slope == 0.0:
-                break
-            s -= P.polyval(s, coef) / slope
-        if 0.0 < s <= 1.0:
-            out.append(s)
-    return np.unique(out)
-
-
-def _ref_pair(node, collision_interval, contact, scan, j, m, config):
-    """Exact closest approach of one pair (roots of its polynomials); None when nothing is reported."""
-    from numpy.polynomial import polynomial as P
-
-    c = _ref_quintic(node, collision_interval)
-    dist2 = np.zeros(11)
-    for k in range(6):
-        for l in range(6):
-            dist2[k + l] += c[k] @ c[l]
-    rate = P.polyder(dist2) / 2.0  # g = dp . dp/ds
-    p0, w0, p1, w1 = node[0], collision_interval * node[1], node[3], collision_interval * node[4]
-    d0, d1, g0, g1 = np.linalg.norm(p0), np.linalg.norm(p1), p0 @ w0, p1 @ w1
-    first, last = j == 0, j == m - 1
-    s_min, d_min, flags, s_hit = -1.0, np.inf, 0, -1.0
-    if first and config.edges and g0 >= 0.0:
-        s_min, d_min = 0.0, d0
-    if last and config.edges and g1 < 0.0 and d1 < d_min:
-        s_min, d_min = 1.0, d1
-    for s in _ref_roots(rate):
-        d = np.linalg.norm(_ref_eval(c, s))  # from the vector: |dp|^2's expansion cancels near 0
-        if P.polyval(s, P.polyder(rate)) > 0.0 and d <= scan and d < d_min:
-            s_min, d_min = s, d
-    if s_min >= 0.0:
-        flags |= _FLAG_LOCAL_MIN
-    else:
-        s_min, d_min = (1.0, d1) if d1 < d0 else (0.0, d0)
-    if first and d0 <= contact and g0 < 0.0:
-        s_hit, flags = 0.0, flags | _FLAG_START_OVERLAP
-    else:
-        crossing = dist2.copy()
-        crossing[0] -= contact * contact
-        down = [s for s in _ref_roots(crossing) if P.polyval(s, rate) < 0.0]
-        if down:
-            s_hit = down[0]
-    if s_hit >= 0.0:
-        flags |= _FLAG_IMPACT
-    report = bool(flags & _FLAG_IMPACT) or (config.mode == "conjunction" and bool(flags & _FLAG_LOCAL_MIN)
-                                            and d_min < config.threshold)
-    if not report:
-        return None
-    s_at = s_hit if s_hit >= 0.0 else s_min
-    r_rel = p0 if s_at == 0.0 else p1 if s_at == 1.0 else _ref_eval(c, s_at)
-    dc = c[1:] * np.arange(1, 6)[:, None]
-    rate_at = (((dc[4] * s_at + dc[3]) * s_at + dc[2]) * s_at + dc[1]) * s_at + dc[0]
-    v_rel = w0 if s_at == 0.0 else w1 if s_at == 1.0 else rate_at
-    return (s_at, s_min, d_min, s_hit, flags, r_rel, v_rel, contact)

@@ -1,0 +1,206 @@
+"""Co-moving broad phase: swept spheres of paths taken relative to a reference path.
+
+A fresh break-up cloud (or a satellite in its own debris) moves as a block at ~7.5 km/s: every
+member's swept sphere over a 60 s interval is ~225 km wide and overlaps every other's, so the
+absolute grid of ``broadphase.py`` passes all N^2 pairs. Written relative to any reference path
+R(s) with Bernstein control points R_k (here the mean of the active objects' control points on the
+interval), the path of b relative to a has control points (B_k - R_k) - (A_k - R_k): if the points
+A_k - R_k lie in a sphere (c_a, h_a) and B_k - R_k in (c_b, h_b), the relative path lies in the
+sphere of centre c_b - c_a and radius h_a + h_b (convex hull property), so |p_b - p_a| >= |c_b - c_a|
+- h_a - h_b on the whole interval: as rigorous as the absolute test, and tight when the objects move
+with the reference (h ~ |v - v_ref| h / 2: ~0.5 km at 15 m/s over 60 s).
+
+Objects whose relative hull is at most ``cloud_factor`` of their absolute one are the interval's
+cloud; pairs of two members are tested here (both the relative and the absolute tests), every other
+pair by the absolute grid (which skips member-member pairs). Each member queries the relative grid
+with radius 2 h_a + reach and keeps partners of smaller hull (ties: the larger point index), so
+the query radius does not depend on the largest hull of the cloud and each pair is found once.
+"""
+
+import warp as wp
+
+from .broadphase import append_candidate, control_points_sphere, pair_is_candidate, pair_reach
+from .poly import ControlPoints, control_points
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def control_point_sums(
+    # state in
+    times: wp.array(dtype=wp.float64),
+    dense_r: wp.array2d(dtype=wp.vec3d),
+    dense_v: wp.array2d(dtype=wp.vec3d),
+    dense_a: wp.array2d(dtype=wp.vec3d),
+    active: wp.array(dtype=wp.int32),
+    # params
+    n: int,
+    block: int,
+    # out
+    sums_out: wp.array3d(dtype=wp.vec3d),
+    counts_out: wp.array2d(dtype=wp.float64),
+):
+    """Thread (j, b): sums of the control points b0..b5 [m] of the active objects of block b on interval
+    j, in index order (the host adds the blocks in order: bit-reproducible)."""
+    j, b = wp.tid()
+    h = times[j + 1] - times[j]
+    z = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    s0 = z
+    s1 = z
+    s2 = z
+    s3 = z
+    s4 = z
+    s5 = z
+    cnt = wp.float64(0.0)
+    start = b * block
+    end = wp.min(start + block, n)
+    for i in range(start, end):
+        if active[i] != 0:
+            cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
+                                dense_a[i, j + 1], h)
+            s0 += cp.b0
+            s1 += cp.b1
+            s2 += cp.b2
+            s3 += cp.b3
+            s4 += cp.b4
+            s5 += cp.b5
+            cnt += wp.float64(1.0)
+    sums_out[j, b, 0] = s0
+    sums_out[j, b, 1] = s1
+    sums_out[j, b, 2] = s2
+    sums_out[j, b, 3] = s3
+    sums_out[j, b, 4] = s4
+    sums_out[j, b, 5] = s5
+    counts_out[j, b] = cnt
+
+
+@wp.kernel
+def relative_spheres(
+    # state in
+    times: wp.array(dtype=wp.float64),
+    dense_r: wp.array2d(dtype=wp.vec3d),
+    dense_v: wp.array2d(dtype=wp.vec3d),
+    dense_a: wp.array2d(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    reference: wp.array2d(dtype=wp.vec3d),
+    # params
+    n: int,
+    cloud_factor: wp.float64,
+    # out
+    rel_centre_out: wp.array(dtype=wp.vec3d),
+    rel_hull_out: wp.array(dtype=wp.float64),
+    member_out: wp.array(dtype=wp.int32),
+):
+    """Point p = j n + i: sphere (centre, radius) [m] of object i's control points minus the reference's
+    on interval j; a member of the cloud (member 1, else rel_hull -1) when the radius is at most
+    ``cloud_factor`` times the absolute hull. The radius is widened by 1e-12 of the absolute
+    coordinates + 1 nm (rounding of the differences never cuts a pair)."""
+    j, i = wp.tid()
+    p = j * n + i
+    hull = sphere_hull[p]
+    member_out[p] = 0
+    rel_hull_out[p] = wp.float64(-1.0)
+    rel_centre_out[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    if hull < wp.float64(0.0):
+        return
+    h = times[j + 1] - times[j]
+    cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
+                        dense_a[i, j + 1], h)
+    rel = ControlPoints()
+    rel.b0 = cp.b0 - reference[j, 0]
+    rel.b1 = cp.b1 - reference[j, 1]
+    rel.b2 = cp.b2 - reference[j, 2]
+    rel.b3 = cp.b3 - reference[j, 3]
+    rel.b4 = cp.b4 - reference[j, 4]
+    rel.b5 = cp.b5 - reference[j, 5]
+    sph = control_points_sphere(rel)
+    scale = wp.max(wp.length(cp.b0), wp.length(cp.b5)) + wp.length(cp.b0 - cp.b5)
+    radius = sph[3] * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-12) * scale + wp.float64(1.0e-9)
+    if radius <= cloud_factor * hull:
+        member_out[p] = 1
+        rel_hull_out[p] = radius
+        rel_centre_out[p] = wp.vec3d(sph[0], sph[1], sph[2])
+
+
+@wp.kernel
+def cloud_grid_inputs(
+    # state in
+    rel_centre: wp.array(dtype=wp.vec3d),
+    rel_hull: wp.array(dtype=wp.float64),
+    # params
+    n: int,
+    origin: wp.vec3d,
+    # out
+    points_out: wp.array(dtype=wp.vec3d),
+    groups_out: wp.array(dtype=wp.int32),
+):
+    """Relative grid points (centre minus the local origin [m]), grouped by interval; -1 off the cloud."""
+    p = wp.tid()
+    points_out[p] = rel_centre[p] - origin
+    g = int(-1)
+    if rel_hull[p] >= wp.float64(0.0):
+        g = p / n
+    groups_out[p] = g
+
+
+@wp.kernel
+def query_cloud_pairs(
+    # model
+    grid: wp.uint64,
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # state in
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    rel_centre: wp.array(dtype=wp.vec3d),
+    rel_hull: wp.array(dtype=wp.float64),
+    points: wp.array(dtype=wp.vec3d),
+    order: wp.array(dtype=wp.int32),
+    # params
+    n: int,
+    bounding_radius_max: wp.float64,
+    margin: wp.float64,
+    threshold: wp.float64,
+    mode: int,
+    capacity: int,
+    # out (cand_count_out and cand_visits_out: counters the host zeroes, one set per CPU thread)
+    cand_count_out: wp.array(dtype=wp.int32),
+    cand_visits_out: wp.array(dtype=wp.int64),
+    cand_a_out: wp.array(dtype=wp.int32),
+    cand_b_out: wp.array(dtype=wp.int32),
+    cand_interval_out: wp.array(dtype=wp.int32),
+):
+    """Candidate member pairs (a < b, interval j): relative spheres within reach, and the absolute
+    sphere and radial tests of ``pair_is_candidate``. Thread t queries point order[t] with radius
+    2 h_a + reach and keeps partners of smaller relative hull (equal: larger point index)."""
+    p = order[wp.tid()]
+    h_a = rel_hull[p]
+    if h_a < wp.float64(0.0):
+        return
+    j = p / n
+    ia = p - j * n
+    ra = obj_bounding_radius[ia]
+    ca = rel_centre[p]
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
+    radius = (wp.float64(2.0) * h_a + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    abs_centre = sphere_centre[p]
+    abs_hull = sphere_hull[p]
+    rad_a = radial[p]
+    visits = wp.int64(0)
+    query = wp.hash_grid_query(grid, points[p], radius, j)
+    q = int(0)
+    while wp.hash_grid_query_next(query, q):
+        visits += wp.int64(1)
+        h_b = rel_hull[q]
+        if h_b < wp.float64(0.0) or h_b > h_a or (h_b == h_a and q <= p):
+            continue
+        ib = q - j * n
+        reach = pair_reach(ra, obj_bounding_radius[ib], margin, threshold, mode)
+        if wp.length(rel_centre[q] - ca) > h_a + h_b + reach:
+            continue
+        if pair_is_candidate(p, q, n, j, ia, abs_centre, abs_hull, ra, rad_a, obj_bounding_radius, sphere_centre,
+                             sphere_hull, radial, margin, threshold, mode) >= 0:
+            lo = wp.min(ia, ib)
+            hi = wp.max(ia, ib)
+            append_candidate(lo, hi, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_interval_out)
+    wp.atomic_add(cand_visits_out, 0, visits)
