@@ -36,7 +36,8 @@ import warp as wp
 from . import ids
 from .placement import blocked_until, cell_coord, cell_slot, overlap_pairs, place_on_rays  # noqa: F401 (re-exported)
 from .poly import (  # noqa: F401 (re-exported)
-    ControlPoints, Quintic, control_points, quintic_curv, quintic_from_hermite, quintic_pos, quintic_rate,
+    ControlPoints, Quintic, control_points, control_points_sphere, quintic_curv, quintic_from_hermite, quintic_pos,
+    quintic_rate, radial_range, relative_sphere,
 )
 
 wp.set_module_options({"enable_backward": False})
@@ -63,36 +64,6 @@ class Approach:
     d_min: wp.float64  # that distance [m]
     s_hit: wp.float64  # first downward crossing of the contact distance, -1 when none
     flags: int
-
-
-@wp.func
-def control_points_sphere(cp: ControlPoints) -> wp.vec4d:
-    """Sphere (centre [m], radius [m]) around the control points, packed as (cx, cy, cz, radius); the
-    centre is the middle of their bounding box."""
-    lo = wp.min(wp.min(wp.min(cp.b0, cp.b1), wp.min(cp.b2, cp.b3)), wp.min(cp.b4, cp.b5))
-    hi = wp.max(wp.max(wp.max(cp.b0, cp.b1), wp.max(cp.b2, cp.b3)), wp.max(cp.b4, cp.b5))
-    c = wp.float64(0.5) * (lo + hi)
-    r = wp.max(wp.max(wp.max(wp.length(cp.b0 - c), wp.length(cp.b1 - c)),
-                      wp.max(wp.length(cp.b2 - c), wp.length(cp.b3 - c))),
-               wp.max(wp.length(cp.b4 - c), wp.length(cp.b5 - c)))
-    return wp.vec4d(c[0], c[1], c[2], r)
-
-
-@wp.func
-def radial_range(cp: ControlPoints, centre: wp.vec3d) -> wp.vec2d:
-    """Bounds [m] of the distance from the frame origin (the Earth's centre in ECI and ECF) along the
-    path: every x in the control points' hull has |x| <= max |b_k| and |x| >= x . u >= min b_k . u for
-    the unit vector u towards the hull's centre (valid for any origin). A short LEO arc's range is its
-    radial drift plus its sagitta (~0.4 km for 20 s), against a swept sphere of ~75 km: the
-    per-interval form of the classical perigee-apogee filter. Widened by 1e-12 relative + 1 nm (~1e4
-    ulps at 7e6 m) so rounding never cuts a pair."""
-    u = wp.normalize(centre)
-    lo = wp.min(wp.min(wp.min(wp.dot(cp.b0, u), wp.dot(cp.b1, u)), wp.min(wp.dot(cp.b2, u), wp.dot(cp.b3, u))),
-                wp.min(wp.dot(cp.b4, u), wp.dot(cp.b5, u)))
-    hi = wp.max(wp.max(wp.max(wp.length(cp.b0), wp.length(cp.b1)), wp.max(wp.length(cp.b2), wp.length(cp.b3))),
-                wp.max(wp.length(cp.b4), wp.length(cp.b5)))
-    slack = wp.float64(1.0e-12) * hi + wp.float64(1.0e-9)
-    return wp.vec2d(wp.max(lo - slack, wp.float64(0.0)), hi + slack)
 
 
 @wp.func
@@ -283,19 +254,34 @@ def swept_spheres(
     dense_v: wp.array2d(dtype=wp.vec3d),
     dense_a: wp.array2d(dtype=wp.vec3d),
     active: wp.array(dtype=wp.int32),
+    reference: wp.array2d(dtype=wp.vec3d),
     # params
     n: int,
+    i0: int,
+    cloud_factor: wp.float64,
     # out
     sphere_centre_out: wp.array(dtype=wp.vec3d),
     sphere_hull_out: wp.array(dtype=wp.float64),
     radial_out: wp.array(dtype=wp.vec2d),
+    rel_centre_out: wp.array(dtype=wp.vec3d),
+    rel_hull_out: wp.array(dtype=wp.float64),
+    member_out: wp.array(dtype=wp.int32),
 ):
-    """Per (interval j, object i) -> point j n + i: centre [m] and control-point radius [m] of the swept
-    path (radius -1 marks an inactive object), and its radial range [m]."""
-    j, i = wp.tid()
+    """Per (interval j, object i = i0 + thread) -> point j n + i: centre [m] and control-point radius [m]
+    of the swept path (radius -1 marks an inactive object), and its radial range [m]. With
+    cloud_factor > 0 also the sphere relative to the reference path's control points reference[j, k]
+    (``poly.relative_sphere``; member 1 when it is at most cloud_factor of the absolute radius, else
+    member 0 and rel_hull -1)."""
+    j, t = wp.tid()
+    i = i0 + t
     p = j * n + i
+    zero = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+    if cloud_factor > wp.float64(0.0):
+        member_out[p] = 0
+        rel_hull_out[p] = wp.float64(-1.0)
+        rel_centre_out[p] = zero
     if active[i] == 0:
-        sphere_centre_out[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
+        sphere_centre_out[p] = zero
         sphere_hull_out[p] = wp.float64(-1.0)
         radial_out[p] = wp.vec2d(wp.float64(0.0), wp.float64(0.0))
         return
@@ -307,6 +293,13 @@ def swept_spheres(
     sphere_centre_out[p] = centre
     sphere_hull_out[p] = sph[3]
     radial_out[p] = radial_range(cp, centre)
+    if cloud_factor > wp.float64(0.0):
+        rel = relative_sphere(cp, reference[j, 0], reference[j, 1], reference[j, 2], reference[j, 3], reference[j, 4],
+                              reference[j, 5])
+        if rel[3] <= cloud_factor * sph[3]:
+            member_out[p] = 1
+            rel_hull_out[p] = rel[3]
+            rel_centre_out[p] = wp.vec3d(rel[0], rel[1], rel[2])
 
 
 STAT_COUNT = ids.STAT_COUNT

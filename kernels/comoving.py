@@ -19,8 +19,8 @@ the query radius does not depend on the largest hull of the cloud and each pair 
 
 import warp as wp
 
-from .broadphase import append_candidate, control_points_sphere, pair_is_candidate, pair_reach
-from .poly import ControlPoints, control_points
+from .broadphase import append_candidate, pair_is_candidate, pair_reach
+from .poly import control_points
 
 wp.set_module_options({"enable_backward": False})
 
@@ -72,54 +72,6 @@ def control_point_sums(
     sums_out[j, b, 4] = s4
     sums_out[j, b, 5] = s5
     counts_out[j, b] = cnt
-
-
-@wp.kernel
-def relative_spheres(
-    # state in
-    times: wp.array(dtype=wp.float64),
-    dense_r: wp.array2d(dtype=wp.vec3d),
-    dense_v: wp.array2d(dtype=wp.vec3d),
-    dense_a: wp.array2d(dtype=wp.vec3d),
-    sphere_hull: wp.array(dtype=wp.float64),
-    reference: wp.array2d(dtype=wp.vec3d),
-    # params
-    n: int,
-    cloud_factor: wp.float64,
-    # out
-    rel_centre_out: wp.array(dtype=wp.vec3d),
-    rel_hull_out: wp.array(dtype=wp.float64),
-    member_out: wp.array(dtype=wp.int32),
-):
-    """Point p = j n + i: sphere (centre, radius) [m] of object i's control points minus the reference's
-    on interval j; a member of the cloud (member 1, else rel_hull -1) when the radius is at most
-    ``cloud_factor`` times the absolute hull. The radius is widened by 1e-12 of the absolute
-    coordinates + 1 nm (rounding of the differences never cuts a pair)."""
-    j, i = wp.tid()
-    p = j * n + i
-    hull = sphere_hull[p]
-    member_out[p] = 0
-    rel_hull_out[p] = wp.float64(-1.0)
-    rel_centre_out[p] = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
-    if hull < wp.float64(0.0):
-        return
-    h = times[j + 1] - times[j]
-    cp = control_points(dense_r[i, j], dense_v[i, j], dense_a[i, j], dense_r[i, j + 1], dense_v[i, j + 1],
-                        dense_a[i, j + 1], h)
-    rel = ControlPoints()
-    rel.b0 = cp.b0 - reference[j, 0]
-    rel.b1 = cp.b1 - reference[j, 1]
-    rel.b2 = cp.b2 - reference[j, 2]
-    rel.b3 = cp.b3 - reference[j, 3]
-    rel.b4 = cp.b4 - reference[j, 4]
-    rel.b5 = cp.b5 - reference[j, 5]
-    sph = control_points_sphere(rel)
-    scale = wp.max(wp.length(cp.b0), wp.length(cp.b5)) + wp.length(cp.b0 - cp.b5)
-    radius = sph[3] * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-12) * scale + wp.float64(1.0e-9)
-    if radius <= cloud_factor * hull:
-        member_out[p] = 1
-        rel_hull_out[p] = radius
-        rel_centre_out[p] = wp.vec3d(sph[0], sph[1], sph[2])
 
 
 @wp.kernel

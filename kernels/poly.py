@@ -113,6 +113,55 @@ def control_points(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: w
     return cp
 
 
+@wp.func
+def control_points_sphere(cp: ControlPoints) -> wp.vec4d:
+    """Sphere (centre [m], radius [m]) around the control points, packed as (cx, cy, cz, radius); the
+    centre is the middle of their bounding box."""
+    lo = wp.min(wp.min(wp.min(cp.b0, cp.b1), wp.min(cp.b2, cp.b3)), wp.min(cp.b4, cp.b5))
+    hi = wp.max(wp.max(wp.max(cp.b0, cp.b1), wp.max(cp.b2, cp.b3)), wp.max(cp.b4, cp.b5))
+    c = wp.float64(0.5) * (lo + hi)
+    r = wp.max(wp.max(wp.max(wp.length(cp.b0 - c), wp.length(cp.b1 - c)),
+                      wp.max(wp.length(cp.b2 - c), wp.length(cp.b3 - c))),
+               wp.max(wp.length(cp.b4 - c), wp.length(cp.b5 - c)))
+    return wp.vec4d(c[0], c[1], c[2], r)
+
+
+@wp.func
+def radial_range(cp: ControlPoints, centre: wp.vec3d) -> wp.vec2d:
+    """Bounds [m] of the distance from the frame origin (the Earth's centre in ECI and ECF) along the
+    path: every x in the control points' hull has |x| <= max |b_k| and |x| >= x . u >= min b_k . u for
+    the unit vector u towards the hull's centre (valid for any origin). A short LEO arc's range is its
+    radial drift plus its sagitta (~0.4 km for 20 s), against a swept sphere of ~75 km: the
+    per-interval form of the classical perigee-apogee filter. Widened by 1e-12 relative + 1 nm (~1e4
+    ulps at 7e6 m) so rounding never cuts a pair."""
+    u = wp.normalize(centre)
+    lo = wp.min(wp.min(wp.min(wp.dot(cp.b0, u), wp.dot(cp.b1, u)), wp.min(wp.dot(cp.b2, u), wp.dot(cp.b3, u))),
+                wp.min(wp.dot(cp.b4, u), wp.dot(cp.b5, u)))
+    hi = wp.max(wp.max(wp.max(wp.length(cp.b0), wp.length(cp.b1)), wp.max(wp.length(cp.b2), wp.length(cp.b3))),
+                wp.max(wp.length(cp.b4), wp.length(cp.b5)))
+    slack = wp.float64(1.0e-12) * hi + wp.float64(1.0e-9)
+    return wp.vec2d(wp.max(lo - slack, wp.float64(0.0)), hi + slack)
+
+
+@wp.func
+def relative_sphere(cp: ControlPoints, r0: wp.vec3d, r1: wp.vec3d, r2: wp.vec3d, r3: wp.vec3d, r4: wp.vec3d,
+                    r5: wp.vec3d) -> wp.vec4d:
+    """Sphere (cx, cy, cz, radius) [m] around the control points minus a reference path's (r0..r5): the
+    moving-frame bound of ``comoving.py``. The radius is widened by 1e-12 of the absolute coordinates
+    + 1 nm, so the rounding of the differences never cuts a pair."""
+    rel = ControlPoints()
+    rel.b0 = cp.b0 - r0
+    rel.b1 = cp.b1 - r1
+    rel.b2 = cp.b2 - r2
+    rel.b3 = cp.b3 - r3
+    rel.b4 = cp.b4 - r4
+    rel.b5 = cp.b5 - r5
+    sph = control_points_sphere(rel)
+    scale = wp.max(wp.length(cp.b0), wp.length(cp.b5)) + wp.length(cp.b0 - cp.b5)
+    radius = sph[3] * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-12) * scale + wp.float64(1.0e-9)
+    return wp.vec4d(sph[0], sph[1], sph[2], radius)
+
+
 # ---------------------------------------------------------------- dense output of a few objects
 @wp.kernel
 def compact_dense(

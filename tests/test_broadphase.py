@@ -259,18 +259,31 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     assert_same_records(rec, brute_force_screen(*args, config=cfg), t_tol=1e-6, d_tol=1e-6)
     assert binned.stats["radial_bins"] >= 4 and plain.stats["radial_bins"] == 1
     assert binned.stats["radial_bin_width"] >= 40e3  # shells at least one reach wide
-    assert binned.stats["visits"] < plain.stats["visits"] / 1.5
+    assert binned.stats["visits"] < plain.stats["visits"]
+    # the grouped hash grid (the previous query structure): the same records; there the shells cut the
+    # visits by more, as the grid's cells are coarser than the cell lists'
+    hashed = {}
+    for bins in (True, False):
+        hashed[bins] = Screener(cfg, device)
+        hashed[bins].cell_lists = False
+        hashed[bins].radial_bins = bins
+        assert hashed[bins].screen(*args).tobytes() == rec.tobytes()
+        assert hashed[bins].stats["candidates"] == binned.stats["candidates"]
+    assert hashed[True].stats["visits"] < hashed[False].stats["visits"] / 1.5
+    assert binned.stats["visits"] < hashed[True].stats["visits"]
     # collide mode (reach of metres): candidates are exactly the all-pairs sphere + radial overlaps,
     # found with a fraction of the plain grid's visits
     hit = CollisionConfig(interval=30.0, margin=500.0)
-    binned, plain = Screener(hit, device), Screener(hit, device)
-    plain.radial_bins = False
-    binned.screen(*args)
-    plain.screen(*args)
-    centre, radius, radial = binned.swept_spheres(*args, radial=True)
+    centre, radius, radial = Screener(hit, device).swept_spheres(*args, radial=True)
     expected = sorted(sphere_overlaps(centre, radius, hit.margin, radial, pop.numpy("obj_bounding_radius")[:n + k]))
-    assert binned.candidates().tolist() == [list(x) for x in expected] and len(expected) >= 1
-    assert binned.stats["visits"] < plain.stats["visits"] / 3
+    for cell_lists, cut in ((True, 1.5), (False, 3.0)):  # (the cell lists' finer cells do part of the shells' work)
+        binned, plain = Screener(hit, device), Screener(hit, device)
+        binned.cell_lists = plain.cell_lists = cell_lists
+        plain.radial_bins = False
+        binned.screen(*args)
+        plain.screen(*args)
+        assert binned.candidates().tolist() == [list(x) for x in expected] and len(expected) >= 1
+        assert binned.stats["visits"] < plain.stats["visits"] / cut
     width = radial[..., 1] - radial[..., 0]
     assert np.all(width[:, n:] > binned.stats["radial_bin_width"])  # the eccentric ones are "wide"
     assert np.all(width[:, :n] < binned.stats["radial_bin_width"])
@@ -323,6 +336,7 @@ def test_local_origin_keeps_small_cells_correct(device):
     naive = Screener(cfg, device, local_origin=False)
     naive.cell_factor = 4.0
     naive.radial_bins = False  # one radial shell: the grid alone decides what is visited
+    naive.cell_lists = False  # the hash grid's global-origin form (the cell lists always take the local origin)
     naive.screen(t, r, v, a, rad, act, n)
     assert naive.stats["visits"] >= n * n * 2  # degenerate: everything in one cell
     assert naive.candidates().tolist() == local.candidates().tolist()  # (Warp clamps, so only slow here)

@@ -45,7 +45,6 @@ distance below ``conjunction_threshold``. Minima and impacts are assigned to int
 """
 
 import math
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,10 +52,10 @@ import numpy as np
 from .._deprecated import renamed_kwargs
 from ..device import init_warp, pick_device
 from ..kernels import ids
-from ..stepping import cpu_threads
 from ..validation import positive
 from .log import COLLISION_FIELDS, LOG_FIELDS, CollisionLog  # noqa: F401 (re-exported: the log's old home)
 from .reference import REF_CHUNK, ref_may_approach, ref_pair
+from .parts import ScreenParts
 from .overlaps import (OVERLAP_LEVEL_FACTOR, OVERLAP_NAMED_PAIRS, OverlapError, OverlapReport, OverlapWarning,
     empty_overlaps, sphere_overlaps)
 
@@ -86,9 +85,6 @@ RECORD_DTYPE = np.dtype({
 ``interval`` is a deprecated alias field of ``interval_index`` for one release: it sits at the same
 offset, so it reads and writes the same bytes (a NumPy field cannot warn; use ``interval_index``).
 It is the last field, so a record written as a tuple ends with the interval index a second time."""
-
-_PART_MIN = 4096
-"""Fewest launch indices per CPU thread (smaller launches run on one thread)."""
 
 _FLAG_IMPACT, _FLAG_LOCAL_MIN, _FLAG_START_OVERLAP = ids.FLAG_IMPACT, ids.FLAG_LOCAL_MIN, ids.FLAG_START_OVERLAP
 
@@ -232,7 +228,7 @@ def sort_records(rec):
 
 
 # -- the device screener -----------------------------------------------------------------------------
-class Screener:
+class Screener(ScreenParts):
     """Swept broad phase + continuous closest approach on one Warp device; buffers persist across calls.
 
     config: ``CollisionConfig``; device: Warp device (default: the device of the dense arrays).
@@ -253,10 +249,13 @@ class Screener:
         if not isinstance(config, CollisionConfig):
             raise TypeError(f"config must be a CollisionConfig, got {type(config).__name__}")
         self.wp = init_warp()
-        from ..kernels import broadphase, comoving  # lazy: Warp kernels (0.3-0.5 s)
+        from ..kernels import broadphase, cells, comoving  # lazy: Warp kernels (0.3-0.5 s)
 
         self.k = broadphase
         self.kc = comoving
+        self.kcells = cells
+        # dense cell lists (kernels/cells.py): cell edge / typical swept radius
+        self.cells_factor = 4.0
         self.config = config
         self.device = None if device is None else pick_device(device)
         self.local_origin = bool(local_origin)
@@ -285,6 +284,9 @@ class Screener:
         self.event_capacity = config.event_capacity
         self.stats = {}
         self._grid = None
+        self._grid_pending = None
+        # dense cell lists for the screen's queries (False: the grouped wp.HashGrid, the previous version)
+        self.cell_lists = True
         self._grid_dims = None
         self._buffers = {}
         self._cand = None
@@ -304,14 +306,26 @@ class Screener:
         return c
 
     # -- steps -----------------------------------------------------------------------------------------
-    def _spheres(self, times_d, r, v, a, active, n, m):
+    def _spheres(self, times_d, r, v, a, active, n, m, reference=None):
+        """Swept spheres and radial ranges of every (interval, object); with ``reference`` (m, 6) vec3d
+        control points also the moving-frame spheres and cloud flags. CPU: object ranges per thread."""
         wp = self.wp
         total = n * m
         centre = self._buffer("centre", total, wp.vec3d)
         hull = self._buffer("hull", total, wp.float64)
         radial = self._buffer("radial", total, wp.vec2d)
-        wp.launch(self.k.swept_spheres, dim=(m, n), inputs=[times_d, r, v, a, active, n, centre, hull, radial],
-                  device=self.device)
+        factor = float(self.cloud_factor) if reference is not None else 0.0
+        size = total if reference is not None else 1  # (never written without a reference)
+        rel = [self._buffer("rel_centre", size, wp.vec3d), self._buffer("rel_hull", size, wp.float64),
+               self._buffer("member", size, wp.int32)]
+        if reference is None:
+            reference = self._buffer("no_reference", 1, wp.vec3d).reshape((1, 1))
+
+        def run(_k, lo, hi):
+            wp.launch(self.k.swept_spheres, dim=(m, hi - lo), inputs=[times_d, r, v, a, active, reference, n, lo, factor,
+                                                                     centre, hull, radial] + rel, device=self.device)
+
+        self._run_parts(run, self._parts(n))
         return centre, hull, radial
 
     def _population_stats(self, centre, hull, radial, bounding_radius, n, total):
@@ -327,7 +341,7 @@ class Screener:
         wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
                   inputs=[bounding_radius, centre, hull, radial, n, total, block, blocks], device=self.device)
         wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
-        s = stats.numpy()[:n_stats]
+        s = stats.numpy()[:n_stats].copy()  # (a view of the buffer on the CPU: the next call rewrites it)
         active = max(s[ids.STAT_ACTIVE], 1.0)
         return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
                 "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
@@ -394,10 +408,7 @@ class Screener:
                                                          *key_dims, points, groups, keys, order, wide],
                   device=self.device)
         self._wide = wide
-        if self._grid is None or self._grid_dims != dims:
-            self._grid = wp.HashGrid(*dims, device=self.device, dtype=wp.float64)
-            self._grid_dims = dims
-        self._grid.build(points[:total], cell, groups=groups[:total])
+        self._grid_pending = (points, groups, total, cell, dims)  # built by _hash_grid() when queried
         sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
         if sort:
             wp.utils.radix_sort_pairs(keys, order, total)
@@ -405,66 +416,55 @@ class Screener:
         self.stats.update(cell=cell, dims=dims, origin=origin, radial_bins=bins.count, radial_bin_width=bins.width)
         return points
 
-    # -- CPU threads -------------------------------------------------------------------------------
-    def _parts(self, total):
-        """Ranges [(a, b)] of launch indices, one per CPU thread (one Warp CPU launch runs on one core;
-        CUDA: one range). Each range gets its own counters and output buffers (CPU atomics are plain
-        adds, so threads never share a counter)."""
-        workers = 1 if self.device.is_cuda else (self.threads or cpu_threads())
-        if workers == 1 or total < 2 * _PART_MIN:
-            return [(0, total)]
-        bounds = np.linspace(0, total, workers + 1).astype(int)
-        return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-
-    def _run_parts(self, fn, parts):
-        """fn(k, a, b) for every part, in parallel threads when there are several (Warp releases the GIL)."""
-        if len(parts) == 1:
-            fn(0, *parts[0])
-            return
-        if self._pool is None or self._pool._max_workers < len(parts):
-            self._pool = ThreadPoolExecutor(max_workers=len(parts))
-        for f in [self._pool.submit(fn, k, a, b) for k, (a, b) in enumerate(parts)]:
-            f.result()
-
-    def _interleaved(self, total, parts):
-        """Query order for CPU threads: part k takes every len(parts)-th point (a co-moving cloud of
-        consecutive ids, or a dense interval, is shared evenly instead of landing on one thread)."""
-        key = (total, len(parts))
-        if getattr(self, "_interleave_key", None) != key:
-            host = np.concatenate([np.arange(k, total, len(parts), dtype=np.int32) for k in range(len(parts))])
-            self._interleave = self.wp.array(host, dtype=self.wp.int32, device=self.device)
-            self._interleave_key = key
-            sizes = [len(range(k, total, len(parts))) for k in range(len(parts))]
-            self._interleave_parts = [(int(a), int(a + b)) for a, b in zip(np.cumsum([0] + sizes[:-1]), sizes)]
-        return self._interleave, self._interleave_parts
+    def _hash_grid(self):
+        """The ``wp.HashGrid`` of the last screen's points, built at its first use (the cell lists serve
+        the screen; the grid serves ``partners`` and ``cell_lists = False``)."""
+        if self._grid_pending is not None:
+            points, groups, total, cell, dims = self._grid_pending
+            if self._grid is None or self._grid_dims != dims:
+                self._grid = self.wp.HashGrid(*dims, device=self.device, dtype=self.wp.float64)
+                self._grid_dims = dims
+            self._grid.build(points[:total], cell, groups=groups[:total])
+            self._grid_pending = None
+        return self._grid
 
     # -- co-moving cloud -----------------------------------------------------------------------------
-    def _cloud(self, times_d, r, v, a, active, bounding_radius, hull, radial, n, m):
-        """Moving-frame pass (``kernels/comoving.py``): reference = mean control points of the active
-        objects per interval; returns (member flags, cloud context or None). Members' pairs come from
-        the moving-frame grid, all others from the absolute grid."""
+    def _reference(self, times, times_d, r, v, a, active, n, m):
+        """Control points (m, 6) [m] of the mean path of the active objects per interval (the frame of the
+        co-moving pass), or None when ``cloud_factor`` is 0. Mean node data give the mean control points
+        (they are linear in it); CPU: NumPy on the arrays in place, CUDA: block sums on the device."""
+        wp = self.wp
+        if not self.cloud_factor:
+            return None
+        h = np.diff(times)[:, None]
+        if not self.device.is_cuda:
+            act = active.numpy()[:n] != 0
+            cnt = max(int(act.sum()), 1)
+            rr, vv, aa = (x.numpy()[:n][act].sum(axis=0) / cnt for x in (r, v, a))  # (m + 1, 3)
+            r0, v0, a0, r1, v1, a1 = rr[:-1], vv[:-1], aa[:-1], rr[1:], vv[1:], aa[1:]
+            ref = np.stack([r0, r0 + 0.2 * h * v0, r0 + 0.4 * h * v0 + h * h * a0 / 20.0,
+                            r1 - 0.4 * h * v1 + h * h * a1 / 20.0, r1 - 0.2 * h * v1, r1], axis=1)
+        else:
+            block = max(256, -(-n // 512))
+            n_blocks = -(-n // block)
+            sums = wp.empty((m, n_blocks, 6), dtype=wp.vec3d, device=self.device)
+            counts = wp.empty((m, n_blocks), dtype=wp.float64, device=self.device)
+            wp.launch(self.kc.control_point_sums, dim=(m, n_blocks), inputs=[times_d, r, v, a, active, n, block, sums,
+                                                                           counts], device=self.device)
+            ref = sums.numpy().sum(axis=1) / np.maximum(counts.numpy().sum(axis=1), 1.0)[:, None, None]
+        return wp.array(np.ascontiguousarray(ref), dtype=wp.vec3d, device=self.device)
+
+    def _cloud(self, bounding_radius, radial, n, m, reference):
+        """Moving-frame grid of the cloud members (``kernels/comoving.py``; the spheres come from
+        ``_spheres``): returns (member flags, cloud context or None). Members' pairs come from the
+        moving-frame grid, all others from the absolute grid."""
         wp, kc = self.wp, self.kc
         total = n * m
         member = self._buffer("member", total, wp.int32)
-        if not self.cloud_factor:
+        if reference is None:
             member.zero_()
             return member, None
-        block = max(256, -(-n // 512))
-        n_blocks = -(-n // block)
-        key = (m, n_blocks)
-        if self._buffers.get("ref_key") != key:
-            self._buffers["ref_key"] = key
-            self._buffers["ref_sums"] = wp.empty((m, n_blocks, 6), dtype=wp.vec3d, device=self.device)
-            self._buffers["ref_counts"] = wp.empty((m, n_blocks), dtype=wp.float64, device=self.device)
-        sums, counts = self._buffers["ref_sums"], self._buffers["ref_counts"]
-        wp.launch(kc.control_point_sums, dim=(m, n_blocks), inputs=[times_d, r, v, a, active, n, block, sums, counts],
-                  device=self.device)
-        ref = sums.numpy().sum(axis=1) / np.maximum(counts.numpy().sum(axis=1), 1.0)[:, None, None]
-        ref_d = wp.array(ref, dtype=wp.vec3d, device=self.device)
-        rel_centre = self._buffer("rel_centre", total, wp.vec3d)
-        rel_hull = self._buffer("rel_hull", total, wp.float64)
-        wp.launch(kc.relative_spheres, dim=(m, n), inputs=[times_d, r, v, a, hull, ref_d, n, float(self.cloud_factor),
-                                                         rel_centre, rel_hull, member], device=self.device)
+        rel_centre, rel_hull = self._buffers["rel_centre"], self._buffers["rel_hull"]
         pop = self._population_stats(rel_centre, rel_hull, radial, bounding_radius, n, total)
         self.stats["cloud"] = pop["active"]
         if pop["active"] < 2:
@@ -489,9 +489,13 @@ class Screener:
         cfg = self.config
         total = n * m
         parts = self._parts(total) if method == "grid" else [(0, total)]
-        order = self._order if method == "grid" else None
+        order, order_parts = (self._order if method == "grid" else None), parts
         if len(parts) > 1 and not (self.sort_queries or False):
-            order, parts = self._interleaved(total, parts)
+            order, order_parts = self._interleaved(total, parts)
+        if not self.cell_lists:
+            parts = order_parts
+        cells = (self._build_cells(centre, hull, radial, bins, member, n, m, pop)
+                 if method == "grid" and self.cell_lists else None)
         grows = 0
         while True:
             cap = self.cand_capacity
@@ -503,9 +507,15 @@ class Screener:
             def run(k, lo, hi):
                 args = [float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, counts[k],
                         visits[k]] + bufs[k]
-                wp.launch(self.k.query_pairs, dim=hi - lo,
-                          inputs=[self._grid.id, bounding_radius, centre, hull, radial, points, order[lo:hi], self._wide,
-                                  member, n, bins, float(pop["hull_max"])] + args, device=self.device)
+                if cells is not None:
+                    wp.launch(self.kcells.query_cell_pairs, dim=hi - lo,
+                              inputs=[bounding_radius] + cells["arrays"] + [lo, n, cells["n_keys"], bins, cells["origin"],
+                                      cells["cell"], *cells["dims"], float(pop["hull_max"])] + args, device=self.device)
+                else:
+                    wp.launch(self.k.query_pairs, dim=hi - lo,
+                              inputs=[self._hash_grid().id, bounding_radius, centre, hull, radial, points, order[lo:hi],
+                                      self._wide, member, n, bins, float(pop["hull_max"])] + args, device=self.device)
+                lo, hi = order_parts[k]
                 if cloud is not None:
                     wp.launch(self.kc.query_cloud_pairs, dim=hi - lo,
                               inputs=[self._cloud_grid.id, bounding_radius, centre, hull, radial, cloud["rel_centre"],
@@ -605,7 +615,8 @@ class Screener:
         if n < 2:
             return empty_records()
         times_d = wp.array(times, dtype=wp.float64, device=self.device)
-        centre, hull, radial = self._spheres(times_d, r, v, a, active, n, m)
+        reference = self._reference(times, times_d, r, v, a, active, n, m) if method == "grid" else None
+        centre, hull, radial = self._spheres(times_d, r, v, a, active, n, m, reference)
         pop = self._population_stats(centre, hull, radial, bounding_radius, n, n * m)
         self.stats["active"] = pop["active"]
         if pop["active"] < 2:
@@ -615,8 +626,7 @@ class Screener:
         if method == "grid":
             self._ctx = dict(centre=centre, hull=hull, radial=radial, bins=bins, pop=pop, n=n, m=m,
                              origin=self.stats["origin"])
-        member, cloud = (self._cloud(times_d, r, v, a, active, bounding_radius, hull, radial, n, m)
-                         if method == "grid" else (None, None))
+        member, cloud = self._cloud(bounding_radius, radial, n, m, reference) if method == "grid" else (None, None)
         cand, n_cand = self._candidates(method, bounding_radius, centre, hull, radial, bins, points, n, m, pop, member,
                                         cloud)
         return self._closest_approach(times_d, r, v, a, bounding_radius, cand, n_cand, m)
@@ -642,8 +652,10 @@ class Screener:
         centre = wp.empty(total, dtype=wp.vec3d, device=self.device)
         hull = wp.empty(total, dtype=wp.float64, device=self.device)
         radial = wp.empty(total, dtype=wp.vec2d, device=self.device)
-        wp.launch(self.k.swept_spheres, dim=(m_q, k), inputs=[times_d, dense_r, dense_v, dense_a, active, k, centre,
-                                                               hull, radial], device=self.device)
+        no_ref = self._buffer("no_reference", 1, wp.vec3d).reshape((1, 1))
+        dummy = [wp.empty(1, dtype=x, device=self.device) for x in (wp.vec3d, wp.float64, wp.int32)]
+        wp.launch(self.k.swept_spheres, dim=(m_q, k), inputs=[times_d, dense_r, dense_v, dense_a, active, no_ref, k, 0,
+                                                               0.0, centre, hull, radial] + dummy, device=self.device)
         ids_d = wp.array(np.asarray(rows, dtype=np.int32), dtype=wp.int32, device=self.device)
         cfg, pop = self.config, ctx["pop"]
         cap = max(64, 4 * total)
@@ -651,7 +663,7 @@ class Screener:
             count = wp.zeros(1, dtype=wp.int32, device=self.device)
             out = wp.empty(cap, dtype=wp.int32, device=self.device)
             wp.launch(self.k.query_partners, dim=total, inputs=[
-                self._grid.id, bounding_radius, ctx["centre"], ctx["hull"], ctx["radial"], self._wide,
+                self._hash_grid().id, bounding_radius, ctx["centre"], ctx["hull"], ctx["radial"], self._wide,
                 centre, hull, radial, ids_d, skip, ctx["n"], k, int(j0), ctx["bins"], wp.vec3d(*ctx["origin"]),
                 float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, count, out],
                 device=self.device)

@@ -1,0 +1,93 @@
+"""The CPU-thread partition and the dense cell lists of ``Screener`` (a mixin: it uses the screener's
+``wp``, ``device``, ``threads``, ``_buffer``, ``config`` and the kernels of ``kernels/cells.py``).
+
+Partition (CPU; a Warp CPU launch runs on one core): the swept spheres by object ranges, the cell
+queries by ranges of sorted points (neighbours in space, so each thread reads a compact part of the
+cell lists), the co-moving queries by interleaved points, the closest approach by even ranges of the
+candidate list; every range has its own counters and output buffers (CPU atomics are plain adds).
+The hash-grid build and the radix sort are single calls.
+"""
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..stepping import cpu_threads
+
+PART_MIN = 4096
+"""Fewest launch indices per CPU thread (smaller launches run on one thread)."""
+
+
+class ScreenParts:
+    # -- CPU threads -------------------------------------------------------------------------------
+    def _parts(self, total):
+        """Ranges [(a, b)] of launch indices, one per CPU thread (one Warp CPU launch runs on one core;
+        CUDA: one range). Each range gets its own counters and output buffers (CPU atomics are plain
+        adds, so threads never share a counter)."""
+        workers = 1 if self.device.is_cuda else (self.threads or cpu_threads())
+        if workers == 1 or total < 2 * PART_MIN:
+            return [(0, total)]
+        bounds = np.linspace(0, total, workers + 1).astype(int)
+        return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+    def _run_parts(self, fn, parts):
+        """fn(k, a, b) for every part, in parallel threads when there are several (Warp releases the GIL)."""
+        if len(parts) == 1:
+            fn(0, *parts[0])
+            return
+        if self._pool is None or self._pool._max_workers < len(parts):
+            self._pool = ThreadPoolExecutor(max_workers=len(parts))
+        for f in [self._pool.submit(fn, k, a, b) for k, (a, b) in enumerate(parts)]:
+            f.result()
+
+    def _interleaved(self, total, parts):
+        """Query order for CPU threads: part k takes every len(parts)-th point (a co-moving cloud of
+        consecutive ids, or a dense interval, is shared evenly instead of landing on one thread)."""
+        key = (total, len(parts))
+        if getattr(self, "_interleave_key", None) != key:
+            host = np.concatenate([np.arange(k, total, len(parts), dtype=np.int32) for k in range(len(parts))])
+            self._interleave = self.wp.array(host, dtype=self.wp.int32, device=self.device)
+            self._interleave_key = key
+            sizes = [len(range(k, total, len(parts))) for k in range(len(parts))]
+            self._interleave_parts = [(int(a), int(a + b)) for a, b in zip(np.cumsum([0] + sizes[:-1]), sizes)]
+        return self._interleave, self._interleave_parts
+
+    # -- dense cell lists ------------------------------------------------------------------------------
+    def _cell_layout(self, pop, groups, total):
+        """Cell edge [m] and dims of the cell lists: ``cells_factor`` typical swept radii, grown until the
+        table (groups x cells) holds at most max(8 total, 2^18) entries."""
+        cfg = self.config
+        typical = pop["mean_reach"] + 0.5 * max(cfg.margin, cfg.threshold)
+        extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
+        cell = max(self.cells_factor * typical, float(np.max(extent)) / 1.0e6, 1e-9)
+        budget = min(max(8 * total, 1 << 18), (1 << 31) - 2)
+        while True:
+            dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 1]
+            if groups * math.prod(dims) <= budget:
+                return cell, dims
+            cell *= 1.05 * (groups * math.prod(dims) / budget) ** (1.0 / 3.0)
+
+    def _build_cells(self, centre, hull, radial, bins, member, n, m, pop):
+        """Keys, radix sort, (group, cell) ranges and the gathered sphere data (``kernels/cells.py``)."""
+        wp, kc = self.wp, self.kcells
+        total = n * m
+        groups = m * (bins.count + 1)
+        cell, dims = self._cell_layout(pop, groups, total)
+        n_keys = groups * math.prod(dims)
+        keys = self._buffer("cell_keys", 2 * total, wp.int32)  # radix sort needs 2x room
+        perm = self._buffer("cell_perm", 2 * total, wp.int32)
+        origin = wp.vec3d(*pop["lo"])
+        wp.launch(kc.cell_keys, dim=total, inputs=[centre, hull, radial, n, bins, origin, cell, *dims, n_keys, keys,
+                                                    perm], device=self.device)
+        wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
+        start = self._buffer("cell_start", n_keys, wp.int32)
+        end = self._buffer("cell_end", n_keys, wp.int32)
+        start[:n_keys].zero_()
+        end[:n_keys].zero_()
+        out = [self._buffer(f"cell_s_{c}", total, t) for c, t in (("centre", wp.vec3d), ("hull", wp.float64),
+                                                                   ("radial", wp.vec2d), ("member", wp.int32))]
+        wp.launch(kc.cell_ranges, dim=total, inputs=[keys, perm, centre, hull, radial, member, total, n_keys, start,
+                                                      end] + out, device=self.device)
+        self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
+        return dict(arrays=[keys, perm, start, end] + out, n_keys=n_keys, origin=origin, cell=cell, dims=dims)

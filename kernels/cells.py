@@ -1,0 +1,188 @@
+"""Dense cell lists of the swept broad phase: the absolute grid of ``broadphase.py`` without hashing.
+
+Every swept sphere (point p = j n + i) gets the key group * C + cell, with group = interval x radial
+shell (``broadphase.RadialBins``, as the hash grid's groups) and cell its clamped 3-D cell index
+(C cells over the population's bounding box; clamping keeps every point in range and a query box
+clamped the same way still covers it). Points are sorted by key (radix sort), a dense table gives each
+(group, cell) its range of sorted points, and the sphere data are gathered in that order: a query
+reads O(1) table entries per cell (no binary search inside a cell, as a grouped ``wp.HashGrid``
+needs) and visits its partners in contiguous memory. Inactive points get the key n_keys (sorted
+last, never visited). The tests are those of ``broadphase.query_pairs``: the candidates are the same.
+"""
+
+import warp as wp
+
+from .broadphase import RadialBins, append_candidate, pair_reach, radial_bin, radial_gap
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def cell_axis(x: wp.float64, cell: wp.float64, dim: int) -> int:
+    """Cell coordinate of x [m] (relative to the origin), clamped to [0, dim - 1] as a float first."""
+    return int(wp.clamp(wp.floor(x / cell), wp.float64(0.0), wp.float64(dim - 1)))
+
+
+@wp.kernel
+def cell_keys(
+    # state in
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    # params
+    n: int,
+    bins: RadialBins,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    n_keys: int,
+    # out
+    keys_out: wp.array(dtype=wp.int32),
+    perm_out: wp.array(dtype=wp.int32),
+):
+    """Key (group * C + cell) of point p and the identity permutation (sorted with the keys)."""
+    p = wp.tid()
+    key = n_keys
+    if sphere_hull[p] >= wp.float64(0.0):
+        rr = radial[p]
+        k = bins.count
+        if rr[1] - rr[0] <= bins.width:
+            k = radial_bin(bins, rr[0])
+        g = (p / n) * (bins.count + 1) + k
+        rel = sphere_centre[p] - origin
+        c = (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
+                                                                                                         dim_x)
+        key = g * (dim_x * dim_y * dim_z) + c
+    keys_out[p] = key
+    perm_out[p] = p
+
+
+@wp.kernel
+def cell_ranges(
+    # state in
+    sorted_keys: wp.array(dtype=wp.int32),
+    perm: wp.array(dtype=wp.int32),
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    member: wp.array(dtype=wp.int32),
+    # params
+    total: int,
+    n_keys: int,
+    # out (start_out, end_out: zeroed by the host)
+    start_out: wp.array(dtype=wp.int32),
+    end_out: wp.array(dtype=wp.int32),
+    s_centre_out: wp.array(dtype=wp.vec3d),
+    s_hull_out: wp.array(dtype=wp.float64),
+    s_radial_out: wp.array(dtype=wp.vec2d),
+    s_member_out: wp.array(dtype=wp.int32),
+):
+    """Sorted index i: the range [start, end) of its key and the sphere data gathered in sorted order."""
+    i = wp.tid()
+    key = sorted_keys[i]
+    p = perm[i]
+    s_centre_out[i] = sphere_centre[p]
+    s_hull_out[i] = sphere_hull[p]
+    s_radial_out[i] = radial[p]
+    s_member_out[i] = member[p]
+    if key >= n_keys:
+        return
+    if i == 0:
+        start_out[key] = i
+    elif sorted_keys[i - 1] != key:
+        start_out[key] = i
+    if i == total - 1:
+        end_out[key] = i + 1
+    elif sorted_keys[i + 1] != key:
+        end_out[key] = i + 1
+
+
+@wp.kernel
+def query_cell_pairs(
+    # model
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # state in (sorted order)
+    sorted_keys: wp.array(dtype=wp.int32),
+    perm: wp.array(dtype=wp.int32),
+    start: wp.array(dtype=wp.int32),
+    end: wp.array(dtype=wp.int32),
+    s_centre: wp.array(dtype=wp.vec3d),
+    s_hull: wp.array(dtype=wp.float64),
+    s_radial: wp.array(dtype=wp.vec2d),
+    s_member: wp.array(dtype=wp.int32),
+    # params
+    t0: int,
+    n: int,
+    n_keys: int,
+    bins: RadialBins,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    hull_max: wp.float64,
+    bounding_radius_max: wp.float64,
+    margin: wp.float64,
+    threshold: wp.float64,
+    mode: int,
+    capacity: int,
+    # out (counters the host zeroes, one set per CPU thread)
+    cand_count_out: wp.array(dtype=wp.int32),
+    cand_visits_out: wp.array(dtype=wp.int64),
+    cand_a_out: wp.array(dtype=wp.int32),
+    cand_b_out: wp.array(dtype=wp.int32),
+    cand_interval_out: wp.array(dtype=wp.int32),
+):
+    """Sorted point t = t0 + thread queries every radial shell a partner can start in (and the wide
+    shell) over the cells its reach box covers; pairs as ``broadphase.query_pairs`` (a < b; members of
+    the co-moving cloud query nothing and are accepted from a non-member's side)."""
+    t = t0 + wp.tid()
+    if sorted_keys[t] >= n_keys or s_member[t] != 0:
+        return
+    p = perm[t]
+    hull_a = s_hull[t]
+    j = p / n
+    ia = p - j * n
+    ra = obj_bounding_radius[ia]
+    ca = s_centre[t]
+    rad_a = s_radial[t]
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
+    reach = (hull_a + hull_max + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    rel = ca - origin
+    x0 = cell_axis(rel[0] - reach, cell, dim_x)
+    x1 = cell_axis(rel[0] + reach, cell, dim_x)
+    y0 = cell_axis(rel[1] - reach, cell, dim_y)
+    y1 = cell_axis(rel[1] + reach, cell, dim_y)
+    z0 = cell_axis(rel[2] - reach, cell, dim_z)
+    z1 = cell_axis(rel[2] + reach, cell, dim_z)
+    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
+    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    n_cells = dim_x * dim_y * dim_z
+    visits = wp.int64(0)
+    for kk in range(k_lo, k_hi + 2):
+        k = kk
+        if kk == k_hi + 1:
+            k = bins.count  # the wide bin
+        base = (j * (bins.count + 1) + k) * n_cells
+        for cz in range(z0, z1 + 1):
+            for cy in range(y0, y1 + 1):
+                row = base + (cz * dim_y + cy) * dim_x
+                for cx in range(x0, x1 + 1):
+                    for i in range(start[row + cx], end[row + cx]):
+                        q = perm[i]
+                        visits += wp.int64(1)
+                        if q <= p and s_member[i] == 0:
+                            continue
+                        ib = q - j * n
+                        rb = obj_bounding_radius[ib]
+                        pr = pair_reach(ra, rb, margin, threshold, mode)
+                        rad_b = s_radial[i]
+                        if radial_gap(rad_a[0], rad_a[1], rad_b[0], rad_b[1]) > pr:
+                            continue
+                        if wp.length(s_centre[i] - ca) > hull_a + s_hull[i] + pr:
+                            continue
+                        append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
+                                         cand_b_out, cand_interval_out)
+    wp.atomic_add(cand_visits_out, 0, visits)
