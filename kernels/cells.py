@@ -68,7 +68,9 @@ def cell_ranges(
     sphere_hull: wp.array(dtype=wp.float64),
     radial: wp.array(dtype=wp.vec2d),
     member: wp.array(dtype=wp.int32),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
     # params
+    n: int,
     total: int,
     n_keys: int,
     # out (start_out, end_out: zeroed by the host)
@@ -78,8 +80,10 @@ def cell_ranges(
     s_hull_out: wp.array(dtype=wp.float64),
     s_radial_out: wp.array(dtype=wp.vec2d),
     s_member_out: wp.array(dtype=wp.int32),
+    s_bounding_radius_out: wp.array(dtype=wp.float64),
 ):
-    """Sorted index i: the range [start, end) of its key and the sphere data gathered in sorted order."""
+    """Sorted index i: the range [start, end) of its key and the sphere data (and the object's bounding
+    radius) gathered in sorted order."""
     i = wp.tid()
     key = sorted_keys[i]
     p = perm[i]
@@ -87,6 +91,7 @@ def cell_ranges(
     s_hull_out[i] = sphere_hull[p]
     s_radial_out[i] = radial[p]
     s_member_out[i] = member[p]
+    s_bounding_radius_out[i] = obj_bounding_radius[p % n]
     if key >= n_keys:
         return
     if i == 0:
@@ -112,6 +117,8 @@ def query_cell_pairs(
     s_hull: wp.array(dtype=wp.float64),
     s_radial: wp.array(dtype=wp.vec2d),
     s_member: wp.array(dtype=wp.int32),
+    s_bounding_radius: wp.array(dtype=wp.float64),
+    wide_count: wp.array(dtype=wp.int32),
     # params
     t0: int,
     n: int,
@@ -136,7 +143,7 @@ def query_cell_pairs(
     cand_interval_out: wp.array(dtype=wp.int32),
 ):
     """Sorted point t = t0 + thread queries every radial shell a partner can start in (and the wide
-    shell) over the cells its reach box covers; pairs as ``broadphase.query_pairs`` (a < b; members of
+    shell where its interval has points there: wide_count) over the cells its reach box covers; pairs as ``broadphase.query_pairs`` (a < b; members of
     the co-moving cloud query nothing and are accepted from a non-member's side)."""
     t = t0 + wp.tid()
     if sorted_keys[t] >= n_keys or s_member[t] != 0:
@@ -145,7 +152,7 @@ def query_cell_pairs(
     hull_a = s_hull[t]
     j = p / n
     ia = p - j * n
-    ra = obj_bounding_radius[ia]
+    ra = s_bounding_radius[t]
     ca = s_centre[t]
     rad_a = s_radial[t]
     reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
@@ -161,7 +168,10 @@ def query_cell_pairs(
     k_hi = radial_bin(bins, rad_a[1] + reach_max)
     n_cells = dim_x * dim_y * dim_z
     visits = wp.int64(0)
-    for kk in range(k_lo, k_hi + 2):
+    k_end = k_hi + 1
+    if wide_count[j] > 0:
+        k_end = k_hi + 2
+    for kk in range(k_lo, k_end):
         k = kk
         if kk == k_hi + 1:
             k = bins.count  # the wide bin
@@ -176,8 +186,7 @@ def query_cell_pairs(
                         if q <= p and s_member[i] == 0:
                             continue
                         ib = q - j * n
-                        rb = obj_bounding_radius[ib]
-                        pr = pair_reach(ra, rb, margin, threshold, mode)
+                        pr = pair_reach(ra, s_bounding_radius[i], margin, threshold, mode)
                         rad_b = s_radial[i]
                         if radial_gap(rad_a[0], rad_a[1], rad_b[0], rad_b[1]) > pr:
                             continue

@@ -68,7 +68,7 @@ class ScreenParts:
                 return cell, dims
             cell *= 1.05 * (groups * math.prod(dims) / budget) ** (1.0 / 3.0)
 
-    def _build_cells(self, centre, hull, radial, bins, member, n, m, pop):
+    def _build_cells(self, centre, hull, radial, bins, member, bounding_radius, n, m, pop):
         """Keys, radix sort, (group, cell) ranges and the gathered sphere data (``kernels/cells.py``)."""
         wp, kc = self.wp, self.kcells
         total = n * m
@@ -86,8 +86,9 @@ class ScreenParts:
         start[:n_keys].zero_()
         end[:n_keys].zero_()
         out = [self._buffer(f"cell_s_{c}", total, t) for c, t in (("centre", wp.vec3d), ("hull", wp.float64),
-                                                                   ("radial", wp.vec2d), ("member", wp.int32))]
-        wp.launch(kc.cell_ranges, dim=total, inputs=[keys, perm, centre, hull, radial, member, total, n_keys, start,
-                                                      end] + out, device=self.device)
+                                                                   ("radial", wp.vec2d), ("member", wp.int32),
+                                                                   ("bounding_radius", wp.float64))]
+        wp.launch(kc.cell_ranges, dim=total, inputs=[keys, perm, centre, hull, radial, member, bounding_radius, n, total,
+                                                      n_keys, start, end] + out, device=self.device)
         self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
-        return dict(arrays=[keys, perm, start, end] + out, n_keys=n_keys, origin=origin, cell=cell, dims=dims)
+        return dict(arrays=[keys, perm, start, end] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)

@@ -439,8 +439,8 @@ class Screener(ScreenParts):
         h = np.diff(times)[:, None]
         if not self.device.is_cuda:
             act = active.numpy()[:n] != 0
-            cnt = max(int(act.sum()), 1)
-            rr, vv, aa = (x.numpy()[:n][act].sum(axis=0) / cnt for x in (r, v, a))  # (m + 1, 3)
+            rows = slice(None) if act.all() else act  # (no gathered copy when all are active; no BLAS:
+            rr, vv, aa = (x.numpy()[:n][rows].mean(axis=0) for x in (r, v, a))  # its idle threads spin)
             r0, v0, a0, r1, v1, a1 = rr[:-1], vv[:-1], aa[:-1], rr[1:], vv[1:], aa[1:]
             ref = np.stack([r0, r0 + 0.2 * h * v0, r0 + 0.4 * h * v0 + h * h * a0 / 20.0,
                             r1 - 0.4 * h * v1 + h * h * a1 / 20.0, r1 - 0.2 * h * v1, r1], axis=1)
@@ -494,7 +494,7 @@ class Screener(ScreenParts):
             order, order_parts = self._interleaved(total, parts)
         if not self.cell_lists:
             parts = order_parts
-        cells = (self._build_cells(centre, hull, radial, bins, member, n, m, pop)
+        cells = (self._build_cells(centre, hull, radial, bins, member, bounding_radius, n, m, pop)
                  if method == "grid" and self.cell_lists else None)
         grows = 0
         while True:
