@@ -293,7 +293,10 @@ def swept_spheres(
     sphere_centre_out[p] = centre
     sphere_hull_out[p] = sph[3]
     radial_out[p] = radial_range(cp, centre)
-    if cloud_factor > wp.float64(0.0):
+    # the moving-frame radius is at least half the relative chord |(b5 - r5) - (b0 - r0)|: most objects of
+    # a shell fail on it without the full sphere
+    chord = wp.length((cp.b5 - reference[j, 5]) - (cp.b0 - reference[j, 0]))
+    if cloud_factor > wp.float64(0.0) and wp.float64(0.5) * chord <= cloud_factor * sph[3]:
         rel = relative_sphere(cp, reference[j, 0], reference[j, 1], reference[j, 2], reference[j, 3], reference[j, 4],
                               reference[j, 5])
         if rel[3] <= cloud_factor * sph[3]:

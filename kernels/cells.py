@@ -1,11 +1,12 @@
 """Dense cell lists of the swept broad phase: the absolute grid of ``broadphase.py`` without hashing.
 
-Every swept sphere (point p = j n + i) gets the key group * C + cell, with group = interval x radial
-shell (``broadphase.RadialBins``, as the hash grid's groups) and cell its clamped 3-D cell index
-(C cells over the population's bounding box; clamping keeps every point in range and a query box
-clamped the same way still covers it). Points are sorted by key (radix sort), a dense table gives each
-(group, cell) its range of sorted points, and the sphere data are gathered in that order: a query
-reads O(1) table entries per cell (no binary search inside a cell, as a grouped ``wp.HashGrid``
+Every swept sphere (point p = j n + i) gets the key (j C + cell) (B + 1) + k: interval j, its clamped
+3-D cell index (C cells over the population's bounding box; clamping keeps every point in range and a
+query box clamped the same way still covers it) and its radial shell k (``broadphase.RadialBins``, B
+shells and the wide one, as the hash grid's groups). Points are sorted by key (radix sort), a dense
+table holds for every key the first sorted point at or after it, and the sphere data are gathered
+in that order: the shells k_lo..k_hi of one cell are ONE contiguous range (two table reads), so a
+query reads 2-4 entries per cell (no binary search inside a cell, as a grouped ``wp.HashGrid``
 needs) and visits its partners in contiguous memory. Inactive points get the key n_keys (sorted
 last, never visited). The tests are those of ``broadphase.query_pairs``: the candidates are the same.
 """
@@ -42,7 +43,7 @@ def cell_keys(
     keys_out: wp.array(dtype=wp.int32),
     perm_out: wp.array(dtype=wp.int32),
 ):
-    """Key (group * C + cell) of point p and the identity permutation (sorted with the keys)."""
+    """Key ((j C + cell) (B + 1) + shell) of point p and the identity permutation (sorted with the keys)."""
     p = wp.tid()
     key = n_keys
     if sphere_hull[p] >= wp.float64(0.0):
@@ -50,19 +51,17 @@ def cell_keys(
         k = bins.count
         if rr[1] - rr[0] <= bins.width:
             k = radial_bin(bins, rr[0])
-        g = (p / n) * (bins.count + 1) + k
         rel = sphere_centre[p] - origin
         c = (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
                                                                                                          dim_x)
-        key = g * (dim_x * dim_y * dim_z) + c
+        key = ((p / n) * (dim_x * dim_y * dim_z) + c) * (bins.count + 1) + k
     keys_out[p] = key
     perm_out[p] = p
 
 
 @wp.kernel
-def cell_ranges(
+def cell_gather(
     # state in
-    sorted_keys: wp.array(dtype=wp.int32),
     perm: wp.array(dtype=wp.int32),
     sphere_centre: wp.array(dtype=wp.vec3d),
     sphere_hull: wp.array(dtype=wp.float64),
@@ -70,38 +69,48 @@ def cell_ranges(
     member: wp.array(dtype=wp.int32),
     obj_bounding_radius: wp.array(dtype=wp.float64),
     # params
+    i0: int,
     n: int,
-    total: int,
-    n_keys: int,
-    # out (start_out, end_out: zeroed by the host)
-    start_out: wp.array(dtype=wp.int32),
-    end_out: wp.array(dtype=wp.int32),
+    # out
     s_centre_out: wp.array(dtype=wp.vec3d),
     s_hull_out: wp.array(dtype=wp.float64),
     s_radial_out: wp.array(dtype=wp.vec2d),
     s_member_out: wp.array(dtype=wp.int32),
     s_bounding_radius_out: wp.array(dtype=wp.float64),
 ):
-    """Sorted index i: the range [start, end) of its key and the sphere data (and the object's bounding
-    radius) gathered in sorted order."""
-    i = wp.tid()
-    key = sorted_keys[i]
+    """Sorted index i = i0 + thread: the sphere data (and the object's bounding radius) in sorted order."""
+    i = i0 + wp.tid()
     p = perm[i]
     s_centre_out[i] = sphere_centre[p]
     s_hull_out[i] = sphere_hull[p]
     s_radial_out[i] = radial[p]
     s_member_out[i] = member[p]
     s_bounding_radius_out[i] = obj_bounding_radius[p % n]
-    if key >= n_keys:
-        return
-    if i == 0:
-        start_out[key] = i
-    elif sorted_keys[i - 1] != key:
-        start_out[key] = i
-    if i == total - 1:
-        end_out[key] = i + 1
-    elif sorted_keys[i + 1] != key:
-        end_out[key] = i + 1
+
+
+@wp.kernel
+def cell_offsets(
+    # state in
+    sorted_keys: wp.array(dtype=wp.int32),
+    # params
+    i0: int,
+    total: int,
+    n_keys: int,
+    # out
+    first_out: wp.array(dtype=wp.int32),
+):
+    """Thread i = i0 + tid in [0, total]: first_out[key] = i for every key in (key[i - 1], key[i]] (keys
+    past the table count as n_keys): first_out[key] is the first sorted point with a key >= key, so
+    the points of keys [a, b] are the sorted range [first[a], first[b + 1]). Each entry is written once."""
+    i = i0 + wp.tid()
+    prev = int(-1)
+    if i > 0:
+        prev = wp.min(sorted_keys[i - 1], n_keys)
+    cur = n_keys
+    if i < total:
+        cur = wp.min(sorted_keys[i], n_keys)
+    for key in range(prev + 1, cur + 1):
+        first_out[key] = i
 
 
 @wp.kernel
@@ -111,8 +120,7 @@ def query_cell_pairs(
     # state in (sorted order)
     sorted_keys: wp.array(dtype=wp.int32),
     perm: wp.array(dtype=wp.int32),
-    start: wp.array(dtype=wp.int32),
-    end: wp.array(dtype=wp.int32),
+    first: wp.array(dtype=wp.int32),
     s_centre: wp.array(dtype=wp.vec3d),
     s_hull: wp.array(dtype=wp.float64),
     s_radial: wp.array(dtype=wp.vec2d),
@@ -167,20 +175,26 @@ def query_cell_pairs(
     k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
     k_hi = radial_bin(bins, rad_a[1] + reach_max)
     n_cells = dim_x * dim_y * dim_z
-    visits = wp.int64(0)
-    k_end = k_hi + 1
+    shells = bins.count + 1
+    wide = int(0)
     if wide_count[j] > 0:
-        k_end = k_hi + 2
-    for kk in range(k_lo, k_end):
-        k = kk
-        if kk == k_hi + 1:
-            k = bins.count  # the wide bin
-        base = (j * (bins.count + 1) + k) * n_cells
-        for cz in range(z0, z1 + 1):
-            for cy in range(y0, y1 + 1):
-                row = base + (cz * dim_y + cy) * dim_x
-                for cx in range(x0, x1 + 1):
-                    for i in range(start[row + cx], end[row + cx]):
+        wide = 1
+    if k_hi + 1 == bins.count:
+        wide = 0
+        k_hi = bins.count  # the wide shell follows the last one: one range
+    visits = wp.int64(0)
+    for cz in range(z0, z1 + 1):
+        for cy in range(y0, y1 + 1):
+            row = j * n_cells + (cz * dim_y + cy) * dim_x
+            for cx in range(x0, x1 + 1):
+                base = (row + cx) * shells
+                for part in range(1 + wide):
+                    a = first[base + k_lo]
+                    b = first[base + k_hi + 1]
+                    if part == 1:
+                        a = first[base + bins.count]
+                        b = first[base + shells]
+                    for i in range(a, b):
                         q = perm[i]
                         visits += wp.int64(1)
                         if q <= p and s_member[i] == 0:

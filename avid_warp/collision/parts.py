@@ -56,7 +56,7 @@ class ScreenParts:
     # -- dense cell lists ------------------------------------------------------------------------------
     def _cell_layout(self, pop, groups, total):
         """Cell edge [m] and dims of the cell lists: ``cells_factor`` typical swept radii, grown until the
-        table (groups x cells) holds at most max(8 total, 2^18) entries."""
+        table (groups = intervals x shells, times cells) holds at most max(8 total, 2^18) entries."""
         cfg = self.config
         typical = pop["mean_reach"] + 0.5 * max(cfg.margin, cfg.threshold)
         extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
@@ -81,14 +81,17 @@ class ScreenParts:
         wp.launch(kc.cell_keys, dim=total, inputs=[centre, hull, radial, n, bins, origin, cell, *dims, n_keys, keys,
                                                     perm], device=self.device)
         wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
-        start = self._buffer("cell_start", n_keys, wp.int32)
-        end = self._buffer("cell_end", n_keys, wp.int32)
-        start[:n_keys].zero_()
-        end[:n_keys].zero_()
+        first = self._buffer("cell_first", n_keys + 1, wp.int32)
         out = [self._buffer(f"cell_s_{c}", total, t) for c, t in (("centre", wp.vec3d), ("hull", wp.float64),
                                                                    ("radial", wp.vec2d), ("member", wp.int32),
                                                                    ("bounding_radius", wp.float64))]
-        wp.launch(kc.cell_ranges, dim=total, inputs=[keys, perm, centre, hull, radial, member, bounding_radius, n, total,
-                                                      n_keys, start, end] + out, device=self.device)
+
+        def run(_k, lo, hi):
+            wp.launch(kc.cell_gather, dim=hi - lo, inputs=[perm, centre, hull, radial, member, bounding_radius, lo, n]
+                      + out, device=self.device)
+            wp.launch(kc.cell_offsets, dim=hi - lo + (hi == total), inputs=[keys, lo, total, n_keys, first],
+                      device=self.device)
+
+        self._run_parts(run, self._parts(total))
         self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
-        return dict(arrays=[keys, perm, start, end] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)
+        return dict(arrays=[keys, perm, first] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)

@@ -465,6 +465,8 @@ class Screener(ScreenParts):
             member.zero_()
             return member, None
         rel_centre, rel_hull = self._buffers["rel_centre"], self._buffers["rel_hull"]
+        if not self.device.is_cuda and not member.numpy()[:total].any():  # (a view on the CPU: no copy)
+            return member, None
         pop = self._population_stats(rel_centre, rel_hull, radial, bounding_radius, n, total)
         self.stats["cloud"] = pop["active"]
         if pop["active"] < 2:
