@@ -56,12 +56,12 @@ class ScreenParts:
     # -- dense cell lists ------------------------------------------------------------------------------
     def _cell_layout(self, pop, groups, total):
         """Cell edge [m] and dims of the cell lists: ``cells_factor`` typical swept radii, grown until the
-        table (groups = intervals x shells, times cells) holds at most max(8 total, 2^18) entries."""
+        table (groups = intervals x shells, times cells) holds at most max(cells_budget total, 2^18) entries."""
         cfg = self.config
         typical = pop["mean_reach"] + 0.5 * max(cfg.margin, cfg.threshold)
         extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
         cell = max(self.cells_factor * typical, float(np.max(extent)) / 1.0e6, 1e-9)
-        budget = min(max(8 * total, 1 << 18), (1 << 31) - 2)
+        budget = min(max(int(self.cells_budget * total), 1 << 18), (1 << 31) - 2)
         while True:
             dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 1]
             if groups * math.prod(dims) <= budget:

@@ -256,6 +256,7 @@ class Screener(ScreenParts):
         self.kcells = cells
         # dense cell lists (kernels/cells.py): cell edge / typical swept radius
         self.cells_factor = 4.0
+        self.cells_budget = 8.0  # table entries per point (a cap on the cells: see ScreenParts._cell_layout)
         self.config = config
         self.device = None if device is None else pick_device(device)
         self.local_origin = bool(local_origin)
@@ -432,15 +433,17 @@ class Screener(ScreenParts):
     def _reference(self, times, times_d, r, v, a, active, n, m):
         """Control points (m, 6) [m] of the mean path of the active objects per interval (the frame of the
         co-moving pass), or None when ``cloud_factor`` is 0. Mean node data give the mean control points
-        (they are linear in it); CPU: NumPy on the arrays in place, CUDA: block sums on the device."""
+        (they are linear in it); CPU: NumPy over a subsample, CUDA: block sums of all on the device."""
         wp = self.wp
         if not self.cloud_factor:
             return None
         h = np.diff(times)[:, None]
         if not self.device.is_cuda:
-            act = active.numpy()[:n] != 0
-            rows = slice(None) if act.all() else act  # (no gathered copy when all are active; no BLAS:
-            rr, vv, aa = (x.numpy()[:n][rows].mean(axis=0) for x in (r, v, a))  # its idle threads spin)
+            # any path serves as the frame (the bound holds for every reference): the mean of at most
+            # ~4096 evenly spaced active objects (NumPy, no BLAS: its idle threads spin against Warp's)
+            rows = np.flatnonzero(active.numpy()[:n])
+            rows = rows[::max(1, rows.size // 4096)] if rows.size else np.zeros(1, dtype=np.int64)
+            rr, vv, aa = (x.numpy()[rows].mean(axis=0) for x in (r, v, a))
             r0, v0, a0, r1, v1, a1 = rr[:-1], vv[:-1], aa[:-1], rr[1:], vv[1:], aa[1:]
             ref = np.stack([r0, r0 + 0.2 * h * v0, r0 + 0.4 * h * v0 + h * h * a0 / 20.0,
                             r1 - 0.4 * h * v1 + h * h * a1 / 20.0, r1 - 0.2 * h * v1, r1], axis=1)
