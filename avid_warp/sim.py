@@ -554,7 +554,6 @@ class Simulation(Stepping, RunChecks):
             sys.stderr.write(f"\r t = {self.t:12.1f} s  objects {self.population.obj_count}")
             sys.stderr.flush()
 
-    _tell_progress = report_progress  # old private name (collision/step.py), until it uses the public one
 
     @property
     def sinks(self):

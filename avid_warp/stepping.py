@@ -135,7 +135,6 @@ class Stepping:
         """The device arrays of the integrated state, [obj_r, obj_v, obj_q, obj_omega] (advanced in place)."""
         return [getattr(self.population, f) for f in STATE_FIELDS]
 
-    _state_arrays = state_arrays  # old private name (collision/step.py), until it uses the public one
 
     def _no_dense(self, rows=None):
         cap = self.population.obj_capacity if rows is None else rows
@@ -310,7 +309,6 @@ class Stepping:
         """Something ``propagate_until`` reports: (kind, time [s], object id, reason)."""
         self._happened.append((kind, t, obj, reason))
 
-    _check_status = check_integration  # old private name (collision/step.py), until it uses the public one
 
     def _any_failed(self):
         """Count the failed objects on the device and read back one int: on CUDA, copying the status and

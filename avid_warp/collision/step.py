@@ -140,12 +140,8 @@ class CollisionStepper:
     def _propagate(self, integ, t_from, t_to, dense):
         sim = self.sim
         if t_to > t_from:
-            advance_all = getattr(sim, "advance_all", None)
-            if advance_all is not None:
-                advance_all(integ, t_from, t_to, dense=dense)
-            else:
-                sim._advance(integ, t_from, t_to, sim._state_arrays(), sim.population.obj_h, dense=dense)
-            _check(sim, t_from, t_to)
+            sim.advance_all(integ, t_from, t_to, dense=dense)
+            sim.check_integration(t_from)
         sim.t = t_to
         return sim.population.numpy("obj_steps_accepted") if t_to > t_from else 0
 
@@ -156,24 +152,8 @@ class CollisionStepper:
         ids = np.asarray(ids, dtype=np.int64)
         if ids.size == 0 or t_to == t_from:
             return
-        fn = getattr(sim, "advance_subset", None)
-        if fn is not None:
-            fn(integ, ids, t_from, t_to, dense=dense)
-        else:  # until Simulation.advance_subset exists: the others masked off (O(N) launch, O(k) work)
-            pop = sim.population
-            saved = sim.wp.clone(pop.obj_active)
-            was = rows(pop.obj_active, ids)
-            pop.obj_active.zero_()
-            pop.update_rows("obj_active", ids, was)
-            try:
-                sim._advance(integ, t_from, t_to, sim._state_arrays(), pop.obj_h, dense=dense)
-            finally:
-                sim.wp.copy(pop.obj_active, saved)
-        check = getattr(sim, "check_integration", None)
-        if check is not None:
-            check(min(t_from, t_to), ids=ids)  # O(len(ids)): only these rows were propagated
-        elif np.any(rows(sim.population.obj_status, ids) != 0):
-            sim._check_status(min(t_from, t_to), None)
+        sim.advance_subset(integ, ids, t_from, t_to, dense=dense)
+        sim.check_integration(min(t_from, t_to), ids=ids)  # O(len(ids)): only these rows were propagated
 
     def _dense_arrays(self, m):
         """Dense-output buffers (obj_capacity, m + 1), kept for the next stretch of the same shape."""
@@ -256,7 +236,7 @@ class CollisionStepper:
         out = conjunctions.conjunction_rows(local, nodes, cr, cv, ca, frame=sim.frame, earth=earth)
         out["id_a"], out["id_b"] = ids[out["id_a"]], ids[out["id_b"]]
         self.conjunction_table.append(out)
-        for sink in sim._sinks:
+        for sink in sim.sinks:
             if hasattr(sink, "log_conjunctions"):
                 sink.log_conjunctions(conjunctions.rows_to_columns(out))
 
@@ -469,7 +449,7 @@ class CollisionStepper:
         self._send(row)
 
     def _send(self, row):
-        for sink in self.sim._sinks:
+        for sink in self.sim.sinks:
             if hasattr(sink, "log_collisions"):
                 sink.log_collisions(row)
 
@@ -479,21 +459,8 @@ class CollisionStepper:
             self._send(row)
 
 
-def _check(sim, t_from, t_to):
-    """Integration failures of the last propagation (``Simulation.check_integration``)."""
-    check = getattr(sim, "check_integration", None)
-    if check is not None:
-        check(t_from)
-    else:
-        sim._check_status(t_from, None)
-
-
 def _progress(sim, inside):
-    tell = getattr(sim, "report_progress", None)
-    if tell is not None:
-        tell(inside)
-    else:
-        sim._tell_progress(inside)
+    sim.report_progress(inside)
 
 
 def _add(steps, new):
