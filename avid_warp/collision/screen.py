@@ -277,7 +277,7 @@ class Screener(ScreenParts):
         # is at most this fraction of their absolute hull are screened in the moving frame (0: never)
         self.cloud_factor = 0.25
         # cell edge of the moving-frame grid / typical relative swept radius (queries reach 2 h + reach)
-        self.cloud_cell_factor = 3.0
+        self.cloud_cell_factor = 6.0  # (debris_field.toml: 4.3 s at 6, 5.0 s at 3, 4.6 s at 12, 8.3 s at 1.5)
         # CPU threads of the broad phase and closest approach (None: $AVID_WARP_CPU_THREADS, else cores)
         self.threads = None
         self._pool = None
