@@ -114,6 +114,22 @@ def cell_offsets(
 
 
 @wp.kernel
+def cell_counts(
+    # state in
+    sorted_keys: wp.array(dtype=wp.int32),
+    # params
+    n_keys: int,
+    # out (counts_out: zeroed by the host, n_keys + 1 entries)
+    counts_out: wp.array(dtype=wp.int32),
+):
+    """Points per key (device atomics; one CPU thread at most): their exclusive scan is the first-point
+    table of ``cell_offsets`` without its serial runs over empty keys (long on a GPU)."""
+    key = sorted_keys[wp.tid()]
+    if key < n_keys:
+        wp.atomic_add(counts_out, key, 1)
+
+
+@wp.kernel
 def query_cell_pairs(
     # model
     obj_bounding_radius: wp.array(dtype=wp.float64),

@@ -93,3 +93,18 @@ def test_cpu_threads_give_identical_records_and_candidates():
         assert np.array_equal(out[threads][1], out[1][1])
         assert out[threads][2] == out[1][2]
     assert len(out[1][0]) > 50
+
+
+def test_cell_table_by_scan_matches_the_fill_kernel():
+    """The first-point table built from a scan of per-key counts (the CUDA path) and by the fill kernel
+    (the CPU path) give the same records, candidates and visits, with and without a cloud."""
+    t, r, v, a, rad, act = cloud(3000, 3, 20.0, seed=10, crossers=2000, spread=30e3)
+    cfg = CollisionConfig(interval=20.0, mode="conjunction", conjunction_threshold=300.0)
+    for factor in (0.25, 0.0):
+        out = []
+        for scan in (False, True):
+            scr = Screener(cfg, "cpu")
+            scr.cells_scan, scr.cloud_factor = scan, factor
+            rec = scr.screen(t, r, v, a, rad, act, 5000)
+            out.append((rec.tobytes(), scr.candidates().tobytes(), scr.stats["visits"], len(rec)))
+        assert out[0] == out[1] and out[0][3] > 20

@@ -86,12 +86,20 @@ class ScreenParts:
                                                                    ("radial", wp.vec2d), ("member", wp.int32),
                                                                    ("bounding_radius", wp.float64))]
 
+        scan = self.cells_scan if self.cells_scan is not None else self.device.is_cuda
+
         def run(_k, lo, hi):
             wp.launch(kc.cell_gather, dim=hi - lo, inputs=[perm, centre, hull, radial, member, bounding_radius, lo, n]
                       + out, device=self.device)
-            wp.launch(kc.cell_offsets, dim=hi - lo + (hi == total), inputs=[keys, lo, total, n_keys, first],
-                      device=self.device)
+            if not scan:
+                wp.launch(kc.cell_offsets, dim=hi - lo + (hi == total), inputs=[keys, lo, total, n_keys, first],
+                          device=self.device)
 
         self._run_parts(run, self._parts(total))
+        if scan:  # first = exclusive scan of the points per key (counts[n_keys] = 0: first[n_keys] = all valid)
+            counts = self._buffer("cell_counts", n_keys + 1, wp.int32)
+            counts[:n_keys + 1].zero_()
+            wp.launch(kc.cell_counts, dim=total, inputs=[keys, n_keys, counts], device=self.device)
+            wp.utils.array_scan(counts[:n_keys + 1], first[:n_keys + 1], inclusive=False)
         self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
         return dict(arrays=[keys, perm, first] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)

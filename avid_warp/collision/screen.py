@@ -256,6 +256,9 @@ class Screener(ScreenParts):
         self.kcells = cells
         # dense cell lists (kernels/cells.py): cell edge / typical swept radius
         self.cells_factor = 4.0
+        # first-point table by a scan of per-key counts (None: on CUDA, where the CPU's fill kernel would
+        # run long serial loops over empty keys)
+        self.cells_scan = None
         self.cells_budget = 8.0  # table entries per point (a cap on the cells: see ScreenParts._cell_layout)
         self.config = config
         self.device = None if device is None else pick_device(device)
