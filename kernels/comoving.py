@@ -20,6 +20,7 @@ the query radius does not depend on the largest hull of the cloud and each pair 
 import warp as wp
 
 from .broadphase import append_candidate, pair_is_candidate, pair_reach
+from .cells import cell_axis
 from .poly import control_points
 
 wp.set_module_options({"enable_backward": False})
@@ -155,4 +156,138 @@ def query_cloud_pairs(
             lo = wp.min(ia, ib)
             hi = wp.max(ia, ib)
             append_candidate(lo, hi, j, capacity, cand_count_out, cand_a_out, cand_b_out, cand_interval_out)
+    wp.atomic_add(cand_visits_out, 0, visits)
+
+
+@wp.kernel
+def cloud_cell_keys(
+    # state in
+    rel_centre: wp.array(dtype=wp.vec3d),
+    rel_hull: wp.array(dtype=wp.float64),
+    # params
+    n: int,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    n_keys: int,
+    # out
+    keys_out: wp.array(dtype=wp.int32),
+    perm_out: wp.array(dtype=wp.int32),
+):
+    """Cell-list key j C + cell of a member's moving-frame centre (``cells.py``'s layout without
+    shells); n_keys (sorted last) off the cloud."""
+    p = wp.tid()
+    key = n_keys
+    if rel_hull[p] >= wp.float64(0.0):
+        rel = rel_centre[p] - origin
+        c = (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
+                                                                                                         dim_x)
+        key = (p / n) * (dim_x * dim_y * dim_z) + c
+    keys_out[p] = key
+    perm_out[p] = p
+
+
+@wp.kernel
+def cloud_cell_gather(
+    # state in
+    perm: wp.array(dtype=wp.int32),
+    rel_centre: wp.array(dtype=wp.vec3d),
+    rel_hull: wp.array(dtype=wp.float64),
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # params
+    i0: int,
+    n: int,
+    # out
+    s_rel_centre_out: wp.array(dtype=wp.vec3d),
+    s_rel_hull_out: wp.array(dtype=wp.float64),
+    s_bounding_radius_out: wp.array(dtype=wp.float64),
+):
+    """Sorted index i = i0 + thread: the moving-frame sphere and bounding radius in sorted order."""
+    i = i0 + wp.tid()
+    p = perm[i]
+    s_rel_centre_out[i] = rel_centre[p]
+    s_rel_hull_out[i] = rel_hull[p]
+    s_bounding_radius_out[i] = obj_bounding_radius[p % n]
+
+
+@wp.kernel
+def query_cloud_cells(
+    # model
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # state in
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    sorted_keys: wp.array(dtype=wp.int32),
+    perm: wp.array(dtype=wp.int32),
+    first: wp.array(dtype=wp.int32),
+    s_rel_centre: wp.array(dtype=wp.vec3d),
+    s_rel_hull: wp.array(dtype=wp.float64),
+    s_bounding_radius: wp.array(dtype=wp.float64),
+    # params
+    t0: int,
+    n: int,
+    n_keys: int,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    bounding_radius_max: wp.float64,
+    margin: wp.float64,
+    threshold: wp.float64,
+    mode: int,
+    capacity: int,
+    # out (counters the host zeroes, one set per CPU thread)
+    cand_count_out: wp.array(dtype=wp.int32),
+    cand_visits_out: wp.array(dtype=wp.int64),
+    cand_a_out: wp.array(dtype=wp.int32),
+    cand_b_out: wp.array(dtype=wp.int32),
+    cand_interval_out: wp.array(dtype=wp.int32),
+):
+    """``query_cloud_pairs`` over the moving-frame cell lists: sorted member t = t0 + thread, radius
+    2 h_a + reach, partners of smaller relative hull (equal: larger point index), the relative test and
+    the absolute sphere and radial tests."""
+    t = t0 + wp.tid()
+    if sorted_keys[t] >= n_keys:
+        return
+    p = perm[t]
+    h_a = s_rel_hull[t]
+    j = p / n
+    ia = p - j * n
+    ra = s_bounding_radius[t]
+    ca = s_rel_centre[t]
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
+    radius = (wp.float64(2.0) * h_a + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    abs_centre = sphere_centre[p]
+    abs_hull = sphere_hull[p]
+    rad_a = radial[p]
+    rel = ca - origin
+    x0 = cell_axis(rel[0] - radius, cell, dim_x)
+    x1 = cell_axis(rel[0] + radius, cell, dim_x)
+    y0 = cell_axis(rel[1] - radius, cell, dim_y)
+    y1 = cell_axis(rel[1] + radius, cell, dim_y)
+    z0 = cell_axis(rel[2] - radius, cell, dim_z)
+    z1 = cell_axis(rel[2] + radius, cell, dim_z)
+    n_cells = dim_x * dim_y * dim_z
+    visits = wp.int64(0)
+    for cz in range(z0, z1 + 1):
+        for cy in range(y0, y1 + 1):
+            row = j * n_cells + (cz * dim_y + cy) * dim_x
+            for i in range(first[row + x0], first[row + x1 + 1]):
+                visits += wp.int64(1)
+                h_b = s_rel_hull[i]
+                q = perm[i]
+                if h_b > h_a or (h_b == h_a and q <= p):
+                    continue
+                ib = q - j * n
+                reach = pair_reach(ra, s_bounding_radius[i], margin, threshold, mode)
+                if wp.length(s_rel_centre[i] - ca) > h_a + h_b + reach:
+                    continue
+                if pair_is_candidate(p, q, n, j, ia, abs_centre, abs_hull, ra, rad_a, obj_bounding_radius,
+                                     sphere_centre, sphere_hull, radial, margin, threshold, mode) >= 0:
+                    append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
+                                     cand_b_out, cand_interval_out)
     wp.atomic_add(cand_visits_out, 0, visits)

@@ -46,6 +46,10 @@ def test_cloud_matches_all_pairs_with_few_candidates(device, crossers):
     ref = brute_force_screen(t, r, v, a, rad, act, total, config=cfg)
     assert len(ref) >= 20
     assert_same_records(rec, ref)
+    hashed = Screener(cfg, device)  # the moving-frame pass through wp.HashGrid: the same pairs
+    hashed.cell_lists = False
+    assert hashed.screen(t, r, v, a, rad, act, total).tobytes() == rec.tobytes()
+    assert hashed.stats["candidates"] == scr.stats["candidates"]
     assert scr.stats["cloud"] >= 3 * n  # every cloud member, every interval, is screened in the moving frame
     cand = scr.stats["candidates"]
     # the absolute grid alone (no moving frame): the same records, a large share of all pairs candidates

@@ -54,19 +54,58 @@ class ScreenParts:
         return self._interleave, self._interleave_parts
 
     # -- dense cell lists ------------------------------------------------------------------------------
-    def _cell_layout(self, pop, groups, total):
+    def _cell_layout(self, pop, groups, total, factor=None):
         """Cell edge [m] and dims of the cell lists: ``cells_factor`` typical swept radii, grown until the
         table (groups = intervals x shells, times cells) holds at most max(cells_budget total, 2^18) entries."""
         cfg = self.config
         typical = pop["mean_reach"] + 0.5 * max(cfg.margin, cfg.threshold)
         extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
-        cell = max(self.cells_factor * typical, float(np.max(extent)) / 1.0e6, 1e-9)
+        cell = max((self.cells_factor if factor is None else factor) * typical, float(np.max(extent)) / 1.0e6, 1e-9)
         budget = min(max(int(self.cells_budget * total), 1 << 18), (1 << 31) - 2)
         while True:
             dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 1]
             if groups * math.prod(dims) <= budget:
                 return cell, dims
             cell *= 1.05 * (groups * math.prod(dims) / budget) ** (1.0 / 3.0)
+
+    def _cell_table(self, keys, first, total, n_keys, gather, gather_in, gather_rest):
+        """The first-point table of sorted ``keys`` (fill kernel per CPU thread, or on CUDA an exclusive
+        scan of per-key counts) and the ``gather`` launch of the sphere data in sorted order."""
+        wp, kc = self.wp, self.kcells
+        scan = self.cells_scan if self.cells_scan is not None else self.device.is_cuda
+
+        def run(_k, lo, hi):
+            wp.launch(gather, dim=hi - lo, inputs=gather_in + [lo] + gather_rest, device=self.device)
+            if not scan:
+                wp.launch(kc.cell_offsets, dim=hi - lo + (hi == total), inputs=[keys, lo, total, n_keys, first],
+                          device=self.device)
+
+        self._run_parts(run, self._parts(total))
+        if scan:  # first = exclusive scan of the points per key (counts[n_keys] = 0: first[n_keys] = all valid)
+            counts = self._buffer("cell_counts", n_keys + 1, wp.int32)
+            counts[:n_keys + 1].zero_()
+            wp.launch(kc.cell_counts, dim=total, inputs=[keys, n_keys, counts], device=self.device)
+            wp.utils.array_scan(counts[:n_keys + 1], first[:n_keys + 1], inclusive=False)
+
+    def _build_cloud_cells(self, rel_centre, rel_hull, bounding_radius, n, m, pop):
+        """Moving-frame cell lists of the cloud members (``comoving.cloud_cell_keys``, no shells)."""
+        wp, kc = self.wp, self.kc
+        total = n * m
+        cell, dims = self._cell_layout(pop, m, total, factor=self.cloud_cell_factor)
+        n_keys = m * math.prod(dims)
+        keys = self._buffer("cloud_keys", 2 * total, wp.int32)
+        perm = self._buffer("cloud_perm", 2 * total, wp.int32)
+        origin = wp.vec3d(*pop["lo"])
+        wp.launch(kc.cloud_cell_keys, dim=total, inputs=[rel_centre, rel_hull, n, origin, cell, *dims, n_keys, keys, perm],
+                  device=self.device)
+        wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
+        first = self._buffer("cloud_first", n_keys + 1, wp.int32)
+        out = [self._buffer(f"cloud_s_{c}", total, t) for c, t in (("rel_centre", wp.vec3d), ("rel_hull", wp.float64),
+                                                                    ("bounding_radius", wp.float64))]
+        self._cell_table(keys, first, total, n_keys, kc.cloud_cell_gather, [perm, rel_centre, rel_hull, bounding_radius],
+                         [n] + out)
+        self.stats.update(cloud_cell=cell, cloud_dims=tuple(dims))
+        return dict(arrays=[keys, perm, first] + out, n_keys=n_keys, origin=origin, cell=cell, dims=dims)
 
     def _build_cells(self, centre, hull, radial, bins, member, bounding_radius, n, m, pop):
         """Keys, radix sort, (group, cell) ranges and the gathered sphere data (``kernels/cells.py``)."""
@@ -86,20 +125,7 @@ class ScreenParts:
                                                                    ("radial", wp.vec2d), ("member", wp.int32),
                                                                    ("bounding_radius", wp.float64))]
 
-        scan = self.cells_scan if self.cells_scan is not None else self.device.is_cuda
-
-        def run(_k, lo, hi):
-            wp.launch(kc.cell_gather, dim=hi - lo, inputs=[perm, centre, hull, radial, member, bounding_radius, lo, n]
-                      + out, device=self.device)
-            if not scan:
-                wp.launch(kc.cell_offsets, dim=hi - lo + (hi == total), inputs=[keys, lo, total, n_keys, first],
-                          device=self.device)
-
-        self._run_parts(run, self._parts(total))
-        if scan:  # first = exclusive scan of the points per key (counts[n_keys] = 0: first[n_keys] = all valid)
-            counts = self._buffer("cell_counts", n_keys + 1, wp.int32)
-            counts[:n_keys + 1].zero_()
-            wp.launch(kc.cell_counts, dim=total, inputs=[keys, n_keys, counts], device=self.device)
-            wp.utils.array_scan(counts[:n_keys + 1], first[:n_keys + 1], inclusive=False)
+        self._cell_table(keys, first, total, n_keys, kc.cell_gather,
+                         [perm, centre, hull, radial, member, bounding_radius], [n] + out)
         self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
         return dict(arrays=[keys, perm, first] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)

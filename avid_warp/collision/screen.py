@@ -479,6 +479,8 @@ class Screener(ScreenParts):
             member.zero_()
             self.stats["cloud"] = 0
             return member, None
+        if self.cell_lists:
+            return member, dict(cells=self._build_cloud_cells(rel_centre, rel_hull, bounding_radius, n, m, pop))
         cell, dims = self._grid_layout(pop, pop["active"], factor=self.cloud_cell_factor, worst_cells=1.0e9)
         points = self._buffer("rel_points", total, wp.vec3d)
         groups = self._buffer("rel_groups", total, wp.int32)
@@ -502,8 +504,9 @@ class Screener(ScreenParts):
             order, order_parts = self._interleaved(total, parts)
         if not self.cell_lists:
             parts = order_parts
+        everyone = cloud is not None and self.stats.get("cloud", 0) >= pop["active"]  # no absolute query to make
         cells = (self._build_cells(centre, hull, radial, bins, member, bounding_radius, n, m, pop)
-                 if method == "grid" and self.cell_lists else None)
+                 if method == "grid" and self.cell_lists and not everyone else None)
         grows = 0
         while True:
             cap = self.cand_capacity
@@ -515,7 +518,9 @@ class Screener(ScreenParts):
             def run(k, lo, hi):
                 args = [float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, counts[k],
                         visits[k]] + bufs[k]
-                if cells is not None:
+                if everyone:
+                    pass
+                elif cells is not None:
                     wp.launch(self.kcells.query_cell_pairs, dim=hi - lo,
                               inputs=[bounding_radius] + cells["arrays"] + [lo, n, cells["n_keys"], bins, cells["origin"],
                                       cells["cell"], *cells["dims"], float(pop["hull_max"])] + args, device=self.device)
@@ -523,8 +528,13 @@ class Screener(ScreenParts):
                     wp.launch(self.k.query_pairs, dim=hi - lo,
                               inputs=[self._hash_grid().id, bounding_radius, centre, hull, radial, points, order[lo:hi],
                                       self._wide, member, n, bins, float(pop["hull_max"])] + args, device=self.device)
+                if cloud is not None and "cells" in cloud:
+                    c = cloud["cells"]
+                    wp.launch(self.kc.query_cloud_cells, dim=hi - lo,
+                              inputs=[bounding_radius, centre, hull, radial] + c["arrays"] + [lo, n, c["n_keys"],
+                                      c["origin"], c["cell"], *c["dims"]] + args, device=self.device)
                 lo, hi = order_parts[k]
-                if cloud is not None:
+                if cloud is not None and "cells" not in cloud:
                     wp.launch(self.kc.query_cloud_pairs, dim=hi - lo,
                               inputs=[self._cloud_grid.id, bounding_radius, centre, hull, radial, cloud["rel_centre"],
                                       cloud["rel_hull"], cloud["points"], order[lo:hi], n] + args, device=self.device)
