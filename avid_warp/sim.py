@@ -244,6 +244,22 @@ class Simulation(Stepping, RunChecks):
         return None if self.collider is None else self.collider.log.to_numpy()
 
     @property
+    def conjunction_rows(self):
+        """Every close approach of the conjunction mode so far with its relative state, one row per pair
+        and approach (``collision.conjunctions.CONJUNCTION_DTYPE``, a structured array in time order of
+        the stretches): ``time`` [s] of closest approach (tca), ``miss`` [m] centre distance at tca,
+        ``id_a`` < ``id_b``, ``r_rtn`` [m] and ``v_rtn`` [m/s] position and (inertial) velocity of b
+        relative to a at tca in a's radial / transverse / normal axes, ``rel_speed`` [m/s], ``impact``
+        (the bounding spheres plus margin touched); ``CONJUNCTION_FIELDS`` describes each. A zero-length
+        array of that dtype when there are none (no screening, mode "collide", or no approach yet).
+        ``conjunctions`` has the screening records the rows come from."""
+        if self.collider is None:
+            from .collision.conjunctions import empty_rows  # lazy: keeps the collision modules out (see the imports)
+
+            return empty_rows()
+        return self.collider.conjunction_array()
+
+    @property
     def conjunctions(self):
         """Close-approach records of the conjunction mode (``collisions.RECORD_DTYPE``), concatenated."""
         if self.collider is None or not self.collider.conjunctions:
@@ -396,7 +412,11 @@ class Simulation(Stepping, RunChecks):
     def propagate_until(self, t, *, integrator="dop853", dt=None, rtol=None, atol=None):
         """Advance towards time ``t`` [s] and stop at the first thing that happened; returns a ``StepOutcome``.
 
-        A span ends at the next scheduled event time or at ``t``. When something happened in it, the
+        A span ends at the next scheduled event time or at ``t``, or, with collision screening, at the
+        end of the first collision stretch (``CollisionConfig.interval`` times up to 16 samples) that
+        logged collisions or, in mode "conjunction", recorded close approaches: ``sim.t`` is then that
+        stretch's end, and the outcome's ``detail`` has that stretch's rows only (collision-log columns;
+        ``records`` and RTN ``rows`` for conjunctions). When something happened in a span, the
         call returns at its end with the earliest happening (re-entries and failures, each object
         stopped at its own time; collisions and conjunctions of the span; scheduled events applied);
         the others of that span come from the next calls, before anything is advanced again. When
@@ -455,8 +475,12 @@ class Simulation(Stepping, RunChecks):
         t_next = self.events.next_time_in(t, t_target)
         t_next = t_target if t_next is None else t_next
         if self.collider is not None:
-            advanced = self.collider.advance(integ, t, t_next)  # may spawn objects: grow both after it
+            # returns early at the end of a stretch with impacts (close approaches): the span ends there
+            advanced = self.collider.advance(integ, t, t_next, stop_at_hits=True)  # may spawn objects
             self._steps = self._grown(self._steps) + self._grown(advanced)
+            if self.t != t_next:  # nothing is due at a stretch's end: no events, no ground check (as before)
+                self._settled_t = self.t
+                return []
         else:
             for c_a, c_b in self._pieces(integ, t, t_next):
                 with deferred_interrupt():  # threads of one piece finish together: the state stays whole
@@ -495,7 +519,8 @@ class Simulation(Stepping, RunChecks):
     def _collision_marks(self):
         if self.collider is None:
             return None
-        return self.collider.count, sum(len(c) for c in self.collider.conjunctions)
+        c = self.collider
+        return c.count, sum(len(r) for r in c.conjunctions), len(c.conjunction_table)
 
     def _collected(self, scheduled, marks):
         """The outcomes of one span, earliest first: re-entries, failures, collisions, conjunctions, events."""
@@ -508,7 +533,7 @@ class Simulation(Stepping, RunChecks):
                 out.append(StepOutcome(kind, times.min(), [h[2] for h in rows],
                                        {"times": times, "reasons": np.array([h[3] for h in rows])}))
         if marks is not None:
-            n_coll, n_conj = marks
+            n_coll, n_conj, n_rows = marks
             if self.collider.count > n_coll:
                 log = self.collider.log.to_numpy()
                 new = {k: np.asarray(v)[n_coll:] for k, v in log.items()}
@@ -516,7 +541,8 @@ class Simulation(Stepping, RunChecks):
             if self.collider.conjunctions and sum(len(c) for c in self.collider.conjunctions) > n_conj:
                 records = np.concatenate(self.collider.conjunctions)[n_conj:]
                 out.append(StepOutcome("conjunction", records["time"].min(),
-                                       np.stack([records["id_a"], records["id_b"]], 1), {"records": records}))
+                                       np.stack([records["id_a"], records["id_b"]], 1),
+                                       {"records": records, "rows": self.collider.conjunction_array(n_rows)}))
         if scheduled:
             out.append(StepOutcome("event", scheduled[0][0].time, [i for e, _ in scheduled for i in e.ids],
                                    {"events": np.array([e.seq for e, _ in scheduled]),

@@ -25,7 +25,10 @@ class StepOutcome:
     t:      [s] when it happened (for re-entries and failures: the earliest object's own time; the
             other objects of the population are at ``sim.t``).
     ids:    the objects concerned (numpy int64; for collisions the pairs, flattened).
-    detail: kind-specific data (per-object ``times`` and ``reasons``, event ids, ...).
+    detail: kind-specific data (per-object ``times`` and ``reasons``, event ids, ...). "collision": the
+            collision-log columns (``Simulation.collision_log``) of the stretch's collisions;
+            "conjunction": ``records`` (screening records) and ``rows`` (``Simulation.conjunction_rows``
+            rows, RTN relative states) of the stretch's close approaches.
     """
 
     kind: str

@@ -99,15 +99,22 @@ class CollisionStepper:
         return self._screeners[key]
 
     # -- the propagation loop ------------------------------------------------------------------------
-    def advance(self, integ, t_a, t_b):
-        """Propagate from t_a to t_b [s] (forward) with collisions; returns accepted steps per object."""
+    def advance(self, integ, t_a, t_b, *, stop_at_hits=False):
+        """Propagate from t_a to t_b [s] (forward) with collisions; returns accepted steps per object.
+
+        ``stop_at_hits``: return at the end of the first stretch that logged collisions (mode "collide")
+        or recorded close approaches (mode "conjunction"), with ``sim.t`` at that stretch's end (what
+        ``Simulation.propagate_until`` reports one stretch at a time); the stretches are those of one
+        call over [t_a, t_b], so a caller that goes on from ``sim.t`` gets the same results bit for bit."""
         if not isinstance(integ, DOP853) or t_b < t_a:
             raise ValueError("collisions need the adaptive integrator ('dop853') and forward time")
         self._send_held()
         sim = self.sim
         steps = np.zeros(sim.population.obj_count, dtype=np.int64)
         t = t_a
-        while t < t_b:
+        hit = False
+        while t < t_b and not hit:
+            n_logged = len(self.log)
             m = max(1, min(self.max_samples, math.ceil((t_b - t) / self.config.interval - 1e-9)))
             c_b = t_b if m == math.ceil((t_b - t) / self.config.interval - 1e-9) else t + m * self.config.interval
             h = (c_b - t) / m
@@ -121,6 +128,7 @@ class CollisionStepper:
             if self.config.mode == "conjunction":
                 self.conjunctions.append(records)
                 self._conjunction_rows(records, nodes, dense)
+                hit = stop_at_hits and records.size > 0
             else:
                 pending = self.relevant(records[records["impact"]])
                 if pending.size:
@@ -130,10 +138,11 @@ class CollisionStepper:
                         stretch.resolve(pending)
                     finally:
                         self._resolving = False
+                hit = stop_at_hits and len(self.log) > n_logged
             t = c_b
             sim.t = t
             _progress(sim, t < t_b)  # the progress line moves stretch by stretch
-        sim.t = t_b
+        sim.t = t
         n = sim.population.obj_count
         return np.pad(steps, (0, n - steps.size)) if steps.size < n else steps
 
@@ -239,6 +248,12 @@ class CollisionStepper:
         for sink in sim.sinks:
             if hasattr(sink, "log_conjunctions"):
                 sink.log_conjunctions(conjunctions.rows_to_columns(out))
+
+    def conjunction_array(self, start=0):
+        """The conjunction rows (``conjunctions.CONJUNCTION_DTYPE``) of the stretches from ``start`` on
+        (an index into ``conjunction_table``), concatenated; zero rows when there are none."""
+        parts = self.conjunction_table[start:]
+        return np.concatenate(parts) if parts else conjunctions.empty_rows()
 
     def relevant(self, impacts):
         """Drop pairs of one birth group inside their no-collide window and pairs found not to touch."""
