@@ -7,16 +7,22 @@ orbit, moving along the orbit normal: in each pair the first sphere starts d met
 decoupled (Clohessy-Wiltshire: z'' = -n^2 z), so z_a(t) = -d cos(n t) + sin(n t) / n: contact (gap 1 m)
 where d cos(n t) - sin(n t) / n = 1, closest approach of the centres at tan(n t) = d n, relative speed
 there sqrt(1 + (d n)^2). Pairs with d = 3 m hit at t ~ 2 s, the pair with d = 30 m at t ~ 29 s: with a
-1 s interval and 16 samples the stretches are [0, 16], [16, 32], [32, 48], [48, 60] s.
+1 s interval and 16 samples the stretches are [0, 16], [16, 32], [32, 48], [48, 60] s. A scheduled
+event between the stretches and a break-up cascade (objects spawned inside a stretch) check that a loop
+over propagate_until ends where run() ends, bit for bit.
 """
+
+import warnings
 
 import numpy as np
 import pytest
 from scipy.optimize import brentq
 
 from avid_warp import Body, GravityModel, Simulation, Sphere
+from avid_warp.collision import response
 from avid_warp.collision.conjunctions import CONJUNCTION_DTYPE
 from avid_warp.collision.screen import CollisionConfig
+from avid_warp.collision.step import Cascade
 from avid_warp.dynamics.integrators import make_integrator
 
 from helpers import MU, elements_to_state
@@ -150,3 +156,52 @@ def test_conjunction_rows_is_an_empty_table_without_conjunctions(device):
     for sim in (plain, collide):
         rows = sim.conjunction_rows
         assert rows.dtype == CONJUNCTION_DTYPE and rows.shape == (0,)
+
+
+def test_a_scheduled_event_between_collision_stretches_splits_the_stretches_as_run_does(device):
+    # an event at 24 s ends a span: stretches [0, 16] (hits), [16, 24], then [24, 40] (the d = 30 m hit)
+    sims = []
+    for _ in range(2):
+        sim = head_on(device)
+        sim.events.schedule(24.0, "mass_change", [5], mass=2.0)
+        sims.append(sim)
+    looped, ran = sims
+    seen = loop(looped, 60.0)
+    assert [(o.kind, t) for o, t in seen] == [("collision", 16.0), ("event", 24.0), ("collision", 40.0)]
+    assert seen[1][0].ids.tolist() == [5]
+    assert seen[2][0].t == pytest.approx(contact_time(30.0), abs=1e-4)
+    ran.run(60.0, **TOL)
+    _same_state(ran, looped)
+    np.testing.assert_array_equal(ran.collision_log["time"], looped.collision_log["time"])
+
+
+def cascade_sim(device):
+    """A 50 kg sphere breaks up on a 400 kg one at 2 km/s (t ~ 0.75 ms); fragments hit a wall 16 m off."""
+    r0, v0 = elements_to_state(7000e3, 0.0, 0.9, 0.3, 0.0, 0.0)
+    z = np.cross(r0, v0)
+    z /= np.linalg.norm(z)
+    y = np.cross(z, r0 / np.linalg.norm(r0))
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, collisions=CollisionConfig(interval=0.25),
+                     cascade=Cascade(lc_min=0.2))
+    sim.add(Body("a", 50.0, shape=Sphere(0.5)), r=r0 - 3.0 * y, v=v0 + 2000.0 * y)
+    sim.add(Body("b", 400.0, shape=Sphere(1.0)), r=r0, v=v0)
+    sim.add(Body("wall", 1e6, shape=Sphere(10.0)), r=r0 + 16.0 * z, v=v0)
+    return sim
+
+
+def test_a_loop_over_a_break_up_cascade_matches_run_bit_for_bit(device):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", response.TimeOfImpactWarning)
+        ran = cascade_sim(device)
+        ran.run(8.0, **TOL)
+        looped = cascade_sim(device)
+        seen = loop(looped, 8.0)
+    # every impact (the break-up and the fragments on the wall) falls in the first 4 s stretch
+    assert [(o.kind, t) for o, t in seen] == [("collision", 4.0)]
+    assert ran.population.obj_count == looped.population.obj_count > 3  # fragments spawned
+    _same_state(ran, looped)
+    log = looped.collision_log
+    assert len(log["time"]) > 1 and (log["id_a"][0], log["id_b"][0]) == (0, 1)
+    np.testing.assert_array_equal(seen[0][0].detail["time"], log["time"])
+    np.testing.assert_array_equal(seen[0][0].ids, np.stack([log["id_a"], log["id_b"]], 1).ravel())
+    np.testing.assert_array_equal(ran.collision_log["time"], log["time"])
