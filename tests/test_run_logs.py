@@ -92,7 +92,7 @@ def test_explosion_and_conjunction_screening_are_in_the_file_as_the_sim_logged_t
     assert run["ends"]["reason"] == list(ends["reason"]) == ["explosion"] and ends["id"].tolist() == [2]
 
     # conjunction rows: exactly those the stepper made, and the pair's matches the closed form
-    table = np.concatenate(sim.collider.conjunction_table)
+    table = sim.conjunction_rows  # the public view of what the stepper made
     conj = run["conjunctions"]
     assert set(conj) == set(CONJUNCTION_FIELDS) and conj["time"].size == table.size
     for name in CONJUNCTION_FIELDS:
