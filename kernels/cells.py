@@ -154,6 +154,7 @@ def query_cell_pairs(
     dim_y: int,
     dim_z: int,
     hull_max: wp.float64,
+    half: int,
     bounding_radius_max: wp.float64,
     margin: wp.float64,
     threshold: wp.float64,
@@ -167,8 +168,16 @@ def query_cell_pairs(
     cand_interval_out: wp.array(dtype=wp.int32),
 ):
     """Sorted point t = t0 + thread queries every radial shell a partner can start in (and the wide
-    shell where its interval has points there: wide_count) over the cells its reach box covers; pairs as ``broadphase.query_pairs`` (a < b; members of
-    the co-moving cloud query nothing and are accepted from a non-member's side)."""
+    shell where its interval has points there: wide_count) over the cells its reach box covers; pairs as
+    ``broadphase.query_pairs`` (a < b; members of the co-moving cloud query nothing and are accepted from a
+    non-member's side).
+
+    half = 1 (only when no point is a cloud member): a half stencil. A pair passing the tests has each
+    centre inside the other's reach box and each start shell inside the other's shell range (the tests
+    are symmetric, the box and shells are bounds of them), so it is visited from both sides; only the
+    side with the lower (cell, sorted index) tests it: cells before the own cell (linear index in the
+    interval) are skipped, and in the own cell only sorted points after t are read (the visits and
+    cell reads about halve; the candidates are the same)."""
     t = t0 + wp.tid()
     if sorted_keys[t] >= n_keys or s_member[t] != 0:
         return
@@ -198,22 +207,32 @@ def query_cell_pairs(
     if k_hi + 1 == bins.count:
         wide = 0
         k_hi = bins.count  # the wide shell follows the last one: one range
+    own = sorted_keys[t] / shells  # j n_cells + own cell
+    if half != 0:
+        z0 = wp.max(z0, (own - j * n_cells) / (dim_x * dim_y))  # rows before the own cell's z: all before it
     visits = wp.int64(0)
     for cz in range(z0, z1 + 1):
         for cy in range(y0, y1 + 1):
             row = j * n_cells + (cz * dim_y + cy) * dim_x
+            if half != 0 and row + x1 < own:
+                continue
             for cx in range(x0, x1 + 1):
-                base = (row + cx) * shells
+                c = row + cx
+                if half != 0 and c < own:
+                    continue
+                base = c * shells
                 for part in range(1 + wide):
                     a = first[base + k_lo]
                     b = first[base + k_hi + 1]
                     if part == 1:
                         a = first[base + bins.count]
                         b = first[base + shells]
+                    if half != 0 and c == own:
+                        a = wp.max(a, t + 1)
                     for i in range(a, b):
                         q = perm[i]
                         visits += wp.int64(1)
-                        if q <= p and s_member[i] == 0:
+                        if half == 0 and q <= p and s_member[i] == 0:
                             continue
                         ib = q - j * n
                         pr = pair_reach(ra, s_bounding_radius[i], margin, threshold, mode)

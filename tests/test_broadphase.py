@@ -492,3 +492,24 @@ def test_bench_collide_runs_small(device):
     row = rows[0]
     assert row["events"] > 0 and row["candidates_per_interval"] > 0 and row["ratio"] > 0.0
     assert row["obj_s_per_s"] == pytest.approx(600 * 20.0 / (row["prop_s"] + row["screen_s"]))
+
+
+def test_half_stencil_finds_the_full_stencils_candidates(device):
+    """The cell lists' half stencil (each pair visited from its lower (cell, sorted point) side only) gives
+    exactly the full stencil's candidates and the independent sphere + radial overlaps, for a dense box
+    population where many pairs share a cell and many straddle cells, with about half the visits."""
+    n, m, h = 600, 3, 2.0
+    times, r, v, a, radius, active, _ = cubic_population(n, m, h, seed=21, box=8e3)
+    cfg = CollisionConfig(interval=h, margin=50.0)
+    args = (times, r, v, a, radius, active, n)
+    centre, hull, radial = Screener(cfg, device).swept_spheres(*args, radial=True)
+    expected = sorted(sphere_overlaps(centre, hull, cfg.margin, radial, radius))
+    found = {}
+    for half in (True, False):
+        scr = Screener(cfg, device)
+        scr.cells_half = half
+        found[half] = (scr.screen(*args), scr.candidates().tolist(), scr.stats["visits"])
+    assert len(expected) >= 50
+    assert found[True][1] == found[False][1] == [list(x) for x in expected]
+    assert found[True][0].tobytes() == found[False][0].tobytes()
+    assert found[True][2] < 0.7 * found[False][2]

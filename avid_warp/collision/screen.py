@@ -260,6 +260,7 @@ class Screener(ScreenParts):
         # run long serial loops over empty keys)
         self.cells_scan = None
         self.cells_budget = 8.0  # table entries per point (a cap on the cells: see ScreenParts._cell_layout)
+        self.cells_half = True  # half stencil when no cloud members (kernels/cells.py: about half the visits)
         self.config = config
         self.device = None if device is None else pick_device(device)
         self.local_origin = bool(local_origin)
@@ -523,7 +524,8 @@ class Screener(ScreenParts):
                 elif cells is not None:
                     wp.launch(self.kcells.query_cell_pairs, dim=hi - lo,
                               inputs=[bounding_radius] + cells["arrays"] + [lo, n, cells["n_keys"], bins, cells["origin"],
-                                      cells["cell"], *cells["dims"], float(pop["hull_max"])] + args, device=self.device)
+                                      cells["cell"], *cells["dims"], float(pop["hull_max"]),
+                                      int(self.cells_half and cloud is None)] + args, device=self.device)
                 else:
                     wp.launch(self.k.query_pairs, dim=hi - lo,
                               inputs=[self._hash_grid().id, bounding_radius, centre, hull, radial, points, order[lo:hi],
