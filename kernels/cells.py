@@ -24,6 +24,13 @@ def cell_axis(x: wp.float64, cell: wp.float64, dim: int) -> int:
     return int(wp.clamp(wp.floor(x / cell), wp.float64(0.0), wp.float64(dim - 1)))
 
 
+@wp.func
+def cell_index(rel: wp.vec3d, cell: wp.float64, dim_x: int, dim_y: int, dim_z: int) -> int:
+    """Linear index (z dim_y + y) dim_x + x of the clamped cell of ``rel`` [m] (relative to the origin)."""
+    return (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
+                                                                                                         dim_x)
+
+
 @wp.kernel
 def cell_keys(
     # state in
@@ -52,8 +59,7 @@ def cell_keys(
         if rr[1] - rr[0] <= bins.width:
             k = radial_bin(bins, rr[0])
         rel = sphere_centre[p] - origin
-        c = (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
-                                                                                                         dim_x)
+        c = cell_index(rel, cell, dim_x, dim_y, dim_z)
         key = ((p / n) * (dim_x * dim_y * dim_z) + c) * (bins.count + 1) + k
     keys_out[p] = key
     perm_out[p] = p

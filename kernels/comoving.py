@@ -20,7 +20,7 @@ the query radius does not depend on the largest hull of the cloud and each pair 
 import warp as wp
 
 from .broadphase import append_candidate, pair_is_candidate, pair_reach
-from .cells import cell_axis
+from .cells import cell_axis, cell_index
 from .poly import control_points
 
 wp.set_module_options({"enable_backward": False})
@@ -182,8 +182,7 @@ def cloud_cell_keys(
     key = n_keys
     if rel_hull[p] >= wp.float64(0.0):
         rel = rel_centre[p] - origin
-        c = (cell_axis(rel[2], cell, dim_z) * dim_y + cell_axis(rel[1], cell, dim_y)) * dim_x + cell_axis(rel[0], cell,
-                                                                                                         dim_x)
+        c = cell_index(rel, cell, dim_x, dim_y, dim_z)
         key = (p / n) * (dim_x * dim_y * dim_z) + c
     keys_out[p] = key
     perm_out[p] = p
