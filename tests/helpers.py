@@ -30,3 +30,34 @@ def state_to_raan_argp(r, v, mu=MU):
     h_hat = h / np.linalg.norm(h, axis=-1, keepdims=True)
     argp = np.arctan2(np.einsum("...i,...i", np.cross(n_hat, e_vec), h_hat), np.einsum("...i,...i", n_hat, e_vec))
     return np.unwrap(raan, axis=0), np.unwrap(argp, axis=0)
+
+
+def signal_after_rows(code, rows, sig, *, root):
+    """Run ``code`` (a recording script that prints ``row ...`` per output row) in a Python subprocess
+    with ``root`` on PYTHONPATH, send it ``sig`` once it has printed ``rows`` such lines, and return the
+    finished process (a 180 s watchdog kills a hung child, so it cannot hang the suite)."""
+    import os
+    import subprocess
+    import sys
+    import threading
+
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env, cwd=root, text=True)
+    watchdog = threading.Timer(180.0, proc.kill)
+    watchdog.start()
+    try:
+        seen = 0
+        while seen < rows:
+            line = proc.stdout.readline()
+            if not line:
+                raise AssertionError(f"subprocess ended early: {proc.stderr.read()[-2000:]}")
+            seen += line.startswith("row ")
+        proc.send_signal(sig)
+        proc.wait(timeout=60)
+    finally:
+        watchdog.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc

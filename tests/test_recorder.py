@@ -3,9 +3,7 @@ transform (scipy rotations), crash safety under SIGINT / SIGKILL, a population g
 
 import os
 import signal
-import subprocess
 import sys
-import threading
 
 import h5py
 import numpy as np
@@ -14,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 import avid_warp
 from avid_warp.io.recorder import COLLISION_FIELDS, VARIABLES, Recorder, read_run
+from helpers import signal_after_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 THETA0 = 0.3  # Earth rotation angle at the epoch [rad]
@@ -205,25 +204,7 @@ def test_killed_run_leaves_a_readable_complete_prefix(tmp_path, sig, compression
     Recorder offers (rows are written uncompressed during the run); CPU device in a subprocess."""
     path = str(tmp_path / "killed.h5")
     code = KILLED.format(tests=os.path.join(ROOT, "tests"), build=BUILD, path=path, compression=compression)
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=env, cwd=ROOT, text=True)
-    watchdog = threading.Timer(180.0, proc.kill)  # a hung child must not hang the suite
-    watchdog.start()
-    try:
-        seen = 0
-        while seen < 12:
-            line = proc.stdout.readline()
-            if not line:
-                raise AssertionError(f"subprocess ended early: {proc.stderr.read()[-2000:]}")
-            seen += line.startswith("row ")
-        proc.send_signal(sig)
-        proc.wait(timeout=60)
-    finally:
-        watchdog.cancel()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    proc = signal_after_rows(code, 12, sig, root=ROOT)
     assert proc.returncode != 0  # it did not finish its 2000 rows
     run = read_run(path)
     rows = run.meta["complete_rows"]

@@ -4,9 +4,7 @@ the explosion's ``kind=`` keyword reaches the break-up model."""
 
 import json
 import os
-import subprocess
-import sys
-import threading
+import signal
 
 import h5py
 import numpy as np
@@ -22,7 +20,7 @@ from avid_warp.events.separation import RigidState
 from avid_warp.io.logs import END_FIELDS, EVENT_FIELDS, params_json
 from avid_warp.io.recorder import Recorder, read_run
 
-from helpers import MU, elements_to_state
+from helpers import MU, elements_to_state, signal_after_rows
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STAGE = Body("stage", 900.0, shape=Box(3.0, 2.0, 2.0))
@@ -260,25 +258,7 @@ sim.run(3990 * 20.0, record_every=60.0, sinks=[Recorder({path!r}), Slow()], stor
 def test_a_killed_run_keeps_whole_event_rows_up_to_its_last_row(tmp_path):
     path = str(tmp_path / "killed.h5")
     code = KILLED.format(tests=os.path.join(ROOT, "tests"), root=ROOT, path=path)
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            env=env, cwd=ROOT, text=True)
-    watchdog = threading.Timer(180.0, proc.kill)
-    watchdog.start()
-    try:
-        seen = 0
-        while seen < 15:
-            line = proc.stdout.readline()
-            if not line:
-                raise AssertionError(f"subprocess ended early: {proc.stderr.read()[-2000:]}")
-            seen += line.startswith("row ")
-        proc.kill()
-        proc.wait(timeout=60)
-    finally:
-        watchdog.cancel()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    signal_after_rows(code, 15, signal.SIGKILL, root=ROOT)
     run = read_run(path)
     until = run.meta["complete_until"]
     got = run["events"]
