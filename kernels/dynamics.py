@@ -11,7 +11,8 @@ import warp as wp
 from . import ids
 from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
-from .gravity import GravityField, gravity_acc_ecf, gravity_gradient_torque_body
+from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
+                      gravity_gradient_torque_body)
 
 FRAME_ECI = wp.constant(ids.FRAME_ECI)
 FRAME_ECF = wp.constant(ids.FRAME_ECF)
@@ -221,7 +222,52 @@ def make_derivative(user_term):
                     out[k] = f.torque[k] / inertia[k]
         return out
 
+    derivative.user_term = user_term  # read by make_translational_acc: a run without user terms skips loads()
     return derivative, angular_kick
+
+
+@wp.func
+def gravity_only_acc(
+    p: DynParams,
+    t: wp.float64,
+    y: State,
+    obj: int,
+    mass: wp.float64,
+    inertia: wp.vec3d,
+    user: wp.array2d(dtype=wp.float64),
+) -> wp.vec3d:
+    """Acceleration [m/s^2] in the simulation frame when no user term acts: gravity, plus in ECF the frame's
+    Coriolis and centrifugal terms (the sum ``loads`` forms, without its TermInput). A point or zonal field
+    is symmetric about z, so in ECI it is evaluated on r itself: no Earth angle, no sin/cos per stage."""
+    if p.frame == FRAME_ECI:
+        if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
+            return gravity_acc_axisymmetric(p.gravity, y.r)
+        theta = earth_angle(p, t)
+        return rotate_z(theta, gravity_acc_ecf(p.gravity, rotate_z(-theta, y.r)))
+    om = omega_earth(p)
+    return gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
+
+
+def make_translational_acc(derivative):
+    """acc(p, t, y, obj, mass, inertia, user) -> vec3d [m/s^2], the translational part of ``derivative``
+    (from ``make_derivative``) for 3DOF runs: ``gravity_only_acc`` when it was built without user terms,
+    else its full right-hand side's dv/dt (q and omega of ``y`` held at their values)."""
+    if getattr(derivative, "user_term", None) is zero_wrench:
+        return gravity_only_acc
+
+    @wp.func
+    def acc_with_terms(
+        p: DynParams,
+        t: wp.float64,
+        y: State,
+        obj: int,
+        mass: wp.float64,
+        inertia: wp.vec3d,
+        user: wp.array2d(dtype=wp.float64),
+    ) -> wp.vec3d:
+        return derivative(p, t, y, obj, mass, inertia, user).v
+
+    return acc_with_terms
 
 
 @wp.func

@@ -90,6 +90,31 @@ def _acc_zonal(field: GravityField, r_ecf: wp.vec3d):
 
 
 @wp.func
+def _acc_j2(mu: wp.float64, radius: wp.float64, j2: wp.float64, r_ecf: wp.vec3d):
+    """Point mass + J2 in closed form (the degree-2 zonal field without the recurrence's table reads):
+    a = -mu/r^3 [x (1 - f), y (1 - f), z (1 - f + 2c)], c = 3/2 J2 (R/r)^2, f = c (5 z^2/r^2 - 1)."""
+    inv_r2 = wp.float64(1.0) / wp.dot(r_ecf, r_ecf)
+    k = mu * inv_r2 * wp.sqrt(inv_r2)
+    c = wp.float64(1.5) * j2 * radius * radius * inv_r2
+    f = c * (wp.float64(5.0) * r_ecf[2] * r_ecf[2] * inv_r2 - wp.float64(1.0))
+    kxy = k * (f - wp.float64(1.0))
+    kz = kxy - wp.float64(2.0) * k * c
+    return wp.vec3d(kxy * r_ecf[0], kxy * r_ecf[1], kz * r_ecf[2])
+
+
+@wp.func
+def gravity_acc_axisymmetric(field: GravityField, r: wp.vec3d) -> wp.vec3d:
+    """Acceleration [m/s^2] of a field symmetric about the Earth's axis (kind GRAVITY_POINT or GRAVITY_ZONAL)
+    at ``r`` [m] in ECI or ECF alike: the field commutes with any turn about z, so no Earth angle is
+    needed. J2 alone takes the closed form (``_acc_j2``); J2..Jn the recurrence."""
+    if field.kind == GRAVITY_ZONAL:
+        if field.degree == 2:
+            return _acc_j2(field.mu, field.radius, field.table[2], r)  # row j = 2 holds J_2 at [2]
+        return _acc_zonal(field, r)
+    return _acc_point(field.mu, r)
+
+
+@wp.func
 def _acc_harmonics(field: GravityField, r_ecf: wp.vec3d):
     inv_r = wp.float64(1.0) / wp.sqrt(wp.dot(r_ecf, r_ecf))
     s = r_ecf[0] * inv_r

@@ -18,22 +18,16 @@ as well as the orbit. Only a state whose own rates are non-finite ends the run (
 import warp as wp
 
 from . import dop853_tableau as T
-from . import ids
 from .attitude import quat_axis
-from .dynamics import FRAME_ECF, FRAME_ECI, DynParams, State, state_axpy
+from .dop853_rv import make_rv_interval
+from .dynamics import FRAME_ECF, DynParams, State, make_translational_acc, state_axpy
 from .kepler import arc_passes_periapsis, kepler_propagate
-from .population import ellipsoid_radius
+from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
+    CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
+    STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, group_scale, height_over_stop, hermite5,
+    hermite_crossing, step_error)
 from .torque_free import torque_free_step
 
-STATUS_OK = wp.constant(ids.STATUS_OK)
-STATUS_MAX_STEPS = wp.constant(ids.STATUS_MAX_STEPS)
-STATUS_NON_FINITE = wp.constant(ids.STATUS_NON_FINITE)
-STATUS_STEP_UNDERFLOW = wp.constant(ids.STATUS_STEP_UNDERFLOW)
-STATUS_REENTRY = wp.constant(ids.STATUS_REENTRY)
-
-SAFETY = wp.constant(wp.float64(0.9))
-FAC_MIN = wp.constant(wp.float64(0.333))
-FAC_MAX = wp.constant(wp.float64(6.0))
 
 # Yoshida (1990) 4th-order composition: c1 = 1 / (2 - 2^(1/3)), c0 = 1 - 2 c1 (evaluated on the host in
 # float64: an expression inside a kernel would be folded in float32)
@@ -77,11 +71,6 @@ def state_is_finite(y: State) -> int:
 
 
 @wp.func
-def group_scale(atol: wp.float64, rtol: wp.float64, a: wp.float64, b: wp.float64) -> wp.float64:
-    return atol + rtol * wp.max(a, b)
-
-
-@wp.func
 def weighted_sq(e: State, y0: State, y1: State, rtol: wp.float64, atol: wp.float64, attitude: int) -> wp.float64:
     """Sum over components of (e_i / scale_i)^2; each vector's scale uses its norm (rotation invariant)."""
     sr = group_scale(atol, rtol, wp.length(y0.r), wp.length(y1.r))
@@ -94,113 +83,10 @@ def weighted_sq(e: State, y0: State, y1: State, rtol: wp.float64, atol: wp.float
     return acc
 
 
-ERR_REJECT = wp.constant(wp.float64(1e10))
-"""Scaled error given to a step whose estimate or result is not finite: rejected, shrunk by FAC_MIN."""
-
-
-@wp.func
-def step_error(hs: wp.float64, s5: wp.float64, s3: wp.float64, n_dims: int) -> wp.float64:
-    """Hairer's combined 5th/3rd-order DOP853 error of a step of length hs [s] (<= 1: accept).
-
-    s5, s3: sums of squared scaled 5th- and 3rd-order estimates (``weighted_sq``). A non-finite sum
-    means the stages overflowed: the step was far too long (e.g. a 9 s first step of a body tumbling
-    at 3 rad/s, 30 rad inside one step of the quadratic Euler equations), so it is rejected. Testing
-    only ``denom > 0`` is false for NaN and left err = 0, which accepted the overflowed step and
-    ended the run with "state became non-finite" (issue 11, item 4).
-    """
-    if not (wp.isfinite(s5) and wp.isfinite(s3)):
-        return ERR_REJECT
-    denom = s5 + wp.float64(0.01) * s3
-    if denom <= wp.float64(0.0):
-        return wp.float64(0.0)
-    err = hs * s5 / wp.sqrt(denom * wp.float64(n_dims))
-    if not wp.isfinite(err):
-        return ERR_REJECT
-    return err
-
-
-@wp.func
-def first_step_guess(y: State, n_dims: int) -> wp.float64:
-    """First step [s]: 1/100 of the fastest time scale the step's error control will see.
-
-    The orbit's is |r| / |v| (~930 s in LEO). With the rotation inside the stages (n_dims 13) the
-    body's is 1 / |omega| (one radian of turn; Euler's equations are no faster since
-    |d omega/dt| <= |omega|^2
-    for any principal inertias, I_i >= |I_j - I_k|). Without it a tumbler's first step covered tens
-    of radians and was rejected several times in a row at best.
-    """
-    h = wp.float64(0.01) * wp.length(y.r) / wp.max(wp.length(y.v), wp.float64(1e-3))
-    spin = wp.length(y.omega)
-    if n_dims == 13 and spin > wp.float64(0.0):
-        h = wp.min(h, wp.float64(0.01) / spin)
-    return h
-
-
-@wp.func
-def hermite5(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
-             h: wp.float64, s: wp.float64, order: int) -> wp.vec3d:
-    """Quintic Hermite interpolant of a step of length h (r, v, a at both ends) at s = tau / h in [0, 1].
-
-    order 0: position, 1: velocity, 2: acceleration. Interpolation error O(h^6) in position, i.e. ~2 cm
-    for a 100 s LEO step: the dense output the collision screening bounds (with that margin).
-    """
-    one = wp.float64(1.0)
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    s5 = s4 * s
-    if order == 0:
-        h0 = one - wp.float64(10.0) * s3 + wp.float64(15.0) * s4 - wp.float64(6.0) * s5
-        h1 = s - wp.float64(6.0) * s3 + wp.float64(8.0) * s4 - wp.float64(3.0) * s5
-        h2 = wp.float64(0.5) * s2 - wp.float64(1.5) * s3 + wp.float64(1.5) * s4 - wp.float64(0.5) * s5
-        h5 = wp.float64(0.5) * s3 - s4 + wp.float64(0.5) * s5
-        h4 = -wp.float64(4.0) * s3 + wp.float64(7.0) * s4 - wp.float64(3.0) * s5
-        return h0 * p0 + (one - h0) * p1 + (h1 * v0 + h4 * v1) * h + (h2 * a0 + h5 * a1) * (h * h)
-    if order == 1:
-        d0 = (-wp.float64(30.0) * s2 + wp.float64(60.0) * s3 - wp.float64(30.0) * s4) / h
-        d1 = one - wp.float64(18.0) * s2 + wp.float64(32.0) * s3 - wp.float64(15.0) * s4
-        d2 = s - wp.float64(4.5) * s2 + wp.float64(6.0) * s3 - wp.float64(2.5) * s4
-        d4 = -wp.float64(12.0) * s2 + wp.float64(28.0) * s3 - wp.float64(15.0) * s4
-        d5 = wp.float64(1.5) * s2 - wp.float64(4.0) * s3 + wp.float64(2.5) * s4
-        return d0 * (p0 - p1) + d1 * v0 + d4 * v1 + (d2 * a0 + d5 * a1) * h
-    e0 = (-wp.float64(60.0) * s + wp.float64(180.0) * s2 - wp.float64(120.0) * s3) / (h * h)
-    e1 = (-wp.float64(36.0) * s + wp.float64(96.0) * s2 - wp.float64(60.0) * s3) / h
-    e2 = one - wp.float64(9.0) * s + wp.float64(18.0) * s2 - wp.float64(10.0) * s3
-    e4 = (-wp.float64(24.0) * s + wp.float64(84.0) * s2 - wp.float64(60.0) * s3) / h
-    e5 = wp.float64(3.0) * s - wp.float64(12.0) * s2 + wp.float64(10.0) * s3
-    return e0 * (p0 - p1) + e1 * v0 + e4 * v1 + e2 * a0 + e5 * a1
-
-
 @wp.func
 def earth_turn(p: DynParams, dt: wp.float64) -> wp.quatd:
     """Rotation of ECF w.r.t. ECI over dt, as the quaternion that maps body->ECI onto body->ECF."""
     return quat_axis(-p.earth_omega * dt, 2)
-
-
-@wp.func
-def height_over_stop(p: DynParams, x: wp.vec3d) -> wp.float64:
-    """Height [m] of x over the spheroid along its radius (kernels.population.ellipsoid_radius: the
-    geodetic height h within 5.6e-6 |h|) less the re-entry altitude: negative below it."""
-    return wp.length(x) - ellipsoid_radius(x, p.radius_equator, p.flattening) - p.stop_altitude
-
-
-CROSSING_ITERATIONS = 60  # bisection halvings of a step when locating a crossing (2^-60 of the step)
-
-
-@wp.func
-def hermite_crossing(p: DynParams, r0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, r1: wp.vec3d, v1: wp.vec3d,
-                     a1: wp.vec3d, hh: wp.float64) -> wp.float64:
-    """Fraction s in [0, 1] of a step of length hh [s] (start above the re-entry altitude, end below) at
-    which its quintic Hermite path crosses the altitude, by bisection."""
-    lo = wp.float64(0.0)
-    hi = wp.float64(1.0)
-    for _k in range(CROSSING_ITERATIONS):
-        mid = wp.float64(0.5) * (lo + hi)
-        if height_over_stop(p, hermite5(r0, v0, a0, r1, v1, a1, hh, mid, 0)) < wp.float64(0.0):
-            hi = mid
-        else:
-            lo = mid
-    return wp.float64(0.5) * (lo + hi)
 
 
 @wp.func
@@ -279,8 +165,10 @@ def make_integrators(derivative, angular_kick):
     the orbit, not the tumbling) and the rotation by Strang splitting over each accepted step:
     half kick omega += dtau/2 I^-1 tau, exact torque-free flow over dtau, half kick, composed to 4th
     order (Yoshida), over sub-steps dtau that turn the body by at most p.rotation_substep (one
-    sub-step when there is no torque: then the rotation is exact).
+    sub-step when there is no torque: then the rotation is exact). A 3DOF run (``p.attitude == 0``)
+    takes the translation-only DOP853 of kernels/dop853_rv.py: same step control and dense output.
     """
+    rv_interval = make_rv_interval(make_translational_acc(derivative))
 
     @wp.func
     def split_rotation(p: DynParams, t0: wp.float64, hh: wp.float64, y: State, k0: State, y1: State, k1: State,
@@ -378,6 +266,12 @@ def make_integrators(derivative, angular_kick):
         # (STATUS_REENTRY, its time in stop_time_out, the later dense rows hold it at rest)
         i = wp.tid()
         if active[i] == 0:
+            return
+        if p.attitude == 0:
+            # 3DOF: q and omega are frozen; (r, v) alone through the stages (kernels/dop853_rv.py)
+            rv_interval(mass, inertia, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol, h_max, max_steps,
+                        collision_interval, status_out, steps_accepted_out, steps_rejected_out, stop_time_out,
+                        dense_r_out, dense_v_out, dense_a_out, i)
             return
         m = mass[i]
         inert = inertia[i]
