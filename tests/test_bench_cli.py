@@ -3,13 +3,15 @@ method's row, with the error after the span against the tight DOP853 reference."
 
 import pytest
 
+from avid_warp.bench import heyoka_ref
 from avid_warp.cli import main
 
 
 def test_bench_propagate_defaults_run_small(capsys):
-    main(["bench", "propagate", "--n", "200", "--days", "0.025", "--device", "cpu"])
-    rows = [line.split() for line in capsys.readouterr().out.splitlines() if line and not line.startswith(("#", " " * 8 + "N"))]
-    methods = {(row[1], row[2]): row for row in rows if len(row) == 9}
+    main(["bench", "propagate", "--n", "200", "--days", "0.025", "--device", "cpu", "--sample", "8"])
+    text = capsys.readouterr().out
+    rows = [line.split() for line in text.splitlines() if line and not line.startswith(("#", " " * 8 + "N"))]
+    methods = {(row[1], row[2]): row for row in rows if len(row) == 11}
     # the default integrators (with the default random body rates, also for RK4 at 10 s), 3DOF and 6DOF
     for method in ("dop853:1e-09", "dop853:1e-11", "rk4:10"):
         for six in ("no", "yes"):
@@ -17,6 +19,17 @@ def test_bench_propagate_defaults_run_small(capsys):
     errors = {key: float(row[7]) for key, row in methods.items()}
     assert errors[("dop853:1e-11", "no")] < errors[("dop853:1e-09", "no")] < 1.0  # metres, tighter is better
     assert errors[("dop853:1e-09", "yes")] == pytest.approx(errors[("dop853:1e-09", "no")], rel=1e-6)
+    for row in methods.values():
+        assert float(row[8]) <= float(row[7])  # the median error is at most the max
+    if heyoka_ref.load_heyoka() is None:
+        assert "heyoka is not installed" in text
+    else:
+        # the reference is heyoka's, and heyoka's own batch-mode row is the ratio column's unit
+        assert "against heyoka" in text
+        assert ("heyoka:1e-09", "no") in methods
+        assert float(methods[("heyoka:1e-09", "no")][7]) < 0.1  # its 1e-9 run against its 1e-15 run [m]
+        assert float(methods[("heyoka:1e-09", "no")][10]) == 1.0
+        assert all(row[10] != "-" for row in methods.values())
 
 
 def _table(text, width):
