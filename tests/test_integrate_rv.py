@@ -1,0 +1,144 @@
+"""The translation-only DOP853 of 3DOF runs (kernels/dop853_rv.py) against the generic kernel, heyoka and
+Kepler's closed form.
+
+The generic kernel's own (r, v) path is the 6DOF "split" mode with zero body rates: the same 6-component
+error norm and step control, the attitude left out of the stages, the acceleration through ``loads``. So a
+3DOF run and such a 6DOF run must give the same positions to round-off (bit for bit where the gravity is
+evaluated the same way), the same step counts, the same dense output and the same re-entry time.
+"""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from avid_warp import Body, Earth, ForceTerm, GravityModel, Simulation, Sphere
+from avid_warp.bench import heyoka_ref
+from avid_warp.constants import EGM2008_GM
+from avid_warp.dynamics import kepler
+from avid_warp.dynamics.gravity import load_coefficients
+from avid_warp.dynamics.integrators import DOP853
+from avid_warp.generators import leo_shell
+from avid_warp.kernels import ids
+from avid_warp.kernels.dynamics import TermInput, Wrench
+
+BALL = Body("ball", 1.0, shape=Sphere(0.1))
+DAY = 86400.0
+
+
+def _pair(gravity, r, v, *, frame="ECI", earth=None, terms=(), min_altitude=0.0, suborbital=False):
+    """A 3DOF simulation and its generic-kernel twin (6DOF, split rotation, zero rates), same objects."""
+    sims = []
+    for attitude in (False, True):
+        sim = Simulation(frame, gravity, device="cpu", attitude=attitude, rotation="split", exact="off",
+                         terms=terms, capacity=len(r), earth=earth or Earth(), min_altitude=min_altitude)
+        sim.add_many(BALL, r=r, v=v, omega=(0.0, 0.0, 0.0), suborbital=suborbital)
+        sims.append(sim)
+    return sims
+
+
+def _final(sim, span, **kwargs):
+    traj = sim.run(span, **kwargs)
+    return traj.position[-1], traj.velocity[-1], traj.steps
+
+
+@pytest.mark.parametrize("gravity, earth, tol_m", [
+    (GravityModel.zonal(6), Earth.non_rotating(), 0.0),  # same recurrence, no Earth angle: bit for bit
+    (GravityModel.zonal(6), None, 1e-5),  # turning Earth: the zonal field is evaluated without the turn
+    (GravityModel.zonal(2), None, 1e-5),  # J2 in closed form against the recurrence
+    (GravityModel.point_mass(), None, 1e-5),
+    (GravityModel.harmonics(8), None, 0.0),  # not axisymmetric: the same rotated evaluation
+])
+def test_rv_path_matches_the_generic_kernel_in_eci(gravity, earth, tol_m):
+    r, v = leo_shell(32, seed=5)
+    three, six = _pair(gravity, r, v, earth=earth)
+    r3, v3, n3 = _final(three, 0.25 * DAY, rtol=1e-9, atol=1e-6)
+    r6, v6, n6 = _final(six, 0.25 * DAY, rtol=1e-9, atol=1e-6)
+    assert np.array_equal(n3, n6)  # the same accepted steps
+    assert np.max(np.linalg.norm(r3 - r6, axis=1)) <= tol_m  # round-off over 3.5 orbits [m]
+    assert np.max(np.linalg.norm(v3 - v6, axis=1)) <= max(tol_m, 1e-12) * 1e-2
+    assert np.allclose(three.population.numpy("obj_q"), [0.0, 0.0, 0.0, 1.0], rtol=0, atol=0)  # q untouched
+
+
+def test_rv_path_matches_the_generic_kernel_in_ecf_and_with_a_user_term():
+    @wp.func
+    def radial_push(x: TermInput) -> Wrench:
+        out = Wrench()
+        out.force = wp.float64(1e-3) * wp.normalize(x.r)  # 1 mN outwards on 1 kg
+        out.torque = wp.vec3d()
+        return out
+
+    term = ForceTerm(radial_push)
+    r, v = leo_shell(8, seed=6)
+    for frame, terms in (("ECF", ()), ("ECI", (term,))):
+        if frame == "ECF":  # the same orbits, as ECF states (the Earth at angle 0: rotate the velocity only)
+            omega = np.array([0.0, 0.0, Earth().omega])
+            v_in = v - np.cross(omega, r)
+        else:
+            v_in = v
+        three, six = _pair(GravityModel.zonal(4), r, v_in, frame=frame, terms=terms)
+        r3, _, n3 = _final(three, 3.0 * 3600.0, rtol=1e-10, atol=1e-6)
+        r6, _, n6 = _final(six, 3.0 * 3600.0, rtol=1e-10, atol=1e-6)
+        assert np.array_equal(n3, n6), frame
+        assert np.max(np.linalg.norm(r3 - r6, axis=1)) <= 1e-6, frame
+
+
+def test_rv_dense_output_matches_the_generic_kernel():
+    r, v = leo_shell(16, seed=7)
+    width = 31  # 30 collision intervals of 60 s
+    rows = {}
+    for sim in _pair(GravityModel.zonal(6), r, v, earth=Earth.non_rotating()):
+        dense = [wp.full((16, width), wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device="cpu")
+                 for _ in range(3)]
+        sim.advance_all(DOP853(rtol=1e-9, atol=1e-6), 0.0, 1800.0, dense=(60.0, *dense))
+        rows[sim.attitude] = [d.numpy() for d in dense]
+    for a, b in zip(rows[False], rows[True]):
+        assert np.all(np.isfinite(a))
+        assert np.array_equal(a, b)  # every row of r, v and a, bit for bit
+
+
+def test_rv_reentry_stops_at_the_generic_kernels_crossing():
+    # 150 km up, 2 % under circular speed: down through 100 km within the first half orbit
+    r = np.array([[6378137.0 + 150e3, 0.0, 0.0]])
+    v = np.array([[0.0, 0.98 * np.sqrt(EGM2008_GM / r[0, 0]), 0.0]])
+    stops = []
+    for sim in _pair(GravityModel.zonal(2), r, v, min_altitude=100e3, suborbital=True):
+        sim.advance_all(DOP853(rtol=1e-10, atol=1e-6), 0.0, 3000.0)
+        pop = sim.population
+        assert pop.numpy("obj_status")[0] == ids.STATUS_REENTRY
+        stops.append((pop.numpy("obj_stop_time")[0], pop.numpy("obj_r")[0]))
+    (t3, r3), (t6, r6) = stops
+    assert 0.0 < t3 < 3000.0
+    assert t3 == pytest.approx(t6, abs=1e-6)
+    assert np.linalg.norm(r3 - r6) < 1e-3
+
+
+def test_rv_point_mass_follows_kepler_over_a_day():
+    r, v = leo_shell(16, seed=8)
+    sim = Simulation("ECI", GravityModel.point_mass(), device="cpu", attitude=False, exact="off", capacity=16)
+    sim.add_many(BALL, r=r, v=v)
+    r_end, v_end, _ = _final(sim, DAY, rtol=1e-12, atol=1e-6)
+    r_ref, v_ref = kepler.propagate(r, v, DAY, mu=EGM2008_GM)
+    assert np.max(np.linalg.norm(r_end - r_ref, axis=1)) < 0.05  # [m] after ~15 orbits
+    assert np.max(np.linalg.norm(v_end - v_ref, axis=1)) < 1e-4  # [m/s]
+
+
+@pytest.mark.parametrize("degree", [2, 6])
+def test_rv_j2_within_half_a_metre_of_heyoka_after_a_day(degree):
+    """The issue-14 accuracy target of the CPU benchmark: rtol 1e-9, <= 0.5 m after a day, against heyoka's
+    Taylor integrator at tolerance 1e-15 with the same GM, radius and J_n."""
+    hy = pytest.importorskip("heyoka")
+    gravity = GravityModel.zonal(degree)
+    c, _ = load_coefficients(gravity.model, degree)
+    j_n = -c[:, 0] * np.sqrt(2.0 * np.arange(degree + 1) + 1.0)
+    r, v = leo_shell(24, seed=9)
+    sim = Simulation("ECI", gravity, device="cpu", attitude=False, capacity=24, earth=Earth.non_rotating())
+    sim.add_many(BALL, r=r, v=v)
+    r_end, _, _ = _final(sim, DAY, rtol=1e-9, atol=1e-6)
+    ref = heyoka_ref.reference_positions(hy, heyoka_ref.zonal_system(hy, gravity.mu, gravity.radius, j_n), r, v, DAY)
+    err = np.linalg.norm(r_end - ref, axis=1)
+    assert np.max(err) <= 0.5
+    # and at rtol 1e-12 the two integrators agree to a few mm: the same model, not just the same size
+    sim2 = Simulation("ECI", gravity, device="cpu", attitude=False, capacity=24, earth=Earth.non_rotating())
+    sim2.add_many(BALL, r=r, v=v)
+    r_tight, _, _ = _final(sim2, DAY, rtol=1e-12, atol=1e-6)
+    assert np.max(np.linalg.norm(r_tight - ref, axis=1)) < 5e-3
