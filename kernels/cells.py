@@ -39,6 +39,7 @@ def cell_keys(
     radial: wp.array(dtype=wp.vec2d),
     # params
     n: int,
+    p0: int,
     bins: RadialBins,
     origin: wp.vec3d,
     cell: wp.float64,
@@ -50,8 +51,9 @@ def cell_keys(
     keys_out: wp.array(dtype=wp.int32),
     perm_out: wp.array(dtype=wp.int32),
 ):
-    """Key ((j C + cell) (B + 1) + shell) of point p and the identity permutation (sorted with the keys)."""
-    p = wp.tid()
+    """Key ((j C + cell) (B + 1) + shell) of point p = p0 + thread and the identity permutation (sorted
+    with the keys)."""
+    p = p0 + wp.tid()
     key = n_keys
     if sphere_hull[p] >= wp.float64(0.0):
         rr = radial[p]

@@ -120,10 +120,12 @@ def control_points_sphere(cp: ControlPoints) -> wp.vec4d:
     lo = wp.min(wp.min(wp.min(cp.b0, cp.b1), wp.min(cp.b2, cp.b3)), wp.min(cp.b4, cp.b5))
     hi = wp.max(wp.max(wp.max(cp.b0, cp.b1), wp.max(cp.b2, cp.b3)), wp.max(cp.b4, cp.b5))
     c = wp.float64(0.5) * (lo + hi)
-    r = wp.max(wp.max(wp.max(wp.length(cp.b0 - c), wp.length(cp.b1 - c)),
-                      wp.max(wp.length(cp.b2 - c), wp.length(cp.b3 - c))),
-               wp.max(wp.length(cp.b4 - c), wp.length(cp.b5 - c)))
-    return wp.vec4d(c[0], c[1], c[2], r)
+    # one square root of the largest squared distance: the same number as the largest length (a
+    # correctly rounded sqrt is monotonic), at one sixth of the square roots
+    r2 = wp.max(wp.max(wp.max(wp.length_sq(cp.b0 - c), wp.length_sq(cp.b1 - c)),
+                       wp.max(wp.length_sq(cp.b2 - c), wp.length_sq(cp.b3 - c))),
+                wp.max(wp.length_sq(cp.b4 - c), wp.length_sq(cp.b5 - c)))
+    return wp.vec4d(c[0], c[1], c[2], wp.sqrt(r2))
 
 
 @wp.func
@@ -137,8 +139,9 @@ def radial_range(cp: ControlPoints, centre: wp.vec3d) -> wp.vec2d:
     u = wp.normalize(centre)
     lo = wp.min(wp.min(wp.min(wp.dot(cp.b0, u), wp.dot(cp.b1, u)), wp.min(wp.dot(cp.b2, u), wp.dot(cp.b3, u))),
                 wp.min(wp.dot(cp.b4, u), wp.dot(cp.b5, u)))
-    hi = wp.max(wp.max(wp.max(wp.length(cp.b0), wp.length(cp.b1)), wp.max(wp.length(cp.b2), wp.length(cp.b3))),
-                wp.max(wp.length(cp.b4), wp.length(cp.b5)))
+    hi = wp.sqrt(wp.max(wp.max(wp.max(wp.length_sq(cp.b0), wp.length_sq(cp.b1)),
+                               wp.max(wp.length_sq(cp.b2), wp.length_sq(cp.b3))),
+                        wp.max(wp.length_sq(cp.b4), wp.length_sq(cp.b5))))  # (one sqrt, as above)
     slack = wp.float64(1.0e-12) * hi + wp.float64(1.0e-9)
     return wp.vec2d(wp.max(lo - slack, wp.float64(0.0)), hi + slack)
 

@@ -5,7 +5,9 @@ Partition (CPU; a Warp CPU launch runs on one core): the swept spheres by object
 queries by ranges of sorted points (neighbours in space, so each thread reads a compact part of the
 cell lists), the co-moving queries by interleaved points, the closest approach by even ranges of the
 candidate list; every range has its own counters and output buffers (CPU atomics are plain adds).
-The hash-grid build and the radix sort are single calls.
+The population statistics by block ranges, the grid inputs by whole intervals (their wide-shell
+counters are per interval), the cell keys by point ranges. The hash-grid build and the radix sort
+are single calls.
 """
 
 import math
@@ -13,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from ..kernels import ids
 from ..stepping import cpu_threads
 
 PART_MIN = 4096
@@ -21,12 +24,13 @@ PART_MIN = 4096
 
 class ScreenParts:
     # -- CPU threads -------------------------------------------------------------------------------
-    def _parts(self, total):
+    def _parts(self, total, least=PART_MIN):
         """Ranges [(a, b)] of launch indices, one per CPU thread (one Warp CPU launch runs on one core;
-        CUDA: one range). Each range gets its own counters and output buffers (CPU atomics are plain
-        adds, so threads never share a counter)."""
+        CUDA: one range), each of at least ``least`` indices (a smaller value for launches of a few
+        heavy indices: blocks, intervals). Each range gets its own counters and output buffers (CPU
+        atomics are plain adds, so threads never share a counter)."""
         workers = 1 if self.device.is_cuda else (self.threads or cpu_threads())
-        if workers == 1 or total < 2 * PART_MIN:
+        if workers == 1 or total < 2 * least:
             return [(0, total)]
         bounds = np.linspace(0, total, workers + 1).astype(int)
         return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
@@ -40,6 +44,33 @@ class ScreenParts:
             self._pool = ThreadPoolExecutor(max_workers=len(parts))
         for f in [self._pool.submit(fn, k, a, b) for k, (a, b) in enumerate(parts)]:
             f.result()
+
+    def _population_stats(self, centre, hull, radial, bounding_radius, n, total):
+        """Bounding box, reach, hull and radius maxima, radial span and typical radial width of the points
+        (``ids.STAT_*``): block statistics on every CPU thread (block ranges), folded in a fixed order."""
+        wp = self.wp
+        block = max(256, -(-total // 2048))
+        n_blocks = -(-total // block)
+        blocks = self._buffers.get("stat_blocks")
+        n_stats = ids.STAT_COUNT
+        if blocks is None or blocks.shape[0] < n_blocks:
+            blocks = wp.empty((n_blocks, n_stats), dtype=wp.float64, device=self.device)
+            self._buffers["stat_blocks"] = blocks
+        stats = self._buffer("stats", n_stats, wp.float64)
+
+        def run(_k, lo, hi):
+            wp.launch(self.k.sphere_stats_blocks, dim=hi - lo,
+                      inputs=[bounding_radius, centre, hull, radial, n, total, block, lo, blocks], device=self.device)
+
+        self._run_parts(run, self._parts(n_blocks, least=2))
+        wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
+        s = stats.numpy()[:n_stats].copy()  # (a view of the buffer on the CPU: the next call rewrites it)
+        active = max(s[ids.STAT_ACTIVE], 1.0)
+        return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
+                "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
+                "bounding_radius_max": s[ids.STAT_BOUNDING_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
+                "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
+                "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
 
     def _interleaved(self, total, parts):
         """Query order for CPU threads: part k takes every len(parts)-th point (a co-moving cloud of
@@ -117,8 +148,12 @@ class ScreenParts:
         keys = self._buffer("cell_keys", 2 * total, wp.int32)  # radix sort needs 2x room
         perm = self._buffer("cell_perm", 2 * total, wp.int32)
         origin = wp.vec3d(*pop["lo"])
-        wp.launch(kc.cell_keys, dim=total, inputs=[centre, hull, radial, n, bins, origin, cell, *dims, n_keys, keys,
-                                                    perm], device=self.device)
+
+        def run(_k, lo, hi):
+            wp.launch(kc.cell_keys, dim=hi - lo, inputs=[centre, hull, radial, n, lo, bins, origin, cell, *dims, n_keys,
+                                                         keys, perm], device=self.device)
+
+        self._run_parts(run, self._parts(total))
         wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
         first = self._buffer("cell_first", n_keys + 1, wp.int32)
         out = [self._buffer(f"cell_s_{c}", total, t) for c, t in (("centre", wp.vec3d), ("hull", wp.float64),

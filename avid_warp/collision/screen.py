@@ -327,32 +327,12 @@ class Screener(ScreenParts):
             reference = self._buffer("no_reference", 1, wp.vec3d).reshape((1, 1))
 
         def run(_k, lo, hi):
-            wp.launch(self.k.swept_spheres, dim=(m, hi - lo), inputs=[times_d, r, v, a, active, reference, n, lo, factor,
-                                                                     centre, hull, radial] + rel, device=self.device)
+            wp.launch(self.k.swept_spheres, dim=m * (hi - lo),
+                      inputs=[times_d, r, v, a, active, reference, n, lo, hi - lo, m, int(not self.device.is_cuda), factor,
+                              centre, hull, radial] + rel, device=self.device)
 
         self._run_parts(run, self._parts(n))
         return centre, hull, radial
-
-    def _population_stats(self, centre, hull, radial, bounding_radius, n, total):
-        wp = self.wp
-        block = max(256, -(-total // 2048))
-        n_blocks = -(-total // block)
-        blocks = self._buffers.get("stat_blocks")
-        n_stats = ids.STAT_COUNT
-        if blocks is None or blocks.shape[0] < n_blocks:
-            blocks = wp.empty((n_blocks, n_stats), dtype=wp.float64, device=self.device)
-            self._buffers["stat_blocks"] = blocks
-        stats = self._buffer("stats", n_stats, wp.float64)
-        wp.launch(self.k.sphere_stats_blocks, dim=n_blocks,
-                  inputs=[bounding_radius, centre, hull, radial, n, total, block, blocks], device=self.device)
-        wp.launch(self.k.sphere_stats_reduce, dim=1, inputs=[blocks, n_blocks, stats], device=self.device)
-        s = stats.numpy()[:n_stats].copy()  # (a view of the buffer on the CPU: the next call rewrites it)
-        active = max(s[ids.STAT_ACTIVE], 1.0)
-        return {"lo": s[ids.STAT_LO:ids.STAT_LO + 3], "hi": s[ids.STAT_HI:ids.STAT_HI + 3],
-                "mean_reach": s[ids.STAT_REACH_SUM] / active, "hull_max": s[ids.STAT_HULL_MAX],
-                "bounding_radius_max": s[ids.STAT_BOUNDING_RADIUS_MAX], "active": int(s[ids.STAT_ACTIVE]),
-                "radial_min": s[ids.STAT_RADIAL_MIN], "radial_max": s[ids.STAT_RADIAL_MAX],
-                "typical_radial_width": math.exp(s[ids.STAT_LOG_WIDTH_SUM] / active)}
 
     def _radial_bins(self, pop, m):
         """Radial shells of the grid's groups: ``radial_bin_factor`` typical (geometric-mean) radial widths
@@ -409,9 +389,14 @@ class Screener(ScreenParts):
         order = self._buffer("order", 2 * total, wp.int32)
         wide = self._buffer("wide_count", total // n, wp.int32)
         wide.zero_()
-        wp.launch(self.k.grid_inputs, dim=total, inputs=[centre, hull, radial, n, bins, wp.vec3d(*origin), cell,
-                                                         *key_dims, points, groups, keys, order, wide],
-                  device=self.device)
+
+        def run(_k, lo, hi):
+            wp.launch(self.k.grid_inputs, dim=hi - lo, inputs=[centre, hull, radial, n, lo, bins, wp.vec3d(*origin), cell,
+                                                               *key_dims, points, groups, keys, order, wide],
+                      device=self.device)
+
+        # whole intervals per CPU thread: the wide counters are per interval (CPU atomics are plain adds)
+        self._run_parts(run, [(a * n, b * n) for a, b in self._parts(total // n, least=2)])
         self._wide = wide
         self._grid_pending = (points, groups, total, cell, dims)  # built by _hash_grid() when queried
         sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
@@ -674,8 +659,9 @@ class Screener(ScreenParts):
         radial = wp.empty(total, dtype=wp.vec2d, device=self.device)
         no_ref = self._buffer("no_reference", 1, wp.vec3d).reshape((1, 1))
         dummy = [wp.empty(1, dtype=x, device=self.device) for x in (wp.vec3d, wp.float64, wp.int32)]
-        wp.launch(self.k.swept_spheres, dim=(m_q, k), inputs=[times_d, dense_r, dense_v, dense_a, active, no_ref, k, 0,
-                                                               0.0, centre, hull, radial] + dummy, device=self.device)
+        wp.launch(self.k.swept_spheres, dim=m_q * k, inputs=[times_d, dense_r, dense_v, dense_a, active, no_ref, k, 0, k,
+                                                              m_q, int(not self.device.is_cuda), 0.0, centre, hull,
+                                                              radial] + dummy, device=self.device)
         ids_d = wp.array(np.asarray(rows, dtype=np.int32), dtype=wp.int32, device=self.device)
         cfg, pop = self.config, ctx["pop"]
         cap = max(64, 4 * total)
