@@ -5,7 +5,7 @@ interval j is the difference of the two quintic Hermite paths (``poly.Quintic``)
 differences of the node data (small numbers, full digits). ``hull_clearance`` first bounds its
 distance from below by the control points' hull (a separating plane through the chord's nearest
 point); pairs beyond their scan distance stop there. The others are sampled on a coarse and, where a
-Lipschitz bound cannot rule an event out, a fine grid; every sign change (- to +) of
+Lipschitz bound cannot rule an event out and g = dp . dp' may change sign (a bound on g'), a fine grid; every sign change (- to +) of
 g = dp . dp' is refined by safeguarded Newton/bisection (a local minimum of the distance), and the
 first downward crossing of the contact distance by the same method on |dp|^2 - R^2. Minima and
 impacts are taken on s in (0, 1] so an event at a node is reported by one interval only. All loops
@@ -57,6 +57,29 @@ def rate_bound(q: Quintic) -> wp.float64:
     b3 = b5 - wp.float64(2.0) * fifth * q.w1 + curv1 / wp.float64(20.0)
     m = wp.max(wp.max(wp.length(b1 - b0), wp.length(b2 - b1)), wp.max(wp.length(b3 - b2), wp.length(b4 - b3)))
     return wp.float64(5.0) * wp.max(m, wp.length(b5 - b4))
+
+
+@wp.func
+def slope_bound(q: Quintic) -> wp.float64:
+    """Upper bound of |g'(s)| on [0, 1] for g = p . p' (g' = |p'|^2 + p . p'') [m^2]: |p'| <= ``rate_bound``,
+    |p| <= max |b_k|, |p''| <= 20 max |b_{k+2} - 2 b_{k+1} + b_k| (Bernstein control points of p and of p'').
+    A bin [sa, sb] with g(sa) g(sb) > 0 and |g(sa)| + |g(sb)| > bound (sb - sa) holds no root of g."""
+    fifth = wp.float64(0.2)
+    b0 = q.p0
+    b5 = q.p1
+    b1 = b0 + fifth * q.w0
+    b4 = b5 - fifth * q.w1
+    b2 = b0 + wp.float64(2.0) * fifth * q.w0 + q.c2 * wp.float64(0.1)
+    curv1 = wp.float64(2.0) * q.c2 + wp.float64(6.0) * q.c3 + wp.float64(12.0) * q.c4 + wp.float64(20.0) * q.c5
+    b3 = b5 - wp.float64(2.0) * fifth * q.w1 + curv1 / wp.float64(20.0)
+    size = wp.sqrt(wp.max(wp.max(wp.max(wp.length_sq(b0), wp.length_sq(b1)), wp.max(wp.length_sq(b2), wp.length_sq(b3))),
+                          wp.max(wp.length_sq(b4), wp.length_sq(b5))))
+    two = wp.float64(2.0)
+    acc = wp.float64(20.0) * wp.sqrt(wp.max(wp.max(wp.length_sq(b2 - two * b1 + b0), wp.length_sq(b3 - two * b2 + b1)),
+                                            wp.max(wp.length_sq(b4 - two * b3 + b2), wp.length_sq(b5 - two * b4 + b3))))
+    rate = rate_bound(q)
+    # widened by 1e-9 relative: rounding of the bound and of the sampled g never hides a root
+    return (rate * rate + size * acc) * wp.float64(1.0 + 1.0e-9) + wp.float64(1.0e-9) * size * rate
 
 
 @wp.func
@@ -156,7 +179,9 @@ def closest_approach(q: Quintic, contact: wp.float64, scan: wp.float64, samples:
     """Smallest local minimum of |dp| on (0, 1] and first downward crossing of ``contact`` [m].
 
     scan: distance [m] below which minima matter; bins whose Lipschitz lower bound on |dp| exceeds it
-    are skipped. first/last: this interval opens/closes the screened span (an overlap at the start,
+    are skipped, and so are the fine samples of a coarse bin where g = dp . dp' provably keeps its sign
+    (``slope_bound``: no minimum there; a crossing of ``contact`` is refined between the bin's ends).
+    first/last: this interval opens/closes the screened span (an overlap at the start,
     and with ``edges`` a minimum at either end, are then reported).
     """
     out = Approach()
@@ -182,12 +207,22 @@ def closest_approach(q: Quintic, contact: wp.float64, scan: wp.float64, samples:
     n_fine = samples * refine
     coarse_w = wp.float64(1.0) / wp.float64(samples)
     fine_w = wp.float64(1.0) / wp.float64(n_fine)
+    slope = slope_bound(q) * coarse_w
     sa = wp.float64(0.0)
     da = d0
+    g_a = g0
     for k in range(samples):
         sb = wp.float64(k + 1) / wp.float64(samples)
-        db = wp.length(quintic_pos(q, sb))
-        if wp.float64(0.5) * (da + db - rate * coarse_w) <= scan:
+        pb_c = quintic_pos(q, sb)
+        db = wp.length(pb_c)
+        g_b = wp.dot(pb_c, quintic_rate(q, sb))
+        monotone = g_a * g_b > wp.float64(0.0) and wp.abs(g_a) + wp.abs(g_b) > slope
+        if monotone:
+            # no root of g in the bin (a co-moving pair's usual case): no minimum, the distance is monotonic,
+            # so a downward crossing of the contact distance is one between the bin's ends
+            if out.s_hit < wp.float64(0.0) and da > contact and db <= contact:
+                out.s_hit = refine_crossing(q, contact_sq, sa, sb)
+        elif wp.float64(0.5) * (da + db - rate * coarse_w) <= scan:
             ua = sa
             ea = da
             ga = wp.dot(quintic_pos(q, ua), quintic_rate(q, ua))
@@ -216,6 +251,7 @@ def closest_approach(q: Quintic, contact: wp.float64, scan: wp.float64, samples:
                 ga = gb
         sa = sb
         da = db
+        g_a = g_b
     if out.s_min >= wp.float64(0.0):
         out.flags = out.flags | FLAG_LOCAL_MIN
     else:

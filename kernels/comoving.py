@@ -19,7 +19,7 @@ the query radius does not depend on the largest hull of the cloud and each pair 
 
 import warp as wp
 
-from .broadphase import append_candidate, pair_is_candidate, pair_reach
+from .broadphase import append_candidate, pair_is_candidate, pair_reach, radial_gap
 from .cells import cell_axis, cell_index
 from .poly import control_points
 
@@ -195,6 +195,9 @@ def cloud_cell_gather(
     rel_centre: wp.array(dtype=wp.vec3d),
     rel_hull: wp.array(dtype=wp.float64),
     obj_bounding_radius: wp.array(dtype=wp.float64),
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
     # params
     i0: int,
     n: int,
@@ -202,29 +205,35 @@ def cloud_cell_gather(
     s_rel_centre_out: wp.array(dtype=wp.vec3d),
     s_rel_hull_out: wp.array(dtype=wp.float64),
     s_bounding_radius_out: wp.array(dtype=wp.float64),
+    s_centre_out: wp.array(dtype=wp.vec3d),
+    s_hull_out: wp.array(dtype=wp.float64),
+    s_radial_out: wp.array(dtype=wp.vec2d),
 ):
-    """Sorted index i = i0 + thread: the moving-frame sphere and bounding radius in sorted order."""
+    """Sorted index i = i0 + thread: the moving-frame sphere, bounding radius and the absolute sphere and
+    radial range in sorted order (the query then reads its partners' data contiguously: read through
+    ``perm`` they were cache misses, ~60% of the co-moving query's time on debris_field.toml)."""
     i = i0 + wp.tid()
     p = perm[i]
     s_rel_centre_out[i] = rel_centre[p]
     s_rel_hull_out[i] = rel_hull[p]
     s_bounding_radius_out[i] = obj_bounding_radius[p % n]
+    s_centre_out[i] = sphere_centre[p]
+    s_hull_out[i] = sphere_hull[p]
+    s_radial_out[i] = radial[p]
 
 
 @wp.kernel
 def query_cloud_cells(
-    # model
-    obj_bounding_radius: wp.array(dtype=wp.float64),
-    # state in
-    sphere_centre: wp.array(dtype=wp.vec3d),
-    sphere_hull: wp.array(dtype=wp.float64),
-    radial: wp.array(dtype=wp.vec2d),
+    # state in (sorted order)
     sorted_keys: wp.array(dtype=wp.int32),
     perm: wp.array(dtype=wp.int32),
     first: wp.array(dtype=wp.int32),
     s_rel_centre: wp.array(dtype=wp.vec3d),
     s_rel_hull: wp.array(dtype=wp.float64),
     s_bounding_radius: wp.array(dtype=wp.float64),
+    s_centre: wp.array(dtype=wp.vec3d),
+    s_hull: wp.array(dtype=wp.float64),
+    s_radial: wp.array(dtype=wp.vec2d),
     # params
     t0: int,
     n: int,
@@ -248,7 +257,7 @@ def query_cloud_cells(
 ):
     """``query_cloud_pairs`` over the moving-frame cell lists: sorted member t = t0 + thread, radius
     2 h_a + reach, partners of smaller relative hull (equal: larger point index), the relative test and
-    the absolute sphere and radial tests."""
+    the absolute sphere and radial tests (``broadphase.pair_is_candidate``'s, on the gathered data)."""
     t = t0 + wp.tid()
     if sorted_keys[t] >= n_keys:
         return
@@ -260,9 +269,9 @@ def query_cloud_cells(
     ca = s_rel_centre[t]
     reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
     radius = (wp.float64(2.0) * h_a + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-    abs_centre = sphere_centre[p]
-    abs_hull = sphere_hull[p]
-    rad_a = radial[p]
+    abs_centre = s_centre[t]
+    abs_hull = s_hull[t]
+    rad_a = s_radial[t]
     rel = ca - origin
     x0 = cell_axis(rel[0] - radius, cell, dim_x)
     x1 = cell_axis(rel[0] + radius, cell, dim_x)
@@ -281,12 +290,18 @@ def query_cloud_cells(
                 q = perm[i]
                 if h_b > h_a or (h_b == h_a and q <= p):
                     continue
-                ib = q - j * n
                 reach = pair_reach(ra, s_bounding_radius[i], margin, threshold, mode)
                 if wp.length(s_rel_centre[i] - ca) > h_a + h_b + reach:
                     continue
-                if pair_is_candidate(p, q, n, j, ia, abs_centre, abs_hull, ra, rad_a, obj_bounding_radius,
-                                     sphere_centre, sphere_hull, radial, margin, threshold, mode) >= 0:
-                    append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
-                                     cand_b_out, cand_interval_out)
+                hull_b = s_hull[i]
+                if hull_b < wp.float64(0.0):
+                    continue
+                rad_b = s_radial[i]
+                if radial_gap(rad_a[0], rad_a[1], rad_b[0], rad_b[1]) > reach:
+                    continue
+                if wp.length(s_centre[i] - abs_centre) > abs_hull + hull_b + reach:
+                    continue
+                ib = q - j * n
+                append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
+                                 cand_b_out, cand_interval_out)
     wp.atomic_add(cand_visits_out, 0, visits)

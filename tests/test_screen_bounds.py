@@ -111,3 +111,41 @@ def test_screen_on_one_and_two_threads_matches_all_pairs():
                                            wp.array(rad, dtype=wp.float64, device=DEV), n, n * m))
     for key in stats[0]:
         np.testing.assert_array_equal(stats[0][key], stats[1][key])
+
+
+def test_slow_relative_motion_closed_form_impact_and_minimum():
+    """Co-moving pairs (relative speeds of m/s over a 60 s interval: g = dp . dp' keeps its sign in most
+    coarse bins, whose fine samples are skipped): impact time and closest approach of linear relative
+    motion against the closed forms."""
+    h, n_pairs = 60.0, 30
+    rng = np.random.default_rng(21)
+    base_r = np.array([7.0e6, 0.0, 0.0])
+    base_v = np.array([0.0, 7.5e3, 0.0])
+    speed = rng.uniform(1.0, 5.0, n_pairs)
+    t_min = rng.uniform(10.0, 57.0, n_pairs)  # time of the closest approach (impacts after t = 6 s)
+    miss = rng.uniform(0.0, 8.0, n_pairs)  # [m], about half of the pairs touch (contact 1 + 2 + 1 = 4 m)
+    r0, v0 = [], []
+    for k in range(n_pairs):
+        u = rng.normal(size=3)
+        u /= np.linalg.norm(u)
+        w = np.cross(u, rng.normal(size=3))
+        w /= np.linalg.norm(w)
+        a_pos = base_r + np.array([0.0, 0.0, 3e4 * k])  # pairs 30 km apart
+        r0 += [a_pos, a_pos + miss[k] * w - speed[k] * t_min[k] * u]
+        v0 += [base_v, base_v + speed[k] * u]
+    r0, v0 = np.array(r0), np.array(v0)
+    times = np.array([0.0, h])
+    r = np.stack([r0, r0 + h * v0], axis=1)
+    v = np.stack([v0, v0], axis=1)
+    a = np.zeros_like(r)
+    rad = np.tile([1.0, 2.0], n_pairs)
+    cfg = CollisionConfig(interval=h, margin=1.0, mode="conjunction", conjunction_threshold=50.0, edges=True)
+    rec = Screener(cfg, DEV).screen(times, r, v, a, rad, np.ones(2 * n_pairs, np.int32), 2 * n_pairs)
+    assert sorted(rec["id_a"].tolist()) == list(range(0, 2 * n_pairs, 2))
+    k = rec["id_a"] // 2
+    np.testing.assert_allclose(rec["tca"], t_min[k], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(rec["miss"], miss[k], rtol=0, atol=1e-6)
+    touch = miss[k] < 4.0
+    np.testing.assert_array_equal(rec["impact"], touch)
+    t_hit = t_min[k] - np.sqrt(np.maximum(16.0 - miss[k] ** 2, 0.0)) / speed[k]
+    np.testing.assert_allclose(rec["toi"][touch], t_hit[touch], rtol=0, atol=1e-6)

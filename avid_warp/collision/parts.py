@@ -118,7 +118,7 @@ class ScreenParts:
             wp.launch(kc.cell_counts, dim=total, inputs=[keys, n_keys, counts], device=self.device)
             wp.utils.array_scan(counts[:n_keys + 1], first[:n_keys + 1], inclusive=False)
 
-    def _build_cloud_cells(self, rel_centre, rel_hull, bounding_radius, n, m, pop):
+    def _build_cloud_cells(self, rel_centre, rel_hull, bounding_radius, n, m, pop, absolute):
         """Moving-frame cell lists of the cloud members (``comoving.cloud_cell_keys``, no shells)."""
         wp, kc = self.wp, self.kc
         total = n * m
@@ -132,9 +132,11 @@ class ScreenParts:
         wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
         first = self._buffer("cloud_first", n_keys + 1, wp.int32)
         out = [self._buffer(f"cloud_s_{c}", total, t) for c, t in (("rel_centre", wp.vec3d), ("rel_hull", wp.float64),
-                                                                    ("bounding_radius", wp.float64))]
-        self._cell_table(keys, first, total, n_keys, kc.cloud_cell_gather, [perm, rel_centre, rel_hull, bounding_radius],
-                         [n] + out)
+                                                                    ("bounding_radius", wp.float64),
+                                                                    ("centre", wp.vec3d), ("hull", wp.float64),
+                                                                    ("radial", wp.vec2d))]
+        self._cell_table(keys, first, total, n_keys, kc.cloud_cell_gather,
+                         [perm, rel_centre, rel_hull, bounding_radius] + list(absolute), [n] + out)
         self.stats.update(cloud_cell=cell, cloud_dims=tuple(dims))
         return dict(arrays=[keys, perm, first] + out, n_keys=n_keys, origin=origin, cell=cell, dims=dims)
 

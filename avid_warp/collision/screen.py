@@ -466,7 +466,8 @@ class Screener(ScreenParts):
             self.stats["cloud"] = 0
             return member, None
         if self.cell_lists:
-            return member, dict(cells=self._build_cloud_cells(rel_centre, rel_hull, bounding_radius, n, m, pop))
+            return member, dict(cells=self._build_cloud_cells(rel_centre, rel_hull, bounding_radius, n, m, pop,
+                                                               (self._buffers["centre"], self._buffers["hull"], radial)))
         cell, dims = self._grid_layout(pop, pop["active"], factor=self.cloud_cell_factor, worst_cells=1.0e9)
         points = self._buffer("rel_points", total, wp.vec3d)
         groups = self._buffer("rel_groups", total, wp.int32)
@@ -518,7 +519,7 @@ class Screener(ScreenParts):
                 if cloud is not None and "cells" in cloud:
                     c = cloud["cells"]
                     wp.launch(self.kc.query_cloud_cells, dim=hi - lo,
-                              inputs=[bounding_radius, centre, hull, radial] + c["arrays"] + [lo, n, c["n_keys"],
+                              inputs=c["arrays"] + [lo, n, c["n_keys"],
                                       c["origin"], c["cell"], *c["dims"]] + args, device=self.device)
                 lo, hi = order_parts[k]
                 if cloud is not None and "cells" not in cloud:
