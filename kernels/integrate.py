@@ -19,8 +19,9 @@ import warp as wp
 
 from . import dop853_tableau as T
 from .attitude import quat_axis
+from .dop853_lanes import CPU_COMPILER_FLAGS, LANES, lanes_apply, make_lanes_interval
 from .dop853_rv import make_rv_interval
-from .dynamics import FRAME_ECF, DynParams, State, make_translational_acc, state_axpy
+from .dynamics import FRAME_ECF, DynParams, State, gravity_only_acc, make_translational_acc, state_axpy
 from .kepler import arc_passes_periapsis, kepler_propagate
 from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
     CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
@@ -168,7 +169,10 @@ def make_integrators(derivative, angular_kick):
     sub-step when there is no torque: then the rotation is exact). A 3DOF run (``p.attitude == 0``)
     takes the translation-only DOP853 of kernels/dop853_rv.py: same step control and dense output.
     """
-    rv_interval = make_rv_interval(make_translational_acc(derivative))
+    translational = make_translational_acc(derivative)
+    rv_interval = make_rv_interval(translational)
+    lanes = translational is gravity_only_acc  # lockstep lanes (CPU) only under gravity alone
+    lanes_interval = make_lanes_interval(rv_interval)
 
     @wp.func
     def split_rotation(p: DynParams, t0: wp.float64, hh: wp.float64, y: State, k0: State, y1: State, k1: State,
@@ -227,7 +231,8 @@ def make_integrators(derivative, angular_kick):
         out = state_axpy(out, wp.float64(2.0) * sixth, k3)
         return normalise_attitude(state_axpy(out, sixth, k4))
 
-    @wp.kernel(module="unique", enable_backward=False)  # no adjoints: half the code, half the compile
+    # no adjoints: half the code, half the compile; CPU flags that let the lanes vectorise (kernels/dop853_lanes.py)
+    @wp.kernel(module="unique", enable_backward=False, module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
     def dop853_interval(
         # model
         mass: wp.array(dtype=wp.float64),
@@ -265,6 +270,14 @@ def make_integrators(derivative, angular_kick):
         # back and the next one lands on the crossing of its interpolant: the object stops there
         # (STATUS_REENTRY, its time in stop_time_out, the later dense rows hold it at rest)
         i = wp.tid()
+        if wp.static(lanes):
+            if p.attitude == 0 and lanes_apply(p, collision_interval) == 1:
+                # CPU, 3DOF, gravity alone: row i steps rows i .. i + LANES - 1 in lockstep (kernels/dop853_lanes.py)
+                if i % LANES == 0:
+                    lanes_interval(mass, inertia, user, active, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol,
+                                   h_max, max_steps, collision_interval, status_out, steps_accepted_out,
+                                   steps_rejected_out, stop_time_out, dense_r_out, dense_v_out, dense_a_out, i)
+                return
         if active[i] == 0:
             return
         if p.attitude == 0:

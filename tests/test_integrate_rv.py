@@ -3,8 +3,11 @@ Kepler's closed form.
 
 The generic kernel's own (r, v) path is the 6DOF "split" mode with zero body rates: the same 6-component
 error norm and step control, the attitude left out of the stages, the acceleration through ``loads``. So a
-3DOF run and such a 6DOF run must give the same positions to round-off (bit for bit where the gravity is
-evaluated the same way), the same step counts, the same dense output and the same re-entry time.
+3DOF run and such a 6DOF run must give the same positions to round-off, the same step counts, the same
+dense output and the same re-entry time. On the CPU a 3DOF run under gravity alone in ECI takes the
+lockstep lanes (kernels/dop853_lanes.py; dense output, ECF and user terms take the scalar (r, v) path), so
+both 3DOF paths are compared here. The kernel is compiled with multiply-adds fused across statements, so
+"round-off" is ~1e-15 relative per step, grown along-track to micrometres after a few orbits.
 """
 
 import numpy as np
@@ -42,20 +45,20 @@ def _final(sim, span, **kwargs):
 
 
 @pytest.mark.parametrize("gravity, earth, tol_m", [
-    (GravityModel.zonal(6), Earth.non_rotating(), 0.0),  # same recurrence, no Earth angle: bit for bit
+    (GravityModel.zonal(6), Earth.non_rotating(), 1e-5),  # same recurrence, no Earth angle
     (GravityModel.zonal(6), None, 1e-5),  # turning Earth: the zonal field is evaluated without the turn
     (GravityModel.zonal(2), None, 1e-5),  # J2 in closed form against the recurrence
     (GravityModel.point_mass(), None, 1e-5),
-    (GravityModel.harmonics(8), None, 0.0),  # not axisymmetric: the same rotated evaluation
+    (GravityModel.harmonics(8), None, 1e-5),  # not axisymmetric: the scalar (r, v) path, rotated field
 ])
 def test_rv_path_matches_the_generic_kernel_in_eci(gravity, earth, tol_m):
-    r, v = leo_shell(32, seed=5)
+    r, v = leo_shell(30, seed=5)  # not a whole number of lane groups
     three, six = _pair(gravity, r, v, earth=earth)
     r3, v3, n3 = _final(three, 0.25 * DAY, rtol=1e-9, atol=1e-6)
     r6, v6, n6 = _final(six, 0.25 * DAY, rtol=1e-9, atol=1e-6)
     assert np.array_equal(n3, n6)  # the same accepted steps
     assert np.max(np.linalg.norm(r3 - r6, axis=1)) <= tol_m  # round-off over 3.5 orbits [m]
-    assert np.max(np.linalg.norm(v3 - v6, axis=1)) <= max(tol_m, 1e-12) * 1e-2
+    assert np.max(np.linalg.norm(v3 - v6, axis=1)) <= tol_m * 1e-2
     assert np.allclose(three.population.numpy("obj_q"), [0.0, 0.0, 0.0, 1.0], rtol=0, atol=0)  # q untouched
 
 
@@ -91,9 +94,30 @@ def test_rv_dense_output_matches_the_generic_kernel():
                  for _ in range(3)]
         sim.advance_all(DOP853(rtol=1e-9, atol=1e-6), 0.0, 1800.0, dense=(60.0, *dense))
         rows[sim.attitude] = [d.numpy() for d in dense]
-    for a, b in zip(rows[False], rows[True]):
+    for a, b, tol in zip(rows[False], rows[True], (1e-6, 1e-7, 1e-8)):  # m, m/s, m/s^2 after 30 min (a: 1e-9 relative)
         assert np.all(np.isfinite(a))
-        assert np.array_equal(a, b)  # every row of r, v and a, bit for bit
+        assert np.max(np.abs(a - b)) <= tol
+
+
+def test_lanes_leave_inactive_rows_alone_and_hand_failures_to_the_scalar_path():
+    r, v = leo_shell(11, seed=10)
+    three, six = _pair(GravityModel.zonal(2), r, v, earth=Earth.non_rotating())
+    for sim in (three, six):
+        sim.population.deactivate([5])  # inside the second lane group
+    r3, _, n3 = _final(three, 3600.0, rtol=1e-9, atol=1e-6)
+    r6, _, n6 = _final(six, 3600.0, rtol=1e-9, atol=1e-6)
+    assert np.array_equal(three.population.numpy("obj_r")[5], r[5])  # never written
+    live = np.arange(11) != 5
+    assert np.array_equal(n3[live], n6[live])
+    assert np.max(np.linalg.norm(r3[live] - r6[live], axis=1)) < 1e-6
+    # too few steps allowed: each lane is redone by the scalar path, which reports the same failure
+    ends = []
+    for sim in _pair(GravityModel.zonal(2), r[:6], v[:6], earth=Earth.non_rotating()):
+        sim.advance_all(DOP853(rtol=1e-9, atol=1e-6, max_steps=3), 0.0, 3600.0)
+        ends.append((sim.population.numpy("obj_status"), sim.population.numpy("obj_stop_time")))
+    assert np.all(ends[0][0] == ids.STATUS_MAX_STEPS) and np.array_equal(ends[0][0], ends[1][0])
+    # after 3 steps of ~330 s: the step sizes carry the error estimate's round-off (~1e-8 relative)
+    assert np.max(np.abs(ends[0][1] - ends[1][1])) < 1e-3
 
 
 def test_rv_reentry_stops_at_the_generic_kernels_crossing():

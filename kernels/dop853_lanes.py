@@ -1,0 +1,406 @@
+"""DOP853 on (r, v) for LANES objects in lockstep per CPU thread: the 3DOF path under gravity alone on the CPU.
+
+A CPU launch runs its threads one after the other on one core, and one object's DOP853 step is a chain of
+12 dependent stages (sqrt and division on each link): the scalar kernel leaves most of the core idle.
+Here the thread of row i (i % LANES == 0) steps the rows i .. i + LANES - 1 together, each component a
+``lanef`` vector (one entry per object), so LLVM emits SIMD code for the stage sums and the gravity, and
+the lanes' independent chains overlap. Each lane keeps its own step size, error, accept/reject and step
+counts: the arithmetic of each lane is the scalar path's (kernels/dop853_rv.py), so the results agree with
+it to round-off. The other threads of the group return at once.
+
+Only the plain case runs here: ECI, point-mass or zonal gravity, no user terms, no dense output. A lane
+whose step would end below the re-entry altitude, whose rates become non-finite, or that runs out of
+steps or step size is handed, from its start, to the scalar path (which stops it at the crossing or
+reports the failure), so every status and stop time is the scalar path's. On CUDA (``on_cpu() == 0``)
+every object keeps its own thread and the scalar path.
+"""
+
+import warp as wp
+
+from . import dop853_tableau as T
+from .dynamics import FRAME_ECI, DynParams
+from .gravity import GRAVITY_POINT, GRAVITY_ZONAL, ZONAL_STRIDE, GravityField
+from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_OK, height_over_stop, step_error)
+
+LANES = 4
+"""Objects per CPU thread (4 float64 = one AVX2 register)."""
+
+
+
+def _cpu_compiler_flags():
+    """Warp's CPU flags for the integrator's module, less the SLP vectoriser's depth limit of 4 and with
+    multiply-adds fused across statements: the lanes' stage sums then compile to packed FMAs (2.1e9 against
+    1.7e9 obj-s/s with Warp's defaults, J2, one thread of this Xeon; the scalar kernels gain nothing).
+    Warp writes every operation as its own statement, so the default contraction (within one) fuses none."""
+    base = wp.config.cpu_compiler_flags
+    base = "-march=native" if base is None else base
+    kept = [tok for tok in base.split() if not tok.startswith("-mllvm=-slp-recursion-max-depth")]
+    return " ".join(kept + ["-ffp-contract=fast"])
+
+
+CPU_COMPILER_FLAGS = _cpu_compiler_flags()
+"""``cpu_compiler_flags`` module option of the DOP853 kernel (kernels/integrate.py)."""
+
+lanef = wp.types.vector(length=LANES, dtype=wp.float64)
+lanei = wp.types.vector(length=LANES, dtype=wp.int32)
+
+_CPU_SNIPPET = """
+#if defined(__CUDA_ARCH__)
+    return 0;
+#else
+    return 1;
+#endif
+"""
+
+
+@wp.func_native(_CPU_SNIPPET)
+def on_cpu() -> int:
+    """1 when compiled for the CPU, 0 on CUDA."""
+    ...
+
+
+@wp.struct
+class LaneRV:
+    """(r, v) or (v, a) of LANES objects, one ``lanef`` per Cartesian component, simulation frame [SI]."""
+
+    rx: lanef
+    ry: lanef
+    rz: lanef
+    vx: lanef
+    vy: lanef
+    vz: lanef
+
+
+@wp.func
+def lane_axpy(y: LaneRV, a: lanef, k: LaneRV) -> LaneRV:
+    """y + a k, lane by lane (``rv_axpy`` with each lane's own factor a)."""
+    out = LaneRV()
+    out.rx = y.rx + wp.cw_mul(a, k.rx)
+    out.ry = y.ry + wp.cw_mul(a, k.ry)
+    out.rz = y.rz + wp.cw_mul(a, k.rz)
+    out.vx = y.vx + wp.cw_mul(a, k.vx)
+    out.vy = y.vy + wp.cw_mul(a, k.vy)
+    out.vz = y.vz + wp.cw_mul(a, k.vz)
+    return out
+
+
+@wp.func
+def lane_eaxpy(y: LaneRV, a: wp.float64, k: LaneRV) -> LaneRV:
+    """y + a k with one factor a for all lanes (the error estimates)."""
+    out = LaneRV()
+    out.rx = y.rx + a * k.rx
+    out.ry = y.ry + a * k.ry
+    out.rz = y.rz + a * k.rz
+    out.vx = y.vx + a * k.vx
+    out.vy = y.vy + a * k.vy
+    out.vz = y.vz + a * k.vz
+    return out
+
+
+@wp.func
+def lane_sqrt(x: lanef) -> lanef:
+    out = lanef()
+    for l in range(LANES):
+        out[l] = wp.sqrt(x[l])
+    return out
+
+
+@wp.func
+def lane_norm(x: lanef, y: lanef, z: lanef) -> lanef:
+    return lane_sqrt(wp.cw_mul(x, x) + wp.cw_mul(y, y) + wp.cw_mul(z, z))
+
+
+@wp.func
+def lane_rate(field: GravityField, y: LaneRV) -> LaneRV:
+    """(v, a) of each lane: point mass, J2 in closed form or the zonal recurrence, each written in the order of
+    operations of its scalar twin (kernels/gravity.py: _acc_point, _acc_j2, _acc_zonal)."""
+    one = lanef(wp.float64(1.0))
+    rr = wp.cw_mul(y.rx, y.rx) + wp.cw_mul(y.ry, y.ry) + wp.cw_mul(y.rz, y.rz)
+    out = LaneRV()
+    out.rx = y.vx
+    out.ry = y.vy
+    out.rz = y.vz
+    if field.kind == GRAVITY_ZONAL and field.degree == 2:
+        inv_r2 = wp.cw_div(one, rr)
+        k = wp.cw_mul(field.mu * inv_r2, lane_sqrt(inv_r2))
+        c = (wp.float64(1.5) * field.table[2] * field.radius * field.radius) * inv_r2
+        f = wp.cw_mul(c, wp.cw_mul(wp.cw_mul(wp.float64(5.0) * y.rz, y.rz), inv_r2) - one)
+        kxy = wp.cw_mul(k, f - one)
+        kz = kxy - wp.cw_mul(wp.float64(2.0) * k, c)
+        out.vx = wp.cw_mul(kxy, y.rx)
+        out.vy = wp.cw_mul(kxy, y.ry)
+        out.vz = wp.cw_mul(kz, y.rz)
+        return out
+    inv_r = wp.cw_div(one, lane_sqrt(rr))
+    if field.kind == GRAVITY_ZONAL:
+        q = field.radius * inv_r
+        uq = wp.cw_mul(wp.cw_mul(y.rz, inv_r), q)
+        q2 = wp.cw_mul(q, q)
+        e1 = one
+        e2 = lanef()
+        sum_z = lanef()
+        sum_r = lanef()
+        idx = int(0)
+        for _j in range(2, field.degree + 2):
+            e = wp.cw_mul(field.table[idx] * uq, e1) - wp.cw_mul(field.table[idx + 1] * q2, e2)
+            sum_z = sum_z + field.table[idx + 2] * e
+            sum_r = sum_r + field.table[idx + 3] * e
+            e2 = e1
+            e1 = e
+            idx += ZONAL_STRIDE
+        mu_r2 = wp.cw_mul(field.mu * inv_r, inv_r)
+        radial = sum_r - one
+        out.vx = wp.cw_mul(mu_r2, wp.cw_mul(radial, wp.cw_mul(y.rx, inv_r)))
+        out.vy = wp.cw_mul(mu_r2, wp.cw_mul(radial, wp.cw_mul(y.ry, inv_r)))
+        out.vz = wp.cw_mul(mu_r2, wp.cw_mul(radial, wp.cw_mul(y.rz, inv_r)) - wp.cw_mul(q, sum_z))
+        return out
+    k = wp.cw_mul(wp.cw_mul(-field.mu * inv_r, inv_r), inv_r)
+    out.vx = wp.cw_mul(y.rx, k)
+    out.vy = wp.cw_mul(y.ry, k)
+    out.vz = wp.cw_mul(y.rz, k)
+    return out
+
+
+@wp.func
+def lane_weighted_sq(e: LaneRV, y0: LaneRV, y1: LaneRV, rtol: wp.float64, atol: wp.float64) -> lanef:
+    """``rv_weighted_sq`` of each lane."""
+    atol_l = lanef(atol)
+    sr = atol_l + rtol * wp.max(lane_norm(y0.rx, y0.ry, y0.rz), lane_norm(y1.rx, y1.ry, y1.rz))
+    sv = atol_l + rtol * wp.max(lane_norm(y0.vx, y0.vy, y0.vz), lane_norm(y1.vx, y1.vy, y1.vz))
+    er = wp.cw_mul(e.rx, e.rx) + wp.cw_mul(e.ry, e.ry) + wp.cw_mul(e.rz, e.rz)
+    ev = wp.cw_mul(e.vx, e.vx) + wp.cw_mul(e.vy, e.vy) + wp.cw_mul(e.vz, e.vz)
+    return wp.cw_div(er, wp.cw_mul(sr, sr)) + wp.cw_div(ev, wp.cw_mul(sv, sv))
+
+
+@wp.func
+def lane_take(y: LaneRV, l: int, src: LaneRV) -> LaneRV:
+    """y with lane l replaced by src's lane l (an exact copy, no arithmetic)."""
+    out = y
+    out.rx[l] = src.rx[l]
+    out.ry[l] = src.ry[l]
+    out.rz[l] = src.rz[l]
+    out.vx[l] = src.vx[l]
+    out.vy[l] = src.vy[l]
+    out.vz[l] = src.vz[l]
+    return out
+
+
+@wp.func
+def lane_r(y: LaneRV, l: int) -> wp.vec3d:
+    return wp.vec3d(y.rx[l], y.ry[l], y.rz[l])
+
+
+@wp.func
+def lanes_apply(p: DynParams, collision_interval: wp.float64) -> int:
+    """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal, no dense rows."""
+    if on_cpu() == 0 or p.frame != FRAME_ECI or collision_interval > wp.float64(0.0):
+        return 0
+    if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
+        return 1
+    return 0
+
+
+LANE_RUN = wp.constant(0)  # still stepping
+LANE_DONE = wp.constant(1)  # reached the end (or an unused lane)
+LANE_SCALAR = wp.constant(2)  # handed to the scalar path
+
+
+def make_lanes_interval(rv_interval):
+    """``lanes_interval(...)``: the rows i .. i + LANES - 1 in lockstep; ``rv_interval`` (kernels/dop853_rv.py,
+    gravity alone) takes over any lane that needs more than plain steps. Arguments as ``rv_interval``'s."""
+
+    @wp.func
+    def lanes_interval(
+        mass: wp.array(dtype=wp.float64),
+        inertia: wp.array(dtype=wp.vec3d),
+        user: wp.array2d(dtype=wp.float64),
+        active: wp.array(dtype=wp.int32),
+        r: wp.array(dtype=wp.vec3d),  # in/out
+        v: wp.array(dtype=wp.vec3d),  # in/out
+        q: wp.array(dtype=wp.quatd),
+        omega: wp.array(dtype=wp.vec3d),
+        obj_h: wp.array(dtype=wp.float64),  # in/out
+        p: DynParams,
+        t_start: wp.float64,
+        t_end: wp.float64,
+        rtol: wp.float64,
+        atol: wp.float64,
+        h_max: wp.float64,
+        max_steps: int,
+        collision_interval: wp.float64,
+        status_out: wp.array(dtype=wp.int32),
+        steps_accepted_out: wp.array(dtype=wp.int32),
+        steps_rejected_out: wp.array(dtype=wp.int32),
+        stop_time_out: wp.array(dtype=wp.float64),
+        dense_r_out: wp.array2d(dtype=wp.vec3d),
+        dense_v_out: wp.array2d(dtype=wp.vec3d),
+        dense_a_out: wp.array2d(dtype=wp.vec3d),
+        i0: int,
+    ):
+        n_rows = r.shape[0]
+        direction = wp.float64(1.0)
+        if t_end < t_start:
+            direction = wp.float64(-1.0)
+        span = wp.abs(t_end - t_start)
+        y = LaneRV()
+        h = lanef()
+        done = lanef()
+        lane_state = lanei(LANE_DONE)
+        accepted = lanei()
+        rejected = lanei()
+        last_rejected = lanei()
+        first = int(-1)
+        for l in range(LANES):
+            obj = i0 + l
+            if obj < n_rows:
+                if active[obj] != 0:
+                    if first < 0:
+                        first = obj
+                    lane_state[l] = LANE_RUN
+        if first < 0:
+            return
+        for l in range(LANES):
+            obj = i0 + l
+            if lane_state[l] != LANE_RUN:
+                obj = first  # an unused lane repeats a live object (finite numbers), never stored
+            x0 = r[obj]
+            u0 = v[obj]
+            y.rx[l] = x0[0]
+            y.ry[l] = x0[1]
+            y.rz[l] = x0[2]
+            y.vx[l] = u0[0]
+            y.vy[l] = u0[1]
+            y.vz[l] = u0[2]
+            hl = wp.abs(obj_h[obj])
+            if hl == wp.float64(0.0):
+                hl = wp.float64(0.01) * wp.length(x0) / wp.max(wp.length(u0), wp.float64(1e-3))
+            if h_max > wp.float64(0.0):
+                hl = wp.min(hl, h_max)
+            h[l] = hl
+            if lane_state[l] == LANE_RUN and p.stop_on != 0 and height_over_stop(p, x0) < wp.float64(0.0):
+                lane_state[l] = LANE_SCALAR
+        k1 = lane_rate(p.gravity, y)
+        for l in range(LANES):
+            if lane_state[l] == LANE_RUN:
+                finite = wp.isfinite(y.rx[l] + y.ry[l] + y.rz[l] + y.vx[l] + y.vy[l] + y.vz[l])
+                if not (finite and wp.isfinite(k1.vx[l] + k1.vy[l] + k1.vz[l])):
+                    lane_state[l] = LANE_SCALAR
+        running = int(0)
+        for l in range(LANES):
+            if lane_state[l] == LANE_RUN:
+                running = 1
+        while running == 1:
+            hs = lanef()
+            for l in range(LANES):
+                if lane_state[l] == LANE_RUN:
+                    if accepted[l] + rejected[l] >= max_steps:
+                        lane_state[l] = LANE_SCALAR
+                    else:
+                        hs[l] = wp.min(h[l], span - done[l])
+            hh = direction * hs
+            k2 = lane_rate(p.gravity, lane_axpy(y, hh * T.A_2_1, k1))
+            y3 = lane_axpy(lane_axpy(y, hh * T.A_3_1, k1), hh * T.A_3_2, k2)
+            k3 = lane_rate(p.gravity, y3)
+            y4 = lane_axpy(lane_axpy(y, hh * T.A_4_1, k1), hh * T.A_4_3, k3)
+            k4 = lane_rate(p.gravity, y4)
+            y5 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_5_1, k1), hh * T.A_5_3, k3), hh * T.A_5_4, k4)
+            k5 = lane_rate(p.gravity, y5)
+            y6 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_6_1, k1), hh * T.A_6_4, k4), hh * T.A_6_5, k5)
+            k6 = lane_rate(p.gravity, y6)
+            y7 = lane_axpy(y, hh * T.A_7_1, k1)
+            y7 = lane_axpy(lane_axpy(lane_axpy(y7, hh * T.A_7_4, k4), hh * T.A_7_5, k5), hh * T.A_7_6, k6)
+            k7 = lane_rate(p.gravity, y7)
+            y8 = lane_axpy(lane_axpy(y, hh * T.A_8_1, k1), hh * T.A_8_4, k4)
+            y8 = lane_axpy(lane_axpy(lane_axpy(y8, hh * T.A_8_5, k5), hh * T.A_8_6, k6), hh * T.A_8_7, k7)
+            k8 = lane_rate(p.gravity, y8)
+            y9 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_9_1, k1), hh * T.A_9_4, k4), hh * T.A_9_5, k5)
+            y9 = lane_axpy(lane_axpy(lane_axpy(y9, hh * T.A_9_6, k6), hh * T.A_9_7, k7), hh * T.A_9_8, k8)
+            k9 = lane_rate(p.gravity, y9)
+            y10 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_10_1, k1), hh * T.A_10_4, k4), hh * T.A_10_5, k5)
+            y10 = lane_axpy(lane_axpy(lane_axpy(y10, hh * T.A_10_6, k6), hh * T.A_10_7, k7), hh * T.A_10_8, k8)
+            y10 = lane_axpy(y10, hh * T.A_10_9, k9)
+            k10 = lane_rate(p.gravity, y10)
+            y11 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_11_1, k1), hh * T.A_11_4, k4), hh * T.A_11_5, k5)
+            y11 = lane_axpy(lane_axpy(lane_axpy(y11, hh * T.A_11_6, k6), hh * T.A_11_7, k7), hh * T.A_11_8, k8)
+            y11 = lane_axpy(lane_axpy(y11, hh * T.A_11_9, k9), hh * T.A_11_10, k10)
+            k11 = lane_rate(p.gravity, y11)
+            y12 = lane_axpy(lane_axpy(lane_axpy(y, hh * T.A_12_1, k1), hh * T.A_12_4, k4), hh * T.A_12_5, k5)
+            y12 = lane_axpy(lane_axpy(lane_axpy(y12, hh * T.A_12_6, k6), hh * T.A_12_7, k7), hh * T.A_12_8, k8)
+            y12 = lane_axpy(lane_axpy(lane_axpy(y12, hh * T.A_12_9, k9), hh * T.A_12_10, k10), hh * T.A_12_11, k11)
+            k12 = lane_rate(p.gravity, y12)
+
+            y_new = lane_axpy(lane_axpy(lane_axpy(y, hh * T.B_1, k1), hh * T.B_6, k6), hh * T.B_7, k7)
+            y_new = lane_axpy(lane_axpy(lane_axpy(y_new, hh * T.B_8, k8), hh * T.B_9, k9), hh * T.B_10, k10)
+            y_new = lane_axpy(lane_axpy(y_new, hh * T.B_11, k11), hh * T.B_12, k12)
+
+            zero = LaneRV()
+            e5 = lane_eaxpy(lane_eaxpy(lane_eaxpy(zero, T.E5_1, k1), T.E5_6, k6), T.E5_7, k7)
+            e5 = lane_eaxpy(lane_eaxpy(lane_eaxpy(e5, T.E5_8, k8), T.E5_9, k9), T.E5_10, k10)
+            e5 = lane_eaxpy(lane_eaxpy(e5, T.E5_11, k11), T.E5_12, k12)
+            e3 = lane_eaxpy(lane_eaxpy(lane_eaxpy(zero, T.E3_1, k1), T.E3_6, k6), T.E3_7, k7)
+            e3 = lane_eaxpy(lane_eaxpy(lane_eaxpy(e3, T.E3_8, k8), T.E3_9, k9), T.E3_10, k10)
+            e3 = lane_eaxpy(lane_eaxpy(e3, T.E3_11, k11), T.E3_12, k12)
+            s5 = lane_weighted_sq(e5, y, y_new, rtol, atol)
+            s3 = lane_weighted_sq(e3, y, y_new, rtol, atol)
+            k_new = lane_rate(p.gravity, y_new)  # FSAL for every lane (used where the step is accepted)
+
+            running = 0
+            for l in range(LANES):
+                if lane_state[l] == LANE_RUN:
+                    hl = hs[l]
+                    last = int(0)
+                    if hl >= span - done[l]:
+                        last = 1
+                    err = step_error(hl, s5[l], s3[l], 6)
+                    if not wp.isfinite(y_new.rx[l] + y_new.ry[l] + y_new.rz[l] + y_new.vx[l] + y_new.vy[l]
+                                       + y_new.vz[l]):
+                        err = ERR_REJECT
+                    if err <= wp.float64(1.0):
+                        if not wp.isfinite(k_new.vx[l] + k_new.vy[l] + k_new.vz[l]):
+                            lane_state[l] = LANE_SCALAR
+                        elif p.stop_on != 0 and height_over_stop(p, lane_r(y_new, l)) < wp.float64(0.0):
+                            lane_state[l] = LANE_SCALAR  # the scalar path lands on the crossing
+                        else:
+                            accepted[l] = accepted[l] + 1
+                            if last == 1:
+                                done[l] = span
+                                lane_state[l] = LANE_DONE
+                            else:
+                                done[l] = done[l] + hl
+                            y = lane_take(y, l, y_new)
+                            k1 = lane_take(k1, l, k_new)
+                            fac = FAC_MAX
+                            if err > wp.float64(0.0):
+                                fac = wp.min(FAC_MAX, wp.max(FAC_MIN, SAFETY * wp.pow(err, wp.float64(-0.125))))
+                            if last_rejected[l] == 1:
+                                fac = wp.min(fac, wp.float64(1.0))
+                            if last == 0 or hl >= h[l]:
+                                h[l] = hl * fac
+                            last_rejected[l] = 0
+                    else:
+                        rejected[l] = rejected[l] + 1
+                        last_rejected[l] = 1
+                        h[l] = hl * wp.max(FAC_MIN, SAFETY * wp.pow(err, wp.float64(-0.125)))
+                        if h[l] < wp.float64(1e-12) * span:
+                            lane_state[l] = LANE_SCALAR  # step-size underflow: reported by the scalar path
+                    if h_max > wp.float64(0.0):
+                        h[l] = wp.min(h[l], h_max)
+                    if lane_state[l] == LANE_RUN:
+                        running = 1
+        for l in range(LANES):
+            obj = i0 + l
+            if lane_state[l] == LANE_DONE and obj < n_rows:
+                if active[obj] != 0:
+                    r[obj] = lane_r(y, l)
+                    v[obj] = wp.vec3d(y.vx[l], y.vy[l], y.vz[l])
+                    obj_h[obj] = h[l]
+                    status_out[obj] = STATUS_OK
+                    steps_accepted_out[obj] = accepted[l]
+                    steps_rejected_out[obj] = rejected[l]
+                    stop_time_out[obj] = t_end
+            elif lane_state[l] == LANE_SCALAR:
+                rv_interval(mass, inertia, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol, h_max,
+                            max_steps, collision_interval, status_out, steps_accepted_out, steps_rejected_out,
+                            stop_time_out, dense_r_out, dense_v_out, dense_a_out, obj)
+
+    return lanes_interval
