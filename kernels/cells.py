@@ -47,12 +47,15 @@ def cell_keys(
     dim_y: int,
     dim_z: int,
     n_keys: int,
-    # out
+    count_wide: int,
+    # out (wide_count_out: per-interval counters the host zeroes; CPU threads take whole intervals)
     keys_out: wp.array(dtype=wp.int32),
     perm_out: wp.array(dtype=wp.int32),
+    wide_count_out: wp.array(dtype=wp.int32),
 ):
     """Key ((j C + cell) (B + 1) + shell) of point p = p0 + thread and the identity permutation (sorted
-    with the keys)."""
+    with the keys); with count_wide = 1 also the points of each interval in the wide shell (as
+    ``broadphase.grid_inputs`` counts them: queries skip an empty one)."""
     p = p0 + wp.tid()
     key = n_keys
     if sphere_hull[p] >= wp.float64(0.0):
@@ -60,6 +63,8 @@ def cell_keys(
         k = bins.count
         if rr[1] - rr[0] <= bins.width:
             k = radial_bin(bins, rr[0])
+        elif count_wide != 0:
+            wp.atomic_add(wide_count_out, p / n, 1)
         rel = sphere_centre[p] - origin
         c = cell_index(rel, cell, dim_x, dim_y, dim_z)
         key = ((p / n) * (dim_x * dim_y * dim_z) + c) * (bins.count + 1) + k

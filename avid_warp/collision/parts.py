@@ -35,6 +35,13 @@ class ScreenParts:
         bounds = np.linspace(0, total, workers + 1).astype(int)
         return [(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
+    def _interval_parts(self, m, n):
+        """Point ranges [(a n, b n)] of whole intervals, one per CPU thread (launches with per-interval
+        counters: CPU atomics are plain adds, so two threads never count into one interval)."""
+        if m * n < 2 * PART_MIN:
+            return [(0, m * n)]
+        return [(a * n, b * n) for a, b in self._parts(m, least=1)]
+
     def _run_parts(self, fn, parts):
         """fn(k, a, b) for every part, in parallel threads when there are several (Warp releases the GIL)."""
         if len(parts) == 1:
@@ -151,11 +158,14 @@ class ScreenParts:
         perm = self._buffer("cell_perm", 2 * total, wp.int32)
         origin = wp.vec3d(*pop["lo"])
 
+        wide = self._wide
+        count_wide = int(self._grid_inputs is not None)  # (else grid_inputs counted them)
+
         def run(_k, lo, hi):
             wp.launch(kc.cell_keys, dim=hi - lo, inputs=[centre, hull, radial, n, lo, bins, origin, cell, *dims, n_keys,
-                                                         keys, perm], device=self.device)
+                                                         count_wide, keys, perm, wide], device=self.device)
 
-        self._run_parts(run, self._parts(total))
+        self._run_parts(run, self._interval_parts(m, n))
         wp.utils.radix_sort_pairs(keys, perm, total, end_bit=min(32, (n_keys + 1).bit_length() + 1))
         first = self._buffer("cell_first", n_keys + 1, wp.int32)
         out = [self._buffer(f"cell_s_{c}", total, t) for c, t in (("centre", wp.vec3d), ("hull", wp.float64),

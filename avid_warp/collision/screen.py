@@ -290,6 +290,7 @@ class Screener(ScreenParts):
         self.stats = {}
         self._grid = None
         self._grid_pending = None
+        self._grid_inputs = None  # the deferred grid_inputs launch of the last screen (see _hash)
         # dense cell lists for the screen's queries (False: the grouped wp.HashGrid, the previous version)
         self.cell_lists = True
         self._grid_dims = None
@@ -395,11 +396,18 @@ class Screener(ScreenParts):
                                                                *key_dims, points, groups, keys, order, wide],
                       device=self.device)
 
-        # whole intervals per CPU thread: the wide counters are per interval (CPU atomics are plain adds)
-        self._run_parts(run, [(a * n, b * n) for a, b in self._parts(total // n, least=2)])
+        def grid_inputs():
+            wide.zero_()  # (the cell keys may have counted them already: counted again, the same numbers)
+            self._run_parts(run, self._interval_parts(total // n, n))
+
         self._wide = wide
         self._grid_pending = (points, groups, total, cell, dims)  # built by _hash_grid() when queried
         sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
+        # the cell lists' screen needs only the wide counts (the cell keys count them): the grid's inputs
+        # wait for ``partners`` (one pass over the points less per stretch)
+        self._grid_inputs = grid_inputs if self.cell_lists and not sort else None
+        if self._grid_inputs is None:
+            grid_inputs()
         if sort:
             wp.utils.radix_sort_pairs(keys, order, total)
         self._order = order
@@ -410,6 +418,9 @@ class Screener(ScreenParts):
         """The ``wp.HashGrid`` of the last screen's points, built at its first use (the cell lists serve
         the screen; the grid serves ``partners`` and ``cell_lists = False``)."""
         if self._grid_pending is not None:
+            if self._grid_inputs is not None:
+                self._grid_inputs()
+                self._grid_inputs = None
             points, groups, total, cell, dims = self._grid_pending
             if self._grid is None or self._grid_dims != dims:
                 self._grid = self.wp.HashGrid(*dims, device=self.device, dtype=self.wp.float64)
@@ -429,9 +440,10 @@ class Screener(ScreenParts):
         h = np.diff(times)[:, None]
         if not self.device.is_cuda:
             # any path serves as the frame (the bound holds for every reference): the mean of at most
-            # ~4096 evenly spaced active objects (NumPy, no BLAS: its idle threads spin against Warp's)
+            # ~1024 evenly spaced active objects (NumPy, no BLAS: its idle threads spin against Warp's;
+            # 4096 took 3 ms per stretch of 2e4 x 16 intervals)
             rows = np.flatnonzero(active.numpy()[:n])
-            rows = rows[::max(1, rows.size // 4096)] if rows.size else np.zeros(1, dtype=np.int64)
+            rows = rows[::max(1, rows.size // 1024)] if rows.size else np.zeros(1, dtype=np.int64)
             rr, vv, aa = (x.numpy()[rows].mean(axis=0) for x in (r, v, a))
             r0, v0, a0, r1, v1, a1 = rr[:-1], vv[:-1], aa[:-1], rr[1:], vv[1:], aa[1:]
             ref = np.stack([r0, r0 + 0.2 * h * v0, r0 + 0.4 * h * v0 + h * h * a0 / 20.0,
