@@ -92,14 +92,14 @@ class ScreenParts:
         return self._interleave, self._interleave_parts
 
     # -- dense cell lists ------------------------------------------------------------------------------
-    def _cell_layout(self, pop, groups, total, factor=None):
+    def _cell_layout(self, pop, groups, total, factor=None, budget=None):
         """Cell edge [m] and dims of the cell lists: ``cells_factor`` typical swept radii, grown until the
         table (groups = intervals x shells, times cells) holds at most max(cells_budget total, 2^18) entries."""
         cfg = self.config
         typical = pop["mean_reach"] + 0.5 * max(cfg.margin, cfg.threshold)
         extent = np.maximum(pop["hi"] - pop["lo"], 0.0)
         cell = max((self.cells_factor if factor is None else factor) * typical, float(np.max(extent)) / 1.0e6, 1e-9)
-        budget = min(max(int(self.cells_budget * total), 1 << 18), (1 << 31) - 2)
+        budget = min(max(int((self.cells_budget if budget is None else budget) * total), 1 << 18), (1 << 31) - 2)
         while True:
             dims = [int(d) for d in np.floor(extent / cell).astype(np.int64) + 1]
             if groups * math.prod(dims) <= budget:
@@ -129,7 +129,7 @@ class ScreenParts:
         """Moving-frame cell lists of the cloud members (``comoving.cloud_cell_keys``, no shells)."""
         wp, kc = self.wp, self.kc
         total = n * m
-        cell, dims = self._cell_layout(pop, m, total, factor=self.cloud_cell_factor)
+        cell, dims = self._cell_layout(pop, m, total, factor=self.cloud_cell_factor, budget=self.cloud_cells_budget)
         n_keys = m * math.prod(dims)
         keys = self._buffer("cloud_keys", 2 * total, wp.int32)
         perm = self._buffer("cloud_perm", 2 * total, wp.int32)

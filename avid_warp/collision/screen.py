@@ -260,6 +260,10 @@ class Screener(ScreenParts):
         # run long serial loops over empty keys)
         self.cells_scan = None
         self.cells_budget = 8.0  # table entries per point (a cap on the cells: see ScreenParts._cell_layout)
+        # the moving-frame table's cap: a dispersed cloud (a stream along the orbit) fills few of its cells, and
+        # cells capped at 8 per point ran 13e6 visits per stretch on debris_field.toml's last stretches
+        # (32: 5.8e6, query 1.6x faster; 128: the table fill costs what the query saves)
+        self.cloud_cells_budget = 32.0
         self.cells_half = True  # half stencil when no cloud members (kernels/cells.py: about half the visits)
         self.config = config
         self.device = None if device is None else pick_device(device)
