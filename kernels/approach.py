@@ -4,12 +4,12 @@ Split from ``broadphase.py`` (which re-exports every name here). A candidate pai
 interval j is the difference of the two quintic Hermite paths (``poly.Quintic``), taken from the
 differences of the node data (small numbers, full digits). ``hull_clearance`` first bounds its
 distance from below by the control points' hull (a separating plane through the chord's nearest
-point); pairs beyond their scan distance stop there. The others are sampled on a coarse and, where a
-Lipschitz bound cannot rule an event out and g = dp . dp' may change sign (a bound on g'), a fine grid; every sign change (- to +) of
-g = dp . dp' is refined by safeguarded Newton/bisection (a local minimum of the distance), and the
-first downward crossing of the contact distance by the same method on |dp|^2 - R^2. Minima and
-impacts are taken on s in (0, 1] so an event at a node is reported by one interval only. All loops
-have fixed trip counts.
+point); pairs beyond their scan distance stop there. The others are sampled on a coarse grid and,
+where a Lipschitz bound cannot rule an event out and g = dp . dp' may change sign (a bound on g'),
+on a fine one; every sign change (- to +) of g is refined by safeguarded Newton/bisection (a local
+minimum of the distance), and the first downward crossing of the contact distance by the same
+method on |dp|^2 - R^2. Minima and impacts are taken on s in (0, 1] so an event at a node is
+reported by one interval only. All loops have fixed trip counts.
 """
 
 import warp as wp

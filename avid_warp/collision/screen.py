@@ -260,9 +260,8 @@ class Screener(ScreenParts):
         # run long serial loops over empty keys)
         self.cells_scan = None
         self.cells_budget = 8.0  # table entries per point (a cap on the cells: see ScreenParts._cell_layout)
-        # the moving-frame table's cap: a dispersed cloud (a stream along the orbit) fills few of its cells, and
-        # cells capped at 8 per point ran 13e6 visits per stretch on debris_field.toml's last stretches
-        # (32: 5.8e6, query 1.6x faster; 128: the table fill costs what the query saves)
+        # the moving-frame cap: a dispersed cloud fills few cells (debris_field.toml, last stretches: 13e6 visits at 8,
+        # 5.8e6 at 32; at 128 filling the table costs what the query saves)
         self.cloud_cells_budget = 32.0
         self.cells_half = True  # half stencil when no cloud members (kernels/cells.py: about half the visits)
         self.config = config
@@ -407,8 +406,7 @@ class Screener(ScreenParts):
         self._wide = wide
         self._grid_pending = (points, groups, total, cell, dims)  # built by _hash_grid() when queried
         sort = self.sort_queries if self.sort_queries is not None else self.device.is_cuda
-        # the cell lists' screen needs only the wide counts (the cell keys count them): the grid's inputs
-        # wait for ``partners`` (one pass over the points less per stretch)
+        # the cell lists need only the wide counts (the cell keys count them): the grid's inputs wait for partners
         self._grid_inputs = grid_inputs if self.cell_lists and not sort else None
         if self._grid_inputs is None:
             grid_inputs()
