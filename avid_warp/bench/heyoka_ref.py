@@ -4,8 +4,8 @@ baseline of ``avid-warp bench propagate``.
 The model is the benchmark's: point mass + zonal J2..Jn with the gravity model's own GM, reference radius
 and unnormalised J_n, in a non-rotating frame (a zonal field is symmetric about z, so ECI = ECF). J2
 alone is written as its closed-form acceleration (fewer Taylor terms, hence the faster heyoka baseline:
-2.1e9 against 1.4e9 obj-s/s for the gradient of the potential on this machine); J2..Jn as the gradient
-of U = mu/r [1 - sum J_n (R/r)^n P_n(z/r)].
+2.1e9 against 1.4e9 obj-s/s for the gradient of the potential on this machine); J2..Jn as the sum over
+degrees of the derivatives of the Legendre polynomials (the formula of kernels/gravity.py's zonal field).
 """
 
 import time
@@ -36,16 +36,24 @@ def zonal_system(hy, mu, radius, j_n):
         kxy = k * (f - 1.0)
         acc = (kxy * x, kxy * y, (kxy - 2.0 * k * c) * z)
     else:
-        r = hy.sqrt(x * x + y * y + z * z)
-        u = z / r
-        q = radius / r
-        p_prev, p_cur = 1.0, u  # Legendre P_(n-2), P_(n-1)
-        total = 0.0
+        # a = mu/r^2 [(sum J_n q^n P'_(n+1)(u) - 1) rhat - zhat sum J_n q^n P'_n(u)], u = z/r, q = R/r, with
+        # (j - 1) P'_j = (2j - 1) u P'_(j-1) - j P'_(j-2): a few products per degree (the gradient of the
+        # potential by hy.diff was 5x slower to integrate for J2..J6)
+        inv_r = 1.0 / hy.sqrt(x * x + y * y + z * z)
+        u = z * inv_r
+        q = radius * inv_r
+        d_prev, d_cur = 0.0, 1.0  # P'_(j-2), P'_(j-1) while looping
+        qn = q
+        sum_r, sum_z = 0.0, 0.0
         for n in range(2, degree + 1):
-            p_prev, p_cur = p_cur, ((2 * n - 1) * u * p_cur - (n - 1) * p_prev) / n
-            total = total + float(j_n[n]) * q**n * p_cur
-        potential = mu / r * (1.0 - total)
-        acc = tuple(hy.diff(potential, w) for w in (x, y, z))
+            d_prev, d_cur = d_cur, ((2 * n - 1) * u * d_cur - n * d_prev) / (n - 1)  # P'_n
+            d_next = ((2 * n + 1) * u * d_cur - (n + 1) * d_prev) / n  # P'_(n+1)
+            qn = qn * q
+            sum_z = sum_z + float(j_n[n]) * qn * d_cur
+            sum_r = sum_r + float(j_n[n]) * qn * d_next
+        k = mu * inv_r * inv_r
+        radial = k * (sum_r - 1.0) * inv_r
+        acc = (radial * x, radial * y, radial * z - k * sum_z)
     return [(x, vx), (y, vy), (z, vz), (vx, acc[0]), (vy, acc[1]), (vz, acc[2])]
 
 
