@@ -39,9 +39,11 @@ def _table(text, width):
 
 def test_bench_device_defaults_run_small_on_the_cpu(capsys):
     main(["bench", "device", "--device", "cpu", "--n", "200", "--gravity", "zonal:6", "--span", "3600"])
-    rows = _table(capsys.readouterr().out, 11)
+    rows = _table(capsys.readouterr().out, 12)
     assert {row[2] for row in rows} == {"dop853:1e-09", "rk4:10"}  # the default methods, RK4 included
-    assert all(float(row[7]) < 1.0 for row in rows)  # metres after an hour against DOP853 at rtol 1e-13
+    assert all(float(row[7]) < 1.0 for row in rows)  # metres after an hour against the reference
+    expected = "self" if heyoka_ref.load_heyoka() is None else "heyoka"  # zonal: heyoka at 1e-15 when installed
+    assert {row[8] for row in rows} == {expected}
 
 
 def test_bench_method_lists_are_checked():

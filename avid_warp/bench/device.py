@@ -1,7 +1,9 @@
 """``avid-warp bench device``: propagation throughput against the hardware (GPU or CPU device).
 
 For each N and method it prints object-steps/s, simulated object-seconds per wall second, the
-position error after the span against a tight-tolerance reference on a sample, the bytes the
+position error after the span on a sample (zonal fields: against heyoka's Taylor integrator at tolerance
+1e-15 when heyoka is installed, bench/heyoka_ref.py; else and for harmonics: against avid_warp's own
+DOP853 at rtol 1e-13; the ``ref`` column says which), the bytes the
 kernel moves per object-step (state and model arrays read and written per launch divided by the
 steps of that launch), the achieved fraction of the measured device copy bandwidth, and the device
 memory per object. ``--cpu-ratio N`` also times the same code on Warp's CPU device at N objects
@@ -14,7 +16,9 @@ import numpy as np
 
 from .. import Body, GravityModel, Simulation, Sphere
 from ..device import init_warp, pick_device
+from ..dynamics.gravity import load_coefficients
 from ..frames import Earth
+from . import heyoka_ref
 from .common import leo_simulation, parse_specs
 
 DAY = 86400.0
@@ -59,7 +63,7 @@ def run_table(sizes, methods, *, device=None, span=DAY, gravity_specs=("zonal:6"
     bw = copy_bandwidth(wp, dev) if dev.is_cuda else float("nan")
     out(f"# bench device: {dev} ({getattr(dev, 'name', '')}), copy bandwidth {bw / 1e9:.0f} GB/s, span {span:g} s")
     out(f"{'gravity':>12} {'N':>9} {'method':>13} {'wall s':>8} {'steps/obj':>9} {'obj-steps/s':>12} {'obj-s/s':>10} "
-        f"{'err m':>9} {'B/obj-step':>10} {'bw frac':>8} {'B/obj':>6}")
+        f"{'err m':>9} {'ref':>7} {'B/obj-step':>10} {'bw frac':>8} {'B/obj':>6}")
     rows = []
     for spec in gravity_specs:
         kind, _, deg = spec.partition(":")
@@ -73,16 +77,16 @@ def run_table(sizes, methods, *, device=None, span=DAY, gravity_specs=("zonal:6"
                 mem = _memory_per_object(sim)
                 wall, traj = _timed(wp, sim, span, method)
                 steps = float(traj.steps.sum())
-                err = _error(gravity, start, sim.state(), span, sample, dev)
+                err, ref = _error(gravity, start, sim.state(), span, sample, dev)
                 launches = 1
                 b_step = BYTES_PER_OBJECT_LAUNCH * launches * n / max(steps, 1.0)
                 frac = (b_step * steps / wall) / bw if bw == bw else float("nan")
                 row = {"gravity": spec, "n": n, "method": f"{method[0]}:{method[1]:g}", "wall": wall,
                        "steps_per_obj": steps / n, "obj_steps_per_s": steps / wall, "obj_s_per_s": n * span / wall,
-                       "err_m": err, "bytes_per_obj_step": b_step, "bw_fraction": frac, "bytes_per_obj": mem}
+                       "err_m": err, "reference": ref, "bytes_per_obj_step": b_step, "bw_fraction": frac, "bytes_per_obj": mem}
                 rows.append(row)
                 out(f"{spec:>12} {n:>9} {row['method']:>13} {wall:>8.3g} {row['steps_per_obj']:>9.0f} "
-                    f"{row['obj_steps_per_s']:>12.3e} {row['obj_s_per_s']:>10.3e} {err:>9.2e} {b_step:>10.3g} "
+                    f"{row['obj_steps_per_s']:>12.3e} {row['obj_s_per_s']:>10.3e} {err:>9.2e} {ref:>7} {b_step:>10.3g} "
                     f"{frac:>8.1e} {mem:>6.0f}")
     if cpu_ratio:
         _cpu_ratio(wp, dev, cpu_ratio, methods[0], out)
@@ -90,12 +94,23 @@ def run_table(sizes, methods, *, device=None, span=DAY, gravity_specs=("zonal:6"
 
 
 def _error(gravity, start, end, span, sample, dev):
-    """Largest position error [m] after ``span`` on the first ``sample`` objects vs DOP853 at rtol 1e-13."""
+    """(largest position error [m] after ``span`` on the first ``sample`` objects, reference name): against
+    heyoka at tolerance 1e-15 for a zonal field when heyoka is installed ("heyoka"), else against DOP853 at
+    rtol 1e-13 ("self")."""
     k = min(sample, len(start["r"]))
-    ref = Simulation("ECI", gravity, device=dev, attitude=False, earth=Earth.non_rotating())
-    ref.add_many(Body("ref", 1.0, shape=Sphere(0.1)), r=start["r"][:k], v=start["v"][:k])
-    ref_end = ref.run(span, rtol=1e-13, atol=1e-9).position[-1]
-    return float(np.max(np.linalg.norm(end["r"][:k] - ref_end, axis=1)))
+    hy = heyoka_ref.load_heyoka() if gravity.kind == "zonal" else None
+    if hy is not None:
+        c, _ = load_coefficients(gravity.model, gravity.degree)
+        j_n = -c[:, 0] * np.sqrt(2.0 * np.arange(gravity.degree + 1) + 1.0)
+        system = heyoka_ref.zonal_system(hy, gravity.mu, gravity.radius, j_n)
+        ref_end = heyoka_ref.reference_positions(hy, system, start["r"][:k], start["v"][:k], span)
+        name = "heyoka"
+    else:
+        ref = Simulation("ECI", gravity, device=dev, attitude=False, earth=Earth.non_rotating())
+        ref.add_many(Body("ref", 1.0, shape=Sphere(0.1)), r=start["r"][:k], v=start["v"][:k])
+        ref_end = ref.run(span, rtol=1e-13, atol=1e-9).position[-1]
+        name = "self"
+    return float(np.max(np.linalg.norm(end["r"][:k] - ref_end, axis=1))), name
 
 
 def _memory_per_object(sim):
