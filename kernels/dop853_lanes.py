@@ -28,14 +28,13 @@ LANES = 4
 
 
 def _cpu_compiler_flags():
-    """Warp's CPU flags for the integrator's module, less the SLP vectoriser's depth limit of 4 and with
-    multiply-adds fused across statements: the lanes' stage sums then compile to packed FMAs (2.1e9 against
-    1.7e9 obj-s/s with Warp's defaults, J2, one thread of this Xeon; the scalar kernels gain nothing).
-    Warp writes every operation as its own statement, so the default contraction (within one) fuses none."""
+    """Warp's CPU flags for the integrator's module, less the SLP vectoriser's depth limit of 4, so that the
+    lanes' stage sums (explicit multiply-adds, ``lane_fma``) compile to packed FMAs. Results stay
+    reproducible from build to build: no contraction is left to the compiler (-ffp-contract=fast, tried,
+    fused differently in kernels built with and without a user term, and tests compare those bit for bit)."""
     base = wp.config.cpu_compiler_flags
     base = "-march=native" if base is None else base
-    kept = [tok for tok in base.split() if not tok.startswith("-mllvm=-slp-recursion-max-depth")]
-    return " ".join(kept + ["-ffp-contract=fast"])
+    return " ".join(tok for tok in base.split() if not tok.startswith("-mllvm=-slp-recursion-max-depth"))
 
 
 CPU_COMPILER_FLAGS = _cpu_compiler_flags()
@@ -59,6 +58,20 @@ def on_cpu() -> int:
     ...
 
 
+_FMA_SNIPPET = f"""
+    wp::vec_t<{LANES}, wp::float64> out;
+    for (int l = 0; l < {LANES}; ++l)
+        out.c[l] = fma(a.c[l], b.c[l], c.c[l]);
+    return out;
+"""
+
+
+@wp.func_native(_FMA_SNIPPET)
+def lane_fma(a: lanef, b: lanef, c: lanef) -> lanef:
+    """a * b + c lane by lane, rounded once (C's fma)."""
+    ...
+
+
 @wp.struct
 class LaneRV:
     """(r, v) or (v, a) of LANES objects, one ``lanef`` per Cartesian component, simulation frame [SI]."""
@@ -73,28 +86,21 @@ class LaneRV:
 
 @wp.func
 def lane_axpy(y: LaneRV, a: lanef, k: LaneRV) -> LaneRV:
-    """y + a k, lane by lane (``rv_axpy`` with each lane's own factor a)."""
+    """y + a k, lane by lane (``rv_axpy`` with each lane's own factor a, each sum rounded once)."""
     out = LaneRV()
-    out.rx = y.rx + wp.cw_mul(a, k.rx)
-    out.ry = y.ry + wp.cw_mul(a, k.ry)
-    out.rz = y.rz + wp.cw_mul(a, k.rz)
-    out.vx = y.vx + wp.cw_mul(a, k.vx)
-    out.vy = y.vy + wp.cw_mul(a, k.vy)
-    out.vz = y.vz + wp.cw_mul(a, k.vz)
+    out.rx = lane_fma(a, k.rx, y.rx)
+    out.ry = lane_fma(a, k.ry, y.ry)
+    out.rz = lane_fma(a, k.rz, y.rz)
+    out.vx = lane_fma(a, k.vx, y.vx)
+    out.vy = lane_fma(a, k.vy, y.vy)
+    out.vz = lane_fma(a, k.vz, y.vz)
     return out
 
 
 @wp.func
 def lane_eaxpy(y: LaneRV, a: wp.float64, k: LaneRV) -> LaneRV:
     """y + a k with one factor a for all lanes (the error estimates)."""
-    out = LaneRV()
-    out.rx = y.rx + a * k.rx
-    out.ry = y.ry + a * k.ry
-    out.rz = y.rz + a * k.rz
-    out.vx = y.vx + a * k.vx
-    out.vy = y.vy + a * k.vy
-    out.vz = y.vz + a * k.vz
-    return out
+    return lane_axpy(y, lanef(a), k)
 
 
 @wp.func
