@@ -13,7 +13,7 @@ last, never visited). The tests are those of ``broadphase.query_pairs``: the can
 
 import warp as wp
 
-from .broadphase import RadialBins, append_candidate, pair_reach, radial_bin, radial_gap
+from .broadphase import RadialBins, append_candidate, pair_is_candidate, pair_reach, radial_bin, radial_gap
 
 wp.set_module_options({"enable_backward": False})
 
@@ -257,3 +257,97 @@ def query_cell_pairs(
                         append_candidate(wp.min(ia, ib), wp.max(ia, ib), j, capacity, cand_count_out, cand_a_out,
                                          cand_b_out, cand_interval_out)
     wp.atomic_add(cand_visits_out, 0, visits)
+
+
+@wp.kernel
+def query_partner_cells(
+    # model
+    obj_bounding_radius: wp.array(dtype=wp.float64),
+    # state in (the cell lists of the last full screen; points in their unsorted order)
+    sorted_keys: wp.array(dtype=wp.int32),
+    perm: wp.array(dtype=wp.int32),
+    first: wp.array(dtype=wp.int32),
+    sphere_centre: wp.array(dtype=wp.vec3d),
+    sphere_hull: wp.array(dtype=wp.float64),
+    radial: wp.array(dtype=wp.vec2d),
+    wide_count: wp.array(dtype=wp.int32),
+    # state in (the queries: new paths of a few objects)
+    query_centre: wp.array(dtype=wp.vec3d),
+    query_hull: wp.array(dtype=wp.float64),
+    query_radial: wp.array(dtype=wp.vec2d),
+    query_ids: wp.array(dtype=wp.int32),
+    skip: wp.array(dtype=wp.int32),
+    # params
+    n: int,
+    n_query: int,
+    j0: int,
+    bins: RadialBins,
+    origin: wp.vec3d,
+    cell: wp.float64,
+    dim_x: int,
+    dim_y: int,
+    dim_z: int,
+    hull_max: wp.float64,
+    bounding_radius_max: wp.float64,
+    margin: wp.float64,
+    threshold: wp.float64,
+    mode: int,
+    capacity: int,
+    # out (partner_count_out: an atomic counter the host zeroes)
+    partner_count_out: wp.array(dtype=wp.int32),
+    partner_out: wp.array(dtype=wp.int32),
+):
+    """``broadphase.query_partners`` on the screen's cell lists (no hash grid to build: the re-screen
+    after a collision costs O(partners), not O(N)). Query point t = jj n_query + k is object
+    query_ids[k] on interval j0 + jj; every point of the cells its reach box covers, in the shells a
+    partner can start in and the wide shell, is tested (full stencil: the query is not in the lists);
+    objects with skip[i] != 0 are passed over. Writes partner ids (duplicates possible) below capacity."""
+    t = wp.tid()
+    hull_a = query_hull[t]
+    if hull_a < wp.float64(0.0):
+        return
+    jj = t / n_query
+    j = j0 + jj
+    ia = query_ids[t - jj * n_query]
+    ra = obj_bounding_radius[ia]
+    ca = query_centre[t]
+    rad_a = query_radial[t]
+    reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
+    reach = (hull_a + hull_max + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
+    rel = ca - origin
+    x0 = cell_axis(rel[0] - reach, cell, dim_x)
+    x1 = cell_axis(rel[0] + reach, cell, dim_x)
+    y0 = cell_axis(rel[1] - reach, cell, dim_y)
+    y1 = cell_axis(rel[1] + reach, cell, dim_y)
+    z0 = cell_axis(rel[2] - reach, cell, dim_z)
+    z1 = cell_axis(rel[2] + reach, cell, dim_z)
+    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
+    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    n_cells = dim_x * dim_y * dim_z
+    shells = bins.count + 1
+    wide = int(0)
+    if wide_count[j] > 0:
+        wide = 1
+    if k_hi + 1 == bins.count:
+        wide = 0
+        k_hi = bins.count  # the wide shell follows the last one: one range
+    for cz in range(z0, z1 + 1):
+        for cy in range(y0, y1 + 1):
+            for cx in range(x0, x1 + 1):
+                base = (j * n_cells + (cz * dim_y + cy) * dim_x + cx) * shells
+                for part in range(1 + wide):
+                    a = first[base + k_lo]
+                    b = first[base + k_hi + 1]
+                    if part == 1:
+                        a = first[base + bins.count]
+                        b = first[base + shells]
+                    for i in range(a, b):
+                        q = perm[i]
+                        ib = q - j * n
+                        if ib == ia or skip[ib] != 0:
+                            continue
+                        if pair_is_candidate(-1, q, n, j, ia, ca, hull_a, ra, rad_a, obj_bounding_radius, sphere_centre,
+                                             sphere_hull, radial, margin, threshold, mode) >= 0:
+                            slot = wp.atomic_add(partner_count_out, 0, 1)
+                            if slot < capacity:
+                                partner_out[slot] = ib

@@ -174,9 +174,11 @@ def test_break_up_rel_speed_is_the_normal_approach_speed(device):
     assert log["rel_speed"][0] == pytest.approx(2.0 * cos, rel=1e-4)
 
 
-def test_grid_partners_of_new_paths_match_all_pairs(device):
+@pytest.mark.parametrize("cell_lists", [True, False], ids=["cells", "hash_grid"])
+def test_grid_partners_of_new_paths_match_all_pairs(device, cell_lists):
     """``Screener.partners`` (the re-screen's broad phase: new paths of a few objects queried against
-    the stretch's hash grid) finds exactly the objects the all-pairs broad phase pairs them with."""
+    the stretch's cell lists, or its hash grid) finds exactly the objects the all-pairs broad phase
+    pairs them with."""
     wp = init_warp()
     rng = np.random.default_rng(7)
     n, m, h = 3000, 4, 10.0
@@ -189,7 +191,9 @@ def test_grid_partners_of_new_paths_match_all_pairs(device):
     rad, act = rng.uniform(20.0, 100.0, n), np.ones(n, np.int32)
     cfg = CollisionConfig(interval=h, margin=10.0)
     grid = Screener(cfg, device)
+    grid.cell_lists = cell_lists
     grid.screen(t, r, vv, zero, rad, act, n)
+    assert ("cells" in grid._ctx) == cell_lists  # the path under test
     ids = np.sort(rng.choice(n, 8, replace=False))
     v_new = v[ids] + rng.uniform(-300.0, 300.0, (ids.size, 3))
     r_new, vv_new = path(r0[ids], v_new)

@@ -176,3 +176,22 @@ class ScreenParts:
                          [perm, centre, hull, radial, member, bounding_radius], [n] + out)
         self.stats.update(cells_cell=cell, cells_dims=tuple(dims))
         return dict(arrays=[keys, perm, first] + out + [self._wide], n_keys=n_keys, origin=origin, cell=cell, dims=dims)
+
+    def _query_partners(self, ctx, bounding_radius, queries, k, j0, tail):
+        """Launch the partner query of ``Screener.partners`` on the last screen's cell lists (nothing
+        O(N) to build per collision), or on its hash grid (built at first use) where it had none."""
+        wp = self.wp
+        centre, hull, radial, ids_d, skip = queries
+        total = hull.shape[0]
+        cells = ctx.get("cells")
+        if cells is not None:
+            keys, perm, first = cells["arrays"][:3]
+            wp.launch(self.kcells.query_partner_cells, dim=total, inputs=[
+                bounding_radius, keys, perm, first, ctx["centre"], ctx["hull"], ctx["radial"], self._wide, centre, hull,
+                radial, ids_d, skip, ctx["n"], k, int(j0), ctx["bins"], cells["origin"], cells["cell"], *cells["dims"]]
+                + tail, device=self.device)
+        else:
+            wp.launch(self.k.query_partners, dim=total, inputs=[
+                self._hash_grid().id, bounding_radius, ctx["centre"], ctx["hull"], ctx["radial"], self._wide, centre,
+                hull, radial, ids_d, skip, ctx["n"], k, int(j0), ctx["bins"], wp.vec3d(*ctx["origin"])] + tail,
+                device=self.device)

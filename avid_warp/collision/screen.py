@@ -508,6 +508,8 @@ class Screener(ScreenParts):
         everyone = cloud is not None and self.stats.get("cloud", 0) >= pop["active"]  # no absolute query to make
         cells = (self._build_cells(centre, hull, radial, bins, member, bounding_radius, n, m, pop)
                  if method == "grid" and self.cell_lists and not everyone else None)
+        if cells is not None and self._ctx is not None:
+            self._ctx["cells"] = cells  # ``partners`` queries these lists
         grows = 0
         while True:
             cap = self.cand_capacity
@@ -683,11 +685,9 @@ class Screener(ScreenParts):
         while True:
             count = wp.zeros(1, dtype=wp.int32, device=self.device)
             out = wp.empty(cap, dtype=wp.int32, device=self.device)
-            wp.launch(self.k.query_partners, dim=total, inputs=[
-                self._hash_grid().id, bounding_radius, ctx["centre"], ctx["hull"], ctx["radial"], self._wide,
-                centre, hull, radial, ids_d, skip, ctx["n"], k, int(j0), ctx["bins"], wp.vec3d(*ctx["origin"]),
-                float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id, cap, count, out],
-                device=self.device)
+            tail = [float(pop["hull_max"]), float(pop["bounding_radius_max"]), cfg.margin, cfg.threshold, cfg.mode_id,
+                    cap, count, out]
+            self._query_partners(ctx, bounding_radius, (centre, hull, radial, ids_d, skip), k, j0, tail)
             found = int(count.numpy()[0])
             if found <= cap:
                 return np.unique(out.numpy()[:found].astype(np.int64))
