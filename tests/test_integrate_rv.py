@@ -120,6 +120,23 @@ def test_lanes_leave_inactive_rows_alone_and_hand_failures_to_the_scalar_path():
     assert np.max(np.abs(ends[0][1] - ends[1][1])) < 1e-3
 
 
+def test_lanes_step_backwards_like_the_generic_kernel():
+    r, v = leo_shell(9, seed=11)
+    ends = []
+    sims = _pair(GravityModel.zonal(4), r, v, earth=Earth.non_rotating())
+    for sim in sims:
+        sim.advance_all(DOP853(rtol=1e-10, atol=1e-6), 0.0, -5400.0)  # an orbit into the past
+        pop = sim.population
+        ends.append((pop.numpy("obj_r"), pop.numpy("obj_stop_time"), pop.numpy("obj_steps_accepted")))
+    (r3, t3, n3), (r6, t6, n6) = ends
+    assert np.all(t3 == -5400.0) and np.all(t6 == -5400.0)
+    assert np.array_equal(n3, n6)
+    assert np.max(np.linalg.norm(r3 - r6, axis=1)) < 1e-6
+    sims[0].population.obj_h.zero_()  # a fresh first step for the way back
+    sims[0].advance_all(DOP853(rtol=1e-10, atol=1e-6), -5400.0, 0.0)  # and back: the start again, to mm
+    assert np.max(np.linalg.norm(sims[0].population.numpy("obj_r") - r, axis=1)) < 5e-3
+
+
 def test_rv_reentry_stops_at_the_generic_kernels_crossing():
     # 150 km up, 2 % under circular speed: down through 100 km within the first half orbit
     r = np.array([[6378137.0 + 150e3, 0.0, 0.0]])
