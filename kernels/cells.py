@@ -31,6 +31,35 @@ def cell_index(rel: wp.vec3d, cell: wp.float64, dim_x: int, dim_y: int, dim_z: i
                                                                                                          dim_x)
 
 
+cell_box = wp.types.vector(length=6, dtype=int)
+"""(x0, x1, y0, y1, z0, z1): the clamped cell ranges a query's reach box covers."""
+
+
+@wp.func
+def reach_box(rel: wp.vec3d, reach: wp.float64, cell: wp.float64, dim_x: int, dim_y: int, dim_z: int) -> cell_box:
+    """Clamped cell ranges of the box of half-width ``reach`` [m] around ``rel`` (relative to the origin):
+    clamping is monotone, so the box covers every point (clamped the same way) within reach."""
+    return cell_box(cell_axis(rel[0] - reach, cell, dim_x), cell_axis(rel[0] + reach, cell, dim_x),
+                    cell_axis(rel[1] - reach, cell, dim_y), cell_axis(rel[1] + reach, cell, dim_y),
+                    cell_axis(rel[2] - reach, cell, dim_z), cell_axis(rel[2] + reach, cell, dim_z))
+
+
+@wp.func
+def shell_range(bins: RadialBins, rad_a: wp.vec2d, reach_max: wp.float64, wide_in_interval: int) -> wp.vec3i:
+    """(k_lo, k_hi, wide) of a query with radial range ``rad_a`` [m]: the shells a partner within reach can
+    start in, and 1 where the wide shell must be read as a second range (it has points in the query's
+    interval and does not follow k_hi; when it does, k_hi takes it in: one range)."""
+    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
+    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    wide = int(0)
+    if wide_in_interval > 0:
+        wide = 1
+    if k_hi + 1 == bins.count:
+        wide = 0
+        k_hi = bins.count
+    return wp.vec3i(k_lo, k_hi, wide)
+
+
 @wp.kernel
 def cell_keys(
     # state in
@@ -203,23 +232,12 @@ def query_cell_pairs(
     rad_a = s_radial[t]
     reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
     reach = (hull_a + hull_max + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-    rel = ca - origin
-    x0 = cell_axis(rel[0] - reach, cell, dim_x)
-    x1 = cell_axis(rel[0] + reach, cell, dim_x)
-    y0 = cell_axis(rel[1] - reach, cell, dim_y)
-    y1 = cell_axis(rel[1] + reach, cell, dim_y)
-    z0 = cell_axis(rel[2] - reach, cell, dim_z)
-    z1 = cell_axis(rel[2] + reach, cell, dim_z)
-    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
-    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    box = reach_box(ca - origin, reach, cell, dim_x, dim_y, dim_z)
+    x0, x1, y0, y1, z0, z1 = box[0], box[1], box[2], box[3], box[4], box[5]
+    shell = shell_range(bins, rad_a, reach_max, wide_count[j])
+    k_lo, k_hi, wide = shell[0], shell[1], shell[2]
     n_cells = dim_x * dim_y * dim_z
     shells = bins.count + 1
-    wide = int(0)
-    if wide_count[j] > 0:
-        wide = 1
-    if k_hi + 1 == bins.count:
-        wide = 0
-        k_hi = bins.count  # the wide shell follows the last one: one range
     own = sorted_keys[t] / shells  # j n_cells + own cell
     if half != 0:
         z0 = wp.max(z0, (own - j * n_cells) / (dim_x * dim_y))  # rows before the own cell's z: all before it
@@ -314,23 +332,12 @@ def query_partner_cells(
     rad_a = query_radial[t]
     reach_max = pair_reach(ra, bounding_radius_max, margin, threshold, mode)
     reach = (hull_a + hull_max + reach_max) * wp.float64(1.0 + 1.0e-12) + wp.float64(1.0e-9)
-    rel = ca - origin
-    x0 = cell_axis(rel[0] - reach, cell, dim_x)
-    x1 = cell_axis(rel[0] + reach, cell, dim_x)
-    y0 = cell_axis(rel[1] - reach, cell, dim_y)
-    y1 = cell_axis(rel[1] + reach, cell, dim_y)
-    z0 = cell_axis(rel[2] - reach, cell, dim_z)
-    z1 = cell_axis(rel[2] + reach, cell, dim_z)
-    k_lo = radial_bin(bins, rad_a[0] - reach_max - bins.width)
-    k_hi = radial_bin(bins, rad_a[1] + reach_max)
+    box = reach_box(ca - origin, reach, cell, dim_x, dim_y, dim_z)
+    x0, x1, y0, y1, z0, z1 = box[0], box[1], box[2], box[3], box[4], box[5]
+    shell = shell_range(bins, rad_a, reach_max, wide_count[j])
+    k_lo, k_hi, wide = shell[0], shell[1], shell[2]
     n_cells = dim_x * dim_y * dim_z
     shells = bins.count + 1
-    wide = int(0)
-    if wide_count[j] > 0:
-        wide = 1
-    if k_hi + 1 == bins.count:
-        wide = 0
-        k_hi = bins.count  # the wide shell follows the last one: one range
     for cz in range(z0, z1 + 1):
         for cy in range(y0, y1 + 1):
             for cx in range(x0, x1 + 1):
