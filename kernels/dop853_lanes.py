@@ -8,11 +8,15 @@ the lanes' independent chains overlap. Each lane keeps its own step size, error,
 counts: the arithmetic of each lane is the scalar path's (kernels/dop853_rv.py), so the results agree with
 it to round-off. The other threads of the group return at once.
 
-Only the plain case runs here: ECI, point-mass or zonal gravity, no user terms, no dense output. A lane
-whose step would end below the re-entry altitude, whose rates become non-finite, or that runs out of
-steps or step size is handed, from its start, to the scalar path (which stops it at the crossing or
-reports the failure), so every status and stop time is the scalar path's. On CUDA (``on_cpu() == 0``)
-every object keeps its own thread and the scalar path.
+Only the plain case runs here: ECI, point-mass or zonal gravity, no user terms. Dense output (the rows
+r, v, a at every collision-interval node that the screening reads) is written per lane as the scalar path
+writes it: the same nodes, the same quintic Hermite values (``hermite5_rva`` on the lane's own step ends),
+the exact end state at the last node. A lane whose step would end below the re-entry altitude, whose rates
+become non-finite, or that runs out of steps or step size is handed, from its start, to the scalar path
+(which stops it at the crossing or reports the failure, and writes that object's dense rows from node 0
+over whatever the lane had written: the lane never gets further than the scalar path, which takes the same
+steps), so every status, stop time and dense row is the scalar path's. On CUDA (``on_cpu() == 0``) every
+object keeps its own thread and the scalar path.
 """
 
 import warp as wp
@@ -20,7 +24,8 @@ import warp as wp
 from . import dop853_tableau as T
 from .dynamics import FRAME_ECI, DynParams
 from .gravity import GRAVITY_POINT, GRAVITY_ZONAL, ZONAL_STRIDE, GravityField
-from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_OK, height_over_stop, step_error)
+from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_OK, height_over_stop, hermite5_rva,
+                           step_error)
 
 LANES = 4
 """Objects per CPU thread (4 float64 = one AVX2 register)."""
@@ -197,9 +202,39 @@ def lane_r(y: LaneRV, l: int) -> wp.vec3d:
 
 
 @wp.func
-def lanes_apply(p: DynParams, collision_interval: wp.float64) -> int:
-    """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal, no dense rows."""
-    if on_cpu() == 0 or p.frame != FRAME_ECI or collision_interval > wp.float64(0.0):
+def lane_v(y: LaneRV, l: int) -> wp.vec3d:
+    """Lane l's v (or, of a rate, its a)."""
+    return wp.vec3d(y.vx[l], y.vy[l], y.vz[l])
+
+
+@wp.func
+def lane_dense_rows(y: LaneRV, k1: LaneRV, y_new: LaneRV, k_new: LaneRV, l: int, hh: wp.float64, hs: wp.float64,
+                    step_end: wp.float64, last: int, next_dense: int, n_dense: int, collision_interval: wp.float64,
+                    obj: int, dense_r_out: wp.array2d(dtype=wp.vec3d), dense_v_out: wp.array2d(dtype=wp.vec3d),
+                    dense_a_out: wp.array2d(dtype=wp.vec3d)) -> int:
+    """Dense rows of lane l's accepted step [step_end - hs, step_end] (done-time [s], hh = direction hs):
+    the scalar path's node loop on the lane's values. Returns the next node still to write."""
+    nd = next_dense
+    while nd <= n_dense and wp.float64(nd) * collision_interval <= step_end * (wp.float64(1.0) + wp.float64(1e-14)):
+        if nd == n_dense and last == 1:
+            dense_r_out[obj, nd] = lane_r(y_new, l)  # the end state itself, not its interpolant
+            dense_v_out[obj, nd] = lane_v(y_new, l)
+            dense_a_out[obj, nd] = lane_v(k_new, l)
+        else:
+            frac = (wp.float64(nd) * collision_interval - (step_end - hs)) / hs
+            node = hermite5_rva(lane_r(y, l), lane_v(y, l), lane_v(k1, l), lane_r(y_new, l), lane_v(y_new, l),
+                                lane_v(k_new, l), hh, frac)
+            dense_r_out[obj, nd] = node.r
+            dense_v_out[obj, nd] = node.v
+            dense_a_out[obj, nd] = node.a
+        nd += 1
+    return nd
+
+
+@wp.func
+def lanes_apply(p: DynParams) -> int:
+    """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal gravity."""
+    if on_cpu() == 0 or p.frame != FRAME_ECI:
         return 0
     if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
         return 1
@@ -291,10 +326,18 @@ def make_lanes_interval(rv_interval):
                 finite = wp.isfinite(y.rx[l] + y.ry[l] + y.rz[l] + y.vx[l] + y.vy[l] + y.vz[l])
                 if not (finite and wp.isfinite(k1.vx[l] + k1.vy[l] + k1.vz[l])):
                     lane_state[l] = LANE_SCALAR
+        n_dense = int(0)
+        next_dense = lanei(1)
+        if collision_interval > wp.float64(0.0):
+            n_dense = int(wp.round(span / collision_interval))
         running = int(0)
         for l in range(LANES):
             if lane_state[l] == LANE_RUN:
                 running = 1
+                if collision_interval > wp.float64(0.0):  # node 0: the start (handed lanes: by the scalar path)
+                    dense_r_out[i0 + l, 0] = lane_r(y, l)
+                    dense_v_out[i0 + l, 0] = lane_v(y, l)
+                    dense_a_out[i0 + l, 0] = lane_v(k1, l)
         while running == 1:
             hs = lanef()
             for l in range(LANES):
@@ -373,6 +416,10 @@ def make_lanes_interval(rv_interval):
                                 lane_state[l] = LANE_DONE
                             else:
                                 done[l] = done[l] + hl
+                            if n_dense > 0:
+                                next_dense[l] = lane_dense_rows(y, k1, y_new, k_new, l, hh[l], hl, done[l], last,
+                                                                next_dense[l], n_dense, collision_interval, i0 + l,
+                                                                dense_r_out, dense_v_out, dense_a_out)
                             y = lane_take(y, l, y_new)
                             k1 = lane_take(k1, l, k_new)
                             fac = FAC_MAX
@@ -398,7 +445,7 @@ def make_lanes_interval(rv_interval):
             if lane_state[l] == LANE_DONE and obj < n_rows:
                 if active[obj] != 0:
                     r[obj] = lane_r(y, l)
-                    v[obj] = wp.vec3d(y.vx[l], y.vy[l], y.vz[l])
+                    v[obj] = lane_v(y, l)
                     obj_h[obj] = h[l]
                     status_out[obj] = STATUS_OK
                     steps_accepted_out[obj] = accepted[l]

@@ -14,8 +14,8 @@ import warp as wp
 from . import dop853_tableau as T
 from .dynamics import DynParams, State
 from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
-                           STATUS_REENTRY, STATUS_STEP_UNDERFLOW, group_scale, height_over_stop, hermite5,
-                           hermite_crossing, step_error)
+                           STATUS_REENTRY, STATUS_STEP_UNDERFLOW, group_scale, height_over_stop,
+                           hermite5_rva, hermite_crossing, step_error)
 
 
 @wp.struct
@@ -230,9 +230,10 @@ def make_rv_interval(acc):
                         dense_a_out[i, next_dense] = k_new.v
                     else:
                         frac = (wp.float64(next_dense) * collision_interval - (step_end - hs)) / hs
-                        dense_r_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 0)
-                        dense_v_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 1)
-                        dense_a_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 2)
+                        node = hermite5_rva(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac)
+                        dense_r_out[i, next_dense] = node.r
+                        dense_v_out[i, next_dense] = node.v
+                        dense_a_out[i, next_dense] = node.a
                     next_dense += 1
                 y = y_new
                 k1 = k_new

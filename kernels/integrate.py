@@ -26,7 +26,7 @@ from .kepler import arc_passes_periapsis, kepler_propagate
 from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
     CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
     STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, group_scale, height_over_stop, hermite5,
-    hermite_crossing, step_error)
+    hermite5_rva, hermite_crossing, step_error)
 from .torque_free import torque_free_step
 
 
@@ -271,7 +271,7 @@ def make_integrators(derivative, angular_kick):
         # (STATUS_REENTRY, its time in stop_time_out, the later dense rows hold it at rest)
         i = wp.tid()
         if wp.static(lanes):
-            if p.attitude == 0 and lanes_apply(p, collision_interval) == 1:
+            if p.attitude == 0 and lanes_apply(p) == 1:
                 # CPU, 3DOF, gravity alone: row i steps rows i .. i + LANES - 1 in lockstep (kernels/dop853_lanes.py)
                 if i % LANES == 0:
                     lanes_interval(mass, inertia, user, active, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol,
@@ -440,9 +440,10 @@ def make_integrators(derivative, angular_kick):
                         dense_a_out[i, next_dense] = k_new.v
                     else:
                         frac = (wp.float64(next_dense) * collision_interval - (step_end - hs)) / hs
-                        dense_r_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 0)
-                        dense_v_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 1)
-                        dense_a_out[i, next_dense] = hermite5(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac, 2)
+                        node = hermite5_rva(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac)
+                        dense_r_out[i, next_dense] = node.r
+                        dense_v_out[i, next_dense] = node.v
+                        dense_a_out[i, next_dense] = node.a
                     next_dense += 1
                 y = y_new
                 k1 = k_new

@@ -1,6 +1,7 @@
 """Step control and dense output shared by the DOP853 kernels (kernels/integrate.py, the generic state;
 kernels/dop853_rv.py, the translation-only state of 3DOF runs): status codes, step-size factors, the
-combined 5th/3rd-order error, the quintic Hermite interpolant and the re-entry crossing inside a step."""
+combined 5th/3rd-order error, the quintic Hermite interpolant (one derivative, or a dense node's r, v, a
+from one set of powers) and the re-entry crossing inside a step."""
 
 import warp as wp
 
@@ -99,6 +100,49 @@ def hermite5(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3
     e4 = (-wp.float64(24.0) * s + wp.float64(84.0) * s2 - wp.float64(60.0) * s3) / h
     e5 = wp.float64(3.0) * s - wp.float64(12.0) * s2 + wp.float64(10.0) * s3
     return e0 * (p0 - p1) + e1 * v0 + e4 * v1 + e2 * a0 + e5 * a1
+
+
+@wp.struct
+class Hermite5:
+    """r [m], v [m/s], a [m/s^2] of a quintic Hermite interpolant at one point (``hermite5_rva``)."""
+
+    r: wp.vec3d
+    v: wp.vec3d
+    a: wp.vec3d
+
+
+@wp.func
+def hermite5_rva(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.vec3d, a1: wp.vec3d,
+                 h: wp.float64, s: wp.float64) -> Hermite5:
+    """``hermite5`` of orders 0, 1 and 2 at once (a dense node's r, v, a): the powers of s and the shared
+    difference p0 - p1 are formed once; each basis is evaluated with ``hermite5``'s operations in its order, so
+    the three vectors are its three values (one call instead of three per dense node)."""
+    one = wp.float64(1.0)
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    s5 = s4 * s
+    dp = p0 - p1
+    out = Hermite5()
+    h0 = one - wp.float64(10.0) * s3 + wp.float64(15.0) * s4 - wp.float64(6.0) * s5
+    h1 = s - wp.float64(6.0) * s3 + wp.float64(8.0) * s4 - wp.float64(3.0) * s5
+    h2 = wp.float64(0.5) * s2 - wp.float64(1.5) * s3 + wp.float64(1.5) * s4 - wp.float64(0.5) * s5
+    h5 = wp.float64(0.5) * s3 - s4 + wp.float64(0.5) * s5
+    h4 = -wp.float64(4.0) * s3 + wp.float64(7.0) * s4 - wp.float64(3.0) * s5
+    out.r = h0 * p0 + (one - h0) * p1 + (h1 * v0 + h4 * v1) * h + (h2 * a0 + h5 * a1) * (h * h)
+    d0 = (-wp.float64(30.0) * s2 + wp.float64(60.0) * s3 - wp.float64(30.0) * s4) / h
+    d1 = one - wp.float64(18.0) * s2 + wp.float64(32.0) * s3 - wp.float64(15.0) * s4
+    d2 = s - wp.float64(4.5) * s2 + wp.float64(6.0) * s3 - wp.float64(2.5) * s4
+    d4 = -wp.float64(12.0) * s2 + wp.float64(28.0) * s3 - wp.float64(15.0) * s4
+    d5 = wp.float64(1.5) * s2 - wp.float64(4.0) * s3 + wp.float64(2.5) * s4
+    out.v = d0 * dp + d1 * v0 + d4 * v1 + (d2 * a0 + d5 * a1) * h
+    e0 = (-wp.float64(60.0) * s + wp.float64(180.0) * s2 - wp.float64(120.0) * s3) / (h * h)
+    e1 = (-wp.float64(36.0) * s + wp.float64(96.0) * s2 - wp.float64(60.0) * s3) / h
+    e2 = one - wp.float64(9.0) * s + wp.float64(18.0) * s2 - wp.float64(10.0) * s3
+    e4 = (-wp.float64(24.0) * s + wp.float64(84.0) * s2 - wp.float64(60.0) * s3) / h
+    e5 = wp.float64(3.0) * s - wp.float64(12.0) * s2 + wp.float64(10.0) * s3
+    out.a = e0 * dp + e1 * v0 + e4 * v1 + e2 * a0 + e5 * a1
+    return out
 
 
 @wp.func

@@ -5,8 +5,8 @@ The generic kernel's own (r, v) path is the 6DOF "split" mode with zero body rat
 error norm and step control, the attitude left out of the stages, the acceleration through ``loads``. So a
 3DOF run and such a 6DOF run must give the same positions to round-off, the same step counts, the same
 dense output and the same re-entry time. On the CPU a 3DOF run under gravity alone in ECI takes the
-lockstep lanes (kernels/dop853_lanes.py; dense output, ECF and user terms take the scalar (r, v) path), so
-both 3DOF paths are compared here. The kernel is compiled with multiply-adds fused across statements, so
+lockstep lanes (kernels/dop853_lanes.py, dense output included; ECF and user terms take the scalar (r, v)
+path), so both 3DOF paths are compared here; a term of zero force sends the same 3DOF run to the scalar path. The kernel is compiled with multiply-adds fused across statements, so
 "round-off" is ~1e-15 relative per step, grown along-track to micrometres after a few orbits.
 """
 
@@ -94,9 +94,90 @@ def test_rv_dense_output_matches_the_generic_kernel():
                  for _ in range(3)]
         sim.advance_all(DOP853(rtol=1e-9, atol=1e-6), 0.0, 1800.0, dense=(60.0, *dense))
         rows[sim.attitude] = [d.numpy() for d in dense]
-    for a, b, tol in zip(rows[False], rows[True], (1e-6, 1e-7, 1e-8)):  # m, m/s, m/s^2 after 30 min (a: 1e-9 relative)
+    # the 3DOF rows come from the lanes (fused stage sums): round-off of ~3e-13 relative after 30 min, as the
+    # final states of test_rv_path_matches_the_generic_kernel_in_eci (m, m/s, m/s^2; a: 1e-9 relative)
+    for a, b, tol in zip(rows[False], rows[True], (1e-5, 1e-7, 1e-8)):
         assert np.all(np.isfinite(a))
         assert np.max(np.abs(a - b)) <= tol
+
+
+@wp.func
+def _no_force(x: TermInput) -> Wrench:
+    """Zero force and torque: the run's motion is gravity's, but the kernel takes the scalar (r, v) path."""
+    return Wrench()
+
+
+def _dense_run(sim, n, span, interval, **integrator):
+    """Dense rows (r, v, a; NaN where never written) and the statuses of one ``advance_all`` over [0, span]."""
+    width = int(round(span / interval)) + 1
+    dense = [wp.full((n, width), wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device="cpu") for _ in range(3)]
+    sim.advance_all(DOP853(**integrator), 0.0, span, dense=(interval, *dense))
+    pop = sim.population
+    return [d.numpy() for d in dense], pop.numpy("obj_status"), pop.numpy("obj_stop_time"), pop.numpy("obj_r")
+
+
+def _lanes_and_scalar(r, v, *, min_altitude=0.0, suborbital=False, inactive=()):
+    """The same 3DOF J2 run on the lanes (no term) and on the scalar (r, v) path (a zero-force term)."""
+    sims = []
+    for terms in ((), (ForceTerm(_no_force, name="none"),)):
+        sim = Simulation("ECI", GravityModel.zonal(2), device="cpu", attitude=False, exact="off", terms=terms,
+                         capacity=len(r), earth=Earth.non_rotating(), min_altitude=min_altitude)
+        sim.add_many(BALL, r=r, v=v, suborbital=suborbital)
+        if inactive:
+            sim.population.deactivate(list(inactive))
+        sims.append(sim)
+    return sims
+
+
+def test_lanes_dense_rows_are_the_scalar_paths_with_reentries_and_inactive_rows():
+    # 13 objects (three lane groups and one row over); row 2 and row 9 re-enter inside the stretch (150 km up,
+    # 2 % under circular speed: through 100 km within half an orbit), row 12 (the row over, 105 km up, 5 %
+    # under) within its first steps; rows 5 and 10 are inactive
+    r, v = leo_shell(13, seed=12)
+    for row in (2, 9):
+        r[row] = [0.0, 6378137.0 + 150e3, 0.0] if row == 2 else [6378137.0 + 150e3, 0.0, 0.0]
+        speed = 0.98 * np.sqrt(EGM2008_GM / np.linalg.norm(r[row]))
+        v[row] = [-speed, 0.0, 0.0] if row == 2 else [0.0, 0.0, speed]
+    r[12] = [0.0, 0.0, 6356752.0 + 105e3]
+    v[12] = [0.95 * np.sqrt(EGM2008_GM / r[12, 2]), 0.0, 0.0]
+    span, interval = 3000.0, 60.0
+    runs = [_dense_run(sim, 13, span, interval, rtol=1e-10, atol=1e-6)
+            for sim in _lanes_and_scalar(r, v, min_altitude=100e3, suborbital=True, inactive=(5, 10))]
+    (lane_rows, lane_status, lane_stop, lane_r), (rows, status, stop, r_end) = runs
+    reentry = np.array([row in (2, 9, 12) for row in range(13)])
+    live = np.array([row not in (5, 10) for row in range(13)])
+    assert np.all(status[reentry] == ids.STATUS_REENTRY) and np.all(status[live & ~reentry] == ids.STATUS_OK)
+    assert np.array_equal(lane_status[live], status[live])
+    assert np.all((0.0 < stop[reentry]) & (stop[reentry] < span))
+    # handed over: the scalar path's own crossing (the zero-force twin's gravity differs in the last bits)
+    assert np.max(np.abs(lane_stop[reentry] - stop[reentry])) < 1e-6
+    assert np.all(lane_stop[live & ~reentry] == span)
+    for a, b, tol in zip(lane_rows, rows, (1e-5, 1e-7, 1e-9)):  # m, m/s, m/s^2
+        assert np.all(np.isnan(a[~live])) and np.all(np.isnan(b[~live]))  # inactive rows never written
+        assert np.all(np.isfinite(a[live])) and np.all(np.isfinite(b[live]))  # every node of every live row
+        # round-off: the lanes fuse their stage sums (fma), the scalar path does not: ~1e-12 of r and v after
+        # 50 min; a's interpolant divides position differences by h^2 (~1e4 s^2): ~1e-10 m/s^2
+        assert np.max(np.abs(a[live] - b[live])) <= tol
+    # the last node is the end state itself, at rest where a re-entered object stopped
+    np.testing.assert_array_equal(lane_rows[0][live, -1], lane_r[live])
+    np.testing.assert_array_equal(lane_rows[1][reentry, -1], np.zeros((3, 3)))
+
+
+def test_lanes_dense_rows_between_nodes_follow_kepler():
+    """With a point mass the lanes' dense rows are positions, velocities and accelerations of Kepler orbits
+    (a = -mu r / |r|^3), to the quintic interpolant's own error."""
+    r, v = leo_shell(7, seed=13)
+    sim = Simulation("ECI", GravityModel.point_mass(), device="cpu", attitude=False, exact="off", capacity=7)
+    sim.add_many(BALL, r=r, v=v)
+    (dr, dv, da), status, _, _ = _dense_run(sim, 7, 5400.0, 45.0, rtol=1e-12, atol=1e-6)
+    assert np.all(status == ids.STATUS_OK)
+    for j in range(0, dr.shape[1], 7):
+        r_ref, v_ref = kepler.propagate(r, v, 45.0 * j, mu=EGM2008_GM)
+        assert np.max(np.linalg.norm(dr[:, j] - r_ref, axis=1)) < 0.05  # [m]
+        assert np.max(np.linalg.norm(dv[:, j] - v_ref, axis=1)) < 1e-4  # [m/s]
+        a_ref = -EGM2008_GM * r_ref / np.linalg.norm(r_ref, axis=1)[:, None] ** 3
+        # [m/s^2]: the interpolant's second derivative, O(h^4): ~1e-7 of |a|
+        assert np.max(np.linalg.norm(da[:, j] - a_ref, axis=1)) < 5e-6
 
 
 def test_lanes_leave_inactive_rows_alone_and_hand_failures_to_the_scalar_path():
