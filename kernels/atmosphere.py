@@ -1,0 +1,208 @@
+"""Atmosphere density (and temperature) at an Earth-fixed point, float64, one point per thread.
+
+Kinds (``Atmosphere.kind``): ATMOSPHERE_NONE (density 0), ATMOSPHERE_EXPONENTIAL (piecewise
+exponential bands, rho = rho0_k exp(-(h - h0_k) / H_k) in the band h0_k <= h < h0_{k+1}),
+ATMOSPHERE_TABLE (gridded log density and temperature on geodetic altitude x geodetic latitude x
+local solar time, one table per time slot; NRLMSIS 2.1 sampled by the host).
+
+Altitude and latitude are geodetic (WGS84, the ellipsoid in the struct): NRLMSIS is defined on them
+and Vallado's exponential table on the height above the ellipsoid; a spherical altitude would be
+21 km too high at the poles, a third of a scale height at 400 km (a 30-40 % density error).
+
+Table lookup (host layout in avid_warp/environment/atmosphere.py), flat index
+((slot * h_count + i_h) * lat_count + i_lat) * lst_count + i_lst:
+- altitude nodes h_min + i dh; outside [h_min, h_max] the log density continues along the end
+  cell's line (an exponential with that cell's local scale height: continuous, decays upwards, never
+  negative); the temperature is held at the end node;
+- latitude nodes -pi/2 + j dlat, clamped at the poles;
+- local solar time nodes k dlst, periodic over the day (2 pi); the angle is the mean Sun's hour angle
+  + pi, theta + lon - ra_sun(t) + pi with ra_sun(t) = sun_ra_epoch + sun_ra_rate t (NRLMSIS uses the
+  mean local time UT + lon / 15 h, which this reproduces; see docs/environment.md);
+- time slots: table k holds at time_t0 + k time_step [s since the epoch] (its UT: NRLMSIS's
+  UT/longitude terms, up to 5 % at 400 km, stay resolved); linear in log density between two slots,
+  the first/last table before/after the ends.
+Interpolation is multilinear in log density (the density is exponential in h to first order).
+"""
+
+import warp as wp
+
+from . import coords
+
+wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+
+# kinds (plain ints for the host; kernels use the wp.constant twins)
+KIND_NONE, KIND_EXPONENTIAL, KIND_TABLE = 0, 1, 2
+ATMOSPHERE_NONE = wp.constant(KIND_NONE)
+ATMOSPHERE_EXPONENTIAL = wp.constant(KIND_EXPONENTIAL)
+ATMOSPHERE_TABLE = wp.constant(KIND_TABLE)
+
+TWO_PI = wp.constant(wp.float64(6.283185307179586))
+PI = wp.constant(wp.float64(3.141592653589793))
+HALF_PI = wp.constant(wp.float64(1.5707963267948966))
+
+
+@wp.struct
+class Atmosphere:
+    kind: int
+    """ATMOSPHERE_NONE, ATMOSPHERE_EXPONENTIAL or ATMOSPHERE_TABLE."""
+    radius_equator: wp.float64
+    """Ellipsoid of the geodetic altitude: equatorial radius [m]."""
+    flattening: wp.float64
+    """Ellipsoid flattening [-]."""
+    band_count: int
+    """Exponential bands (kind ATMOSPHERE_EXPONENTIAL)."""
+    band_base: wp.array(dtype=wp.float64)
+    """Base altitude of each band [m], ascending, shape (band_count,)."""
+    band_rho: wp.array(dtype=wp.float64)
+    """Density at each band's base [kg/m^3], shape (band_count,)."""
+    band_scale: wp.array(dtype=wp.float64)
+    """Scale height of each band [m], shape (band_count,)."""
+    h_min: wp.float64
+    """Lowest table altitude node [m] (geodetic)."""
+    dh: wp.float64
+    """Table altitude step [m]."""
+    h_count: int
+    """Altitude nodes (>= 2)."""
+    dlat: wp.float64
+    """Latitude step [rad]; nodes from -pi/2."""
+    lat_count: int
+    """Latitude nodes (>= 2), -pi/2 .. pi/2."""
+    dlst: wp.float64
+    """Local solar time step [rad of hour angle]; nodes from 0 (midnight)."""
+    lst_count: int
+    """Local solar time nodes (>= 1) over one day, periodic."""
+    time_t0: wp.float64
+    """Time of table 0 [s since the simulation epoch]."""
+    time_step: wp.float64
+    """Time between tables [s] (> 0)."""
+    time_count: int
+    """Tables (time slots), >= 1."""
+    sun_ra_epoch: wp.float64
+    """Right ascension of the mean Sun at the epoch [rad], in the frame of theta."""
+    sun_ra_rate: wp.float64
+    """Rate of the mean Sun's right ascension [rad/s]."""
+    log_rho: wp.array(dtype=wp.float64)
+    """ln(density [kg/m^3]) at the nodes, shape (time_count * h_count * lat_count * lst_count,)."""
+    temperature: wp.array(dtype=wp.float64)
+    """Temperature [K] at the nodes, same layout as log_rho."""
+
+
+@wp.func
+def geodetic_lat_h(atm: Atmosphere, r_ecf: wp.vec3d):
+    """Geodetic (latitude [rad], longitude [rad], height [m]) of r_ecf on the struct's ellipsoid."""
+    return coords.ecf_to_geodetic(r_ecf, atm.radius_equator, atm.flattening)
+
+
+@wp.func
+def exponential_density(atm: Atmosphere, h: wp.float64) -> wp.float64:
+    """Density [kg/m^3] of the band holding h (the lowest band below its base, the top one above)."""
+    lo = int(0)
+    hi = atm.band_count - 1
+    while lo < hi:  # largest k with band_base[k] <= h (k = 0 below the first base)
+        mid = (lo + hi + 1) // 2
+        if atm.band_base[mid] <= h:
+            lo = mid
+        else:
+            hi = mid - 1
+    return atm.band_rho[lo] * wp.exp(-(h - atm.band_base[lo]) / atm.band_scale[lo])
+
+
+@wp.func
+def axis_cell(x: wp.float64, count: int):
+    """Cell index i in [0, count - 2] and fraction of x (node units); unclamped fraction outside."""
+    i = int(wp.floor(x))
+    i = wp.clamp(i, 0, count - 2)
+    return i, x - wp.float64(i)
+
+
+@wp.func
+def lst_angle(atm: Atmosphere, lon: wp.float64, theta: wp.float64, t: wp.float64) -> wp.float64:
+    """Local solar time as an angle in [0, 2 pi): mean Sun hour angle + pi [rad]."""
+    a = theta + lon - (atm.sun_ra_epoch + atm.sun_ra_rate * t) + PI
+    return a - TWO_PI * wp.floor(a / TWO_PI)
+
+
+@wp.func
+def table_value(atm: Atmosphere, values: wp.array(dtype=wp.float64), slot: int, xh: wp.float64,
+                xlat: wp.float64, xlst: wp.float64, extrapolate: int) -> wp.float64:
+    """Trilinear value of one slot's table at node coordinates (xh, xlat, xlst); outside the
+    altitude range the end cell's line continues (extrapolate = 1) or the end node holds (0)."""
+    ih, fh = axis_cell(xh, atm.h_count)
+    if extrapolate == 0:
+        fh = wp.clamp(fh, wp.float64(0.0), wp.float64(1.0))
+    ilat, flat = axis_cell(xlat, atm.lat_count)
+    flat = wp.clamp(flat, wp.float64(0.0), wp.float64(1.0))
+    il0 = int(wp.floor(xlst))
+    fl = xlst - wp.float64(il0)
+    il0 = il0 % atm.lst_count
+    il1 = (il0 + 1) % atm.lst_count
+    one = wp.float64(1.0)
+    out = wp.float64(0.0)
+    for a in range(2):
+        wa = wp.where(a == 0, one - fh, fh)
+        for b in range(2):
+            wb = wp.where(b == 0, one - flat, flat)
+            row = ((slot * atm.h_count + ih + a) * atm.lat_count + ilat + b) * atm.lst_count
+            v0 = values[row + il0]
+            v1 = values[row + il1]
+            out += wa * wb * (v0 + fl * (v1 - v0))
+    return out
+
+
+@wp.func
+def table_lookup(atm: Atmosphere, values: wp.array(dtype=wp.float64), r_ecf: wp.vec3d,
+                 theta: wp.float64, t: wp.float64, extrapolate: int) -> wp.float64:
+    """Table value at r_ecf and time t, linear between the two slots around t (clamped at the ends)."""
+    g = geodetic_lat_h(atm, r_ecf)
+    xh = (g[2] - atm.h_min) / atm.dh
+    xlat = (g[0] + HALF_PI) / atm.dlat
+    xlst = lst_angle(atm, g[1], theta, t) / atm.dlst
+    xd = (t - atm.time_t0) / atm.time_step
+    xd = wp.clamp(xd, wp.float64(0.0), wp.float64(atm.time_count - 1))
+    d0 = wp.min(int(wp.floor(xd)), atm.time_count - 1)
+    fd = xd - wp.float64(d0)
+    out = table_value(atm, values, d0, xh, xlat, xlst, extrapolate)
+    if fd > wp.float64(0.0):
+        v1 = table_value(atm, values, d0 + 1, xh, xlat, xlst, extrapolate)
+        out += fd * (v1 - out)
+    return out
+
+
+@wp.func
+def atmosphere_density(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64) -> wp.float64:
+    """Mass density [kg/m^3] at the Earth-fixed point r_ecf [m] (the atmosphere co-rotates: only
+    r_ecf, the Earth angle theta [rad] (ECF -> ECI is Rz(theta)) and t [s since the epoch] enter)."""
+    if atm.kind == ATMOSPHERE_EXPONENTIAL:
+        g = geodetic_lat_h(atm, r_ecf)
+        return exponential_density(atm, g[2])
+    if atm.kind == ATMOSPHERE_TABLE:
+        return wp.exp(table_lookup(atm, atm.log_rho, r_ecf, theta, t, 1))
+    return wp.float64(0.0)
+
+
+@wp.func
+def atmosphere_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64) -> wp.float64:
+    """Temperature [K] at r_ecf (kind ATMOSPHERE_TABLE: linear in the nodes, held at the end nodes
+    outside the altitude range); NaN for kinds without one (none, exponential), so a caller that
+    needs it fails loudly (non-finite state) instead of silently."""
+    if atm.kind == ATMOSPHERE_TABLE:
+        return table_lookup(atm, atm.temperature, r_ecf, theta, t, 0)
+    return wp.float64(wp.nan)
+
+
+@wp.kernel
+def atmosphere_kernel(
+    # state in
+    r_ecf: wp.array(dtype=wp.vec3d),
+    theta: wp.array(dtype=wp.float64),
+    t: wp.array(dtype=wp.float64),
+    # params
+    atm: Atmosphere,
+    # outputs
+    rho_out: wp.array(dtype=wp.float64),
+    temperature_out: wp.array(dtype=wp.float64),
+):
+    """Density [kg/m^3] and temperature [K] at each point (host evaluation on a device, tests)."""
+    i = wp.tid()
+    rho_out[i] = atmosphere_density(atm, r_ecf[i], theta[i], t[i])
+    temperature_out[i] = atmosphere_temperature(atm, r_ecf[i], theta[i], t[i])
