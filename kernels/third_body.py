@@ -3,8 +3,9 @@
 Third body (body at s from the Earth's centre, object at r, d = s - r): in the Earth-centred frame
     a = mu (d / |d|^3 - s / |s|^3)                                  (direct and indirect terms)
 The two terms are each ~ mu / s^2 and their difference ~ 2 mu r / s^3, so the direct form loses
-log10(s / r) digits (4.3 for the Sun at LEO: relative error 3e-11 measured, 7e-16 in the form below). Written instead as (Battin 1999,
-An Introduction to the Mathematics and Methods of Astrodynamics, sec. 8.4, eqs. 8.60-8.61)
+log10(s / r) digits (4.3 for the Sun at LEO: relative error 3e-11 measured against mpmath; 7e-16 in the
+form below). Written instead as (Battin 1999, An Introduction to the Mathematics and Methods of
+Astrodynamics, sec. 8.4)
     q = r . (r - 2 s) / (s . s),  f(q) = q (3 + 3 q + q^2) / (1 + (1 + q)^(3/2)) = (1 + q)^(3/2) - 1,
     a = -mu / |d|^3 (r + f(q) s)
 no large terms cancel: f(q) ~ 3 q is computed from q itself, and r + f s is the sum of two vectors of

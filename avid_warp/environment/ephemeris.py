@@ -20,8 +20,10 @@ Sources:
   terms of the lunar theory in longitude, latitude and distance), referred to the ecliptic and equinox
   of J2000 (obliquity 23.43929111 deg). Written here from the formulas. Measured against astropy's
   builtin ephemeris (geometric, ``get_body_barycentric``) hourly over 2024 (tests/test_third_body.py):
-  Sun direction within 0.0046 deg (16"), Sun distance within 1.2e-4 relative (18,000 km);
-  Moon position within 38 km (direction 0.0056 deg, distance 32 km).
+  Sun direction within 0.0058 deg (21"), distance within 5.1e-5 relative (7,800 km); Moon position
+  within 397 km (direction 0.055 deg, distance 374 km). Over 2019 and 2035: Sun 0.0067 / 0.0072 deg,
+  7.1e-5; Moon 503 / 469 km. M&G's Sun keeps the perigee fixed (0.08 deg off by 2024): its J2000-frame
+  motion, 0.3225 deg/century, is added here.
 - ``"astropy"``: ``astropy.coordinates.get_body_barycentric`` of the body minus that of the Earth
   (geometric positions, what a force model needs; ``get_body`` in GCRS is apparent: it includes light
   time and aberration, 20" for the Sun). astropy's "builtin" ephemeris is ERFA epv00 for the Sun
@@ -30,7 +32,8 @@ Sources:
 
 The device table is uniform in time (t_start, t_step, count) with positions and velocities at each node
 for cubic Hermite interpolation (kernels/third_body.py). Its interpolation error is about
-step^4 |r''''| / 384: 0.01 m for the Moon at the default 1 h step (tested against the source).
+step^4 |r''''| / 384: at a 1 h step, 0.18 m for the Sun and
+0.015 m for the Moon (measured over 2024).
 """
 
 import datetime as _dt
