@@ -188,7 +188,7 @@ def test_astropy_table_interpolates_its_source_and_is_geometric():
     pytest.importorskip("astropy")
     table = tbh.ThirdBodyGravity(ephemeris="astropy", step=3 * 3600.0).table(EPOCH, 2 * 86400.0)
     mid = table.t[:-1] + 0.5 * table.t_step
-    for body, tol in (("sun", 50.0), ("moon", 5.0)):  # (3 h)^4 |r''''| / 384
+    for body, tol in (("sun", 1.0), ("moon", 2.0)):  # measured 0.18 m, 0.41 m at 3 h
         assert np.abs(table.position(body, mid) - eph.body_positions(EPOCH, mid, body, "astropy")).max() < tol
     # geometric, not apparent: astropy's get_sun (GCRS) is 20" (aberration) away from the table's Sun
     from astropy.coordinates import get_sun
