@@ -7,7 +7,13 @@ local solar time, one table per time slot; NRLMSIS 2.1 sampled by the host).
 
 Altitude and latitude are geodetic (WGS84, the ellipsoid in the struct): NRLMSIS is defined on them
 and Vallado's exponential table on the height above the ellipsoid; a spherical altitude would be
-21 km too high at the poles, a third of a scale height at 400 km (a 30-40 % density error).
+21 km too high at the poles, a third of a scale height at 400 km (a 30-40 % density error). They come
+from Bowring's one-step formula (Bowring 1976, Survey Review 23(181) 323-327) written without trig:
+with the parametric latitude's (cos, sin) ~ (p b, z a) / |(p b, z a)|,
+    tan(lat) = (z + e'^2 b sin^3) / (p - e^2 a cos^3),  h = p cos(lat) + z sin(lat) - a sqrt(1 - e^2 sin^2(lat)),
+3 square roots and no iteration; against the exact inverse (kernels/coords.ecf_to_geodetic, which
+made the exponential density 7x slower on the CPU: 520 vs 70 ns a point) it errs by < 3e-8 m in
+height and < 1e-8 rad in latitude from -10 km to GEO (tested).
 
 Table lookup (host layout in avid_warp/environment/atmosphere.py), flat index
 ((slot * h_count + i_h) * lat_count + i_lat) * lst_count + i_lst:
@@ -25,8 +31,6 @@ Interpolation is multilinear in log density (the density is exponential in h to 
 """
 
 import warp as wp
-
-from . import coords
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
@@ -88,9 +92,25 @@ class Atmosphere:
 
 
 @wp.func
-def geodetic_lat_h(atm: Atmosphere, r_ecf: wp.vec3d):
-    """Geodetic (latitude [rad], longitude [rad], height [m]) of r_ecf on the struct's ellipsoid."""
-    return coords.ecf_to_geodetic(r_ecf, atm.radius_equator, atm.flattening)
+def geodetic_bowring(atm: Atmosphere, r_ecf: wp.vec3d):
+    """(numerator, denominator) of tan(geodetic latitude) and the geodetic height [m] of r_ecf on the
+    struct's ellipsoid (Bowring's one step; undefined only at the Earth's centre)."""
+    a = atm.radius_equator
+    f = atm.flattening
+    one = wp.float64(1.0)
+    b = a * (one - f)
+    e2 = f * (wp.float64(2.0) - f)
+    p = wp.sqrt(r_ecf[0] * r_ecf[0] + r_ecf[1] * r_ecf[1])
+    z = r_ecf[2]
+    q = wp.sqrt(p * b * p * b + z * a * z * a)
+    c = p * b / q
+    s = z * a / q
+    num = z + e2 / (one - e2) * b * s * s * s
+    den = p - e2 * a * c * c * c
+    k = wp.sqrt(num * num + den * den)
+    sl = num / k
+    h = (p * den + z * num) / k - a * wp.sqrt(one - e2 * sl * sl)
+    return num, den, h
 
 
 @wp.func
@@ -150,20 +170,25 @@ def table_value(atm: Atmosphere, values: wp.array(dtype=wp.float64), slot: int, 
 
 
 @wp.func
-def table_lookup(atm: Atmosphere, values: wp.array(dtype=wp.float64), r_ecf: wp.vec3d,
-                 theta: wp.float64, t: wp.float64, extrapolate: int) -> wp.float64:
-    """Table value at r_ecf and time t, linear between the two slots around t (clamped at the ends)."""
-    g = geodetic_lat_h(atm, r_ecf)
-    xh = (g[2] - atm.h_min) / atm.dh
-    xlat = (g[0] + HALF_PI) / atm.dlat
-    xlst = lst_angle(atm, g[1], theta, t) / atm.dlst
-    xd = (t - atm.time_t0) / atm.time_step
-    xd = wp.clamp(xd, wp.float64(0.0), wp.float64(atm.time_count - 1))
-    d0 = wp.min(int(wp.floor(xd)), atm.time_count - 1)
-    fd = xd - wp.float64(d0)
-    out = table_value(atm, values, d0, xh, xlat, xlst, extrapolate)
+def table_coords(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64) -> wp.vec4d:
+    """Node coordinates (altitude, latitude, local solar time, time slot) of r_ecf at time t; the slot
+    coordinate clamped to the tables held."""
+    num, den, h = geodetic_bowring(atm, r_ecf)
+    xh = (h - atm.h_min) / atm.dh
+    xlat = (wp.atan2(num, den) + HALF_PI) / atm.dlat
+    xlst = lst_angle(atm, wp.atan2(r_ecf[1], r_ecf[0]), theta, t) / atm.dlst
+    xd = wp.clamp((t - atm.time_t0) / atm.time_step, wp.float64(0.0), wp.float64(atm.time_count - 1))
+    return wp.vec4d(xh, xlat, xlst, xd)
+
+
+@wp.func
+def table_lookup(atm: Atmosphere, values: wp.array(dtype=wp.float64), x: wp.vec4d, extrapolate: int) -> wp.float64:
+    """Table value at node coordinates x (``table_coords``), linear between the two slots around it."""
+    d0 = wp.min(int(wp.floor(x[3])), atm.time_count - 1)
+    fd = x[3] - wp.float64(d0)
+    out = table_value(atm, values, d0, x[0], x[1], x[2], extrapolate)
     if fd > wp.float64(0.0):
-        v1 = table_value(atm, values, d0 + 1, xh, xlat, xlst, extrapolate)
+        v1 = table_value(atm, values, d0 + 1, x[0], x[1], x[2], extrapolate)
         out += fd * (v1 - out)
     return out
 
@@ -173,10 +198,10 @@ def atmosphere_density(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: w
     """Mass density [kg/m^3] at the Earth-fixed point r_ecf [m] (the atmosphere co-rotates: only
     r_ecf, the Earth angle theta [rad] (ECF -> ECI is Rz(theta)) and t [s since the epoch] enter)."""
     if atm.kind == ATMOSPHERE_EXPONENTIAL:
-        g = geodetic_lat_h(atm, r_ecf)
-        return exponential_density(atm, g[2])
+        num, den, h = geodetic_bowring(atm, r_ecf)
+        return exponential_density(atm, h)
     if atm.kind == ATMOSPHERE_TABLE:
-        return wp.exp(table_lookup(atm, atm.log_rho, r_ecf, theta, t, 1))
+        return wp.exp(table_lookup(atm, atm.log_rho, table_coords(atm, r_ecf, theta, t), 1))
     return wp.float64(0.0)
 
 
@@ -186,8 +211,18 @@ def atmosphere_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, 
     outside the altitude range); NaN for kinds without one (none, exponential), so a caller that
     needs it fails loudly (non-finite state) instead of silently."""
     if atm.kind == ATMOSPHERE_TABLE:
-        return table_lookup(atm, atm.temperature, r_ecf, theta, t, 0)
+        return table_lookup(atm, atm.temperature, table_coords(atm, r_ecf, theta, t), 0)
     return wp.float64(wp.nan)
+
+
+@wp.func
+def atmosphere_density_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64):
+    """(density [kg/m^3], temperature [K]) as the two functions above, the geodetic and the node
+    coordinates computed once (for drag with a Mach-dependent coefficient)."""
+    if atm.kind == ATMOSPHERE_TABLE:
+        x = table_coords(atm, r_ecf, theta, t)
+        return wp.exp(table_lookup(atm, atm.log_rho, x, 1)), table_lookup(atm, atm.temperature, x, 0)
+    return atmosphere_density(atm, r_ecf, theta, t), atmosphere_temperature(atm, r_ecf, theta, t)
 
 
 @wp.kernel
@@ -204,5 +239,22 @@ def atmosphere_kernel(
 ):
     """Density [kg/m^3] and temperature [K] at each point (host evaluation on a device, tests)."""
     i = wp.tid()
+    rho, temperature = atmosphere_density_temperature(atm, r_ecf[i], theta[i], t[i])
+    rho_out[i] = rho
+    temperature_out[i] = temperature
+
+
+@wp.kernel
+def density_kernel(
+    # state in
+    r_ecf: wp.array(dtype=wp.vec3d),
+    theta: wp.array(dtype=wp.float64),
+    t: wp.array(dtype=wp.float64),
+    # params
+    atm: Atmosphere,
+    # outputs
+    rho_out: wp.array(dtype=wp.float64),
+):
+    """Density [kg/m^3] alone at each point (``atmosphere_density``, as a drag term calls it)."""
+    i = wp.tid()
     rho_out[i] = atmosphere_density(atm, r_ecf[i], theta[i], t[i])
-    temperature_out[i] = atmosphere_temperature(atm, r_ecf[i], theta[i], t[i])

@@ -34,6 +34,9 @@ def _device_eval(model, r_ecf, theta, t, device):
     inputs = [wp.array(r_ecf, dtype=wp.vec3d, device=device), wp.array(theta, dtype=wp.float64, device=device),
               wp.array(t, dtype=wp.float64, device=device), model.device_struct(device), rho, temp]
     wp.launch(ka.atmosphere_kernel, dim=n, inputs=inputs, device=device)
+    alone = wp.full(n, np.nan, dtype=wp.float64, device=device)
+    wp.launch(ka.density_kernel, dim=n, inputs=inputs[:4] + [alone], device=device)
+    np.testing.assert_array_equal(alone.numpy(), rho.numpy())  # one result, whichever function
     return rho.numpy(), temp.numpy()
 
 
@@ -41,6 +44,20 @@ def _points(rng, n, h_lo, h_hi):
     lla = np.stack([np.arcsin(rng.uniform(-1.0, 1.0, n)), rng.uniform(-np.pi, np.pi, n),
                     rng.uniform(h_lo, h_hi, n)], axis=-1)
     return lla, geodetic_to_ecf(lla)
+
+
+def test_bowring_geodetic_against_the_exact_inverse():
+    """The kernels' one-step geodetic (and its NumPy twin) against coords' exact inverse, -10 km to GEO."""
+    from avid_warp.coords.geodetic import WGS84, ecf_to_geodetic_position
+    from avid_warp.environment.atmosphere import geodetic_bowring
+
+    rng = np.random.default_rng(2)
+    lla, r = _points(rng, 20000, -10e3, 36000e3)
+    r = np.vstack([r, [[0.0, 0.0, 7e6], [0.0, 0.0, -7e6], [7e6, 0.0, 0.0]]])  # poles, equator
+    exact = ecf_to_geodetic_position(r, WGS84)
+    lat, h = geodetic_bowring(r)
+    assert np.max(np.abs(h - exact[:, 2])) < 3e-8
+    assert np.max(np.abs(lat - exact[:, 0])) < 1e-8
 
 
 # -- exponential model -----------------------------------------------------------------------------

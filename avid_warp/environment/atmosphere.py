@@ -91,6 +91,23 @@ def _positions(r_ecf):
     return r.reshape(-1, 3), r.shape[:-1]
 
 
+def geodetic_bowring(r_ecf, ellipsoid=WGS84):
+    """(latitude [rad], height [m]) of Earth-fixed rows ``r_ecf`` [m], shape (N, 3), by Bowring's
+    one-step formula: the NumPy twin of ``kernels.atmosphere.geodetic_bowring`` (< 3e-8 m, 1e-8 rad
+    from the exact inverse between -10 km and GEO)."""
+    a, f = ellipsoid.a, ellipsoid.f
+    b, e2 = a * (1.0 - f), f * (2.0 - f)
+    x, y, z = r_ecf[:, 0], r_ecf[:, 1], r_ecf[:, 2]
+    p = np.sqrt(x * x + y * y)
+    q = np.sqrt(p * b * p * b + z * a * z * a)
+    c, s = p * b / q, z * a / q
+    num = z + e2 / (1.0 - e2) * b * s * s * s
+    den = p - e2 * a * c * c * c
+    k = np.sqrt(num * num + den * den)
+    sl = num / k
+    return np.arctan2(num, den), (p * den + z * num) / k - a * np.sqrt(1.0 - e2 * sl * sl)
+
+
 def _device_arrays(device, *arrays):
     import warp as wp  # lazy: Warp (0.3-0.5 s) only when a device struct is built
 
@@ -156,8 +173,7 @@ class ExponentialAtmosphere:
         """Density [kg/m^3] at Earth-fixed positions ``r_ecf`` [m], shape (3,) or (N, 3); ``t`` [s]
         is accepted for a common signature and not used (the model is static)."""
         r, shape = _positions(r_ecf)
-        h = ecf_to_geodetic_position(r, self.ellipsoid)[:, 2]
-        return self.density_at_altitude(h).reshape(shape)
+        return self.density_at_altitude(geodetic_bowring(r, self.ellipsoid)[1]).reshape(shape)
 
     def device_struct(self, device=None):
         """The ``Atmosphere`` struct of this model on ``device`` (Warp device or name)."""
@@ -358,11 +374,11 @@ class MsisAtmosphere:
         """NumPy twin of ``kernels.atmosphere.table_lookup``."""
         r, shape = _positions(r_ecf)
         t = np.broadcast_to(np.asarray(t, dtype=np.float64), shape).reshape(-1)
-        lla = ecf_to_geodetic_position(r, WGS84)
+        lat, h = geodetic_bowring(r, WGS84)
         theta = self.earth.rotation_angle(t)
-        xh = (lla[:, 2] - self.altitudes[0]) / self.altitude_step
-        xlat = (lla[:, 0] + 0.5 * math.pi) / (self.latitudes[1] - self.latitudes[0])
-        angle = (theta + lla[:, 1] - (self.sun_ra_epoch + self.sun_ra_rate * t) + math.pi) % (2.0 * math.pi)
+        xh = (h - self.altitudes[0]) / self.altitude_step
+        xlat = (lat + 0.5 * math.pi) / (self.latitudes[1] - self.latitudes[0])
+        angle = (theta + np.arctan2(r[:, 1], r[:, 0]) - (self.sun_ra_epoch + self.sun_ra_rate * t) + math.pi) % (2.0 * math.pi)
         xlst = angle / (2.0 * math.pi / self.lst_count)
         xd = np.clip((t - self.time_t0) / self.time_step, 0.0, self.time_count - 1)
         d0 = np.minimum(np.floor(xd).astype(int), self.time_count - 1)
