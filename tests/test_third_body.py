@@ -156,6 +156,10 @@ def test_third_body_acc_and_table_positions_on_the_device(device):
                                                       wp.array(t, dtype=wp.float64, device=device), _vec(r, device)],
               outputs=[out, sun, moon], device=device)
     np.testing.assert_allclose(out.numpy(), tbh.point_mass_acc(eph.GM_MOON, r, table.position("moon", t)), rtol=1e-12)
+    wp.launch(_third_body_kernel, dim=len(t), inputs=[tbh.no_third_bodies_struct(device),
+                                                      wp.array(t, dtype=wp.float64, device=device), _vec(r, device)],
+              outputs=[out, sun, moon], device=device)
+    np.testing.assert_array_equal(out.numpy(), 0.0)
 
 
 # ------------------------------------------------------------------------------------- ephemerides

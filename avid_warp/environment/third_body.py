@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ephemeris import BODIES, GM_MOON, GM_SUN, SOURCES, build_table
+from .ephemeris import BODIES, GM_MOON, GM_SUN, SOURCES, EphemerisTable, build_table
 
 DEFAULT_STEP = 3600.0
 """Default spacing of the ephemeris nodes [s] (Hermite error 0.02 m for the Moon, 0.2 m for the Sun)."""
@@ -98,6 +98,13 @@ def third_bodies_struct(table, device=None, *, use_sun=True, use_moon=True, mu_s
     s.mu_sun, s.mu_moon = float(mu_sun), float(mu_moon)
     s.use_sun, s.use_moon = int(bool(use_sun)), int(bool(use_moon))
     return s
+
+
+def no_third_bodies_struct(device=None):
+    """A ``ThirdBodies`` struct with both bodies off (2-node zero tables, every field valid to read)."""
+    zeros = np.zeros((2, 3))
+    empty = EphemerisTable(None, "none", 0.0, 1.0, np.array([0.0, 1.0]), zeros, zeros, zeros, zeros)
+    return third_bodies_struct(empty, device, use_sun=False, use_moon=False)
 
 
 def point_mass_acc(mu, r, s):
