@@ -116,8 +116,8 @@ def gcrs_to_eci_matrix(epoch):
     q = np.array([[1.0 - a * x * x, -a * x * y, x], [-a * x * y, 1.0 - a * y * y, y],
                   [-x, -y, 1.0 - a * (x * x + y * y)]])  # CIRS -> GCRS before the s rotation
     s = -0.5 * x * y
-    r3 = np.array([[math.cos(s), math.sin(s), 0.0], [-math.sin(s), math.cos(s), 0.0], [0.0, 0.0, 1.0]])
-    return r3 @ q.T  # GCRS -> CIRS = R3(s) Q^T ... (IERS: Q = Q0 R3(s))
+    r3_minus_s = np.array([[math.cos(s), -math.sin(s), 0.0], [math.sin(s), math.cos(s), 0.0], [0.0, 0.0, 1.0]])
+    return r3_minus_s @ q.T  # IERS: GCRS <- CIRS is Q0 R3(s), so GCRS -> CIRS is R3(-s) Q0^T
 
 
 def _ecliptic_to_equatorial(lon, lat, dist):
@@ -187,7 +187,7 @@ def astropy_gcrs(epoch, t, body, ephemeris="builtin"):
 
 
 # ---------------------------------------------------------------------------- tables
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EphemerisTable:
     """Sun and Moon in the simulation's ECI [m, m/s] at uniform nodes, for cubic Hermite interpolation.
 
