@@ -116,6 +116,12 @@ def _device_arrays(device, *arrays):
                  for a in arrays]
 
 
+def _device_key(device):
+    import warp as wp  # lazy: Warp (0.3-0.5 s) only when a device struct is built
+
+    return wp.get_device(device).alias
+
+
 def _empty_struct(device, ellipsoid):
     """An ``Atmosphere`` struct of kind none with 1-element arrays (every field valid to read)."""
     from ..kernels import atmosphere as ka  # lazy: Warp kernels (0.3-0.5 s)
@@ -161,6 +167,7 @@ class ExponentialAtmosphere:
             raise ValueError("ExponentialAtmosphere.bands: base altitudes h0 must be strictly ascending, got "
                              f"{rows[:, 0].tolist()}")
         object.__setattr__(self, "_rows", rows)
+        object.__setattr__(self, "_structs", {})
 
     def density_at_altitude(self, h):
         """Density [kg/m^3] at geodetic height ``h`` [m] (array or scalar)."""
@@ -176,13 +183,16 @@ class ExponentialAtmosphere:
         return self.density_at_altitude(geodetic_bowring(r, self.ellipsoid)[1]).reshape(shape)
 
     def device_struct(self, device=None):
-        """The ``Atmosphere`` struct of this model on ``device`` (Warp device or name)."""
-        ka, dev, s = _empty_struct(device, self.ellipsoid)
-        _, (base, rho, scale) = _device_arrays(dev, *self._rows.T)
-        s.kind = ka.KIND_EXPONENTIAL
-        s.band_count = len(self._rows)
-        s.band_base, s.band_rho, s.band_scale = base, rho, scale
-        return s
+        """The ``Atmosphere`` struct of this model on ``device`` (Warp device or name; cached per device)."""
+        key = _device_key(device)
+        if key not in self._structs:
+            ka, dev, s = _empty_struct(device, self.ellipsoid)
+            _, (base, rho, scale) = _device_arrays(dev, *self._rows.T)
+            s.kind = ka.KIND_EXPONENTIAL
+            s.band_count = len(self._rows)
+            s.band_base, s.band_rho, s.band_scale = base, rho, scale
+            self._structs[key] = s
+        return self._structs[key]
 
 
 def no_atmosphere_struct(device=None, ellipsoid=WGS84):
@@ -418,9 +428,10 @@ class MsisAtmosphere:
 
     def device_struct(self, device=None):
         """The ``Atmosphere`` struct of this table on ``device`` (cached per device)."""
+        key = _device_key(device)
+        if key in self._structs:
+            return self._structs[key]
         ka, dev, s = _empty_struct(device, WGS84)
-        if dev.alias in self._structs:
-            return self._structs[dev.alias]
         _, (log_rho, temperature) = _device_arrays(dev, self.log_rho.reshape(-1), self.temperature.reshape(-1))
         s.kind = ka.KIND_TABLE
         s.h_min, s.dh, s.h_count = float(self.altitudes[0]), float(self.altitude_step), len(self.altitudes)
@@ -429,5 +440,5 @@ class MsisAtmosphere:
         s.time_t0, s.time_step, s.time_count = float(self.time_t0), float(self.time_step), self.time_count
         s.sun_ra_epoch, s.sun_ra_rate = float(self.sun_ra_epoch), float(self.sun_ra_rate)
         s.log_rho, s.temperature = log_rho, temperature
-        self._structs[dev.alias] = s
+        self._structs[key] = s
         return s
