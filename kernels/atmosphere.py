@@ -32,13 +32,14 @@ Interpolation is multilinear in log density (the density is exponential in h to 
 
 import warp as wp
 
+from . import ids
+from .coords import geodetic_bowring
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
-# kinds (plain ints for the host; kernels use the wp.constant twins)
-KIND_NONE, KIND_EXPONENTIAL, KIND_TABLE = 0, 1, 2
-ATMOSPHERE_NONE = wp.constant(KIND_NONE)
-ATMOSPHERE_EXPONENTIAL = wp.constant(KIND_EXPONENTIAL)
-ATMOSPHERE_TABLE = wp.constant(KIND_TABLE)
+ATMOSPHERE_NONE = wp.constant(ids.ATMOSPHERE_NONE)
+ATMOSPHERE_EXPONENTIAL = wp.constant(ids.ATMOSPHERE_EXPONENTIAL)
+ATMOSPHERE_TABLE = wp.constant(ids.ATMOSPHERE_TABLE)
 
 TWO_PI = wp.constant(wp.float64(6.283185307179586))
 PI = wp.constant(wp.float64(3.141592653589793))
@@ -89,28 +90,6 @@ class Atmosphere:
     """ln(density [kg/m^3]) at the nodes, shape (time_count * h_count * lat_count * lst_count,)."""
     temperature: wp.array(dtype=wp.float64)
     """Temperature [K] at the nodes, same layout as log_rho."""
-
-
-@wp.func
-def geodetic_bowring(atm: Atmosphere, r_ecf: wp.vec3d):
-    """(numerator, denominator) of tan(geodetic latitude) and the geodetic height [m] of r_ecf on the
-    struct's ellipsoid (Bowring's one step; undefined only at the Earth's centre)."""
-    a = atm.radius_equator
-    f = atm.flattening
-    one = wp.float64(1.0)
-    b = a * (one - f)
-    e2 = f * (wp.float64(2.0) - f)
-    p = wp.sqrt(r_ecf[0] * r_ecf[0] + r_ecf[1] * r_ecf[1])
-    z = r_ecf[2]
-    q = wp.sqrt(p * b * p * b + z * a * z * a)
-    c = p * b / q
-    s = z * a / q
-    num = z + e2 / (one - e2) * b * s * s * s
-    den = p - e2 * a * c * c * c
-    k = wp.sqrt(num * num + den * den)
-    sl = num / k
-    h = (p * den + z * num) / k - a * wp.sqrt(one - e2 * sl * sl)
-    return num, den, h
 
 
 @wp.func
@@ -173,7 +152,7 @@ def table_value(atm: Atmosphere, values: wp.array(dtype=wp.float64), slot: int, 
 def table_coords(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64) -> wp.vec4d:
     """Node coordinates (altitude, latitude, local solar time, time slot) of r_ecf at time t; the slot
     coordinate clamped to the tables held."""
-    num, den, h = geodetic_bowring(atm, r_ecf)
+    num, den, h = geodetic_bowring(r_ecf, atm.radius_equator, atm.flattening)
     xh = (h - atm.h_min) / atm.dh
     xlat = (wp.atan2(num, den) + HALF_PI) / atm.dlat
     xlst = lst_angle(atm, wp.atan2(r_ecf[1], r_ecf[0]), theta, t) / atm.dlst
@@ -198,7 +177,7 @@ def atmosphere_density(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: w
     """Mass density [kg/m^3] at the Earth-fixed point r_ecf [m] (the atmosphere co-rotates: only
     r_ecf, the Earth angle theta [rad] (ECF -> ECI is Rz(theta)) and t [s since the epoch] enter)."""
     if atm.kind == ATMOSPHERE_EXPONENTIAL:
-        num, den, h = geodetic_bowring(atm, r_ecf)
+        num, den, h = geodetic_bowring(r_ecf, atm.radius_equator, atm.flattening)
         return exponential_density(atm, h)
     if atm.kind == ATMOSPHERE_TABLE:
         return wp.exp(table_lookup(atm, atm.log_rho, table_coords(atm, r_ecf, theta, t), 1))

@@ -82,6 +82,28 @@ def ecf_to_geodetic(r: wp.vec3d, a: wp.float64, f: wp.float64):
 
 
 @wp.func
+def geodetic_bowring(r_ecf: wp.vec3d, a: wp.float64, f: wp.float64):
+    """(numerator, denominator) of tan(geodetic latitude) and the geodetic height [m] of r_ecf on the
+    spheroid (a [m], f) by Bowring's one-step formula without trig (Bowring 1976, Survey Review 23(181)
+    323-327): < 3e-8 m and 1e-8 rad from ``ecf_to_geodetic`` between -10 km and GEO, at a fraction of its
+    cost (undefined only at the Earth's centre). NumPy twin: ``avid_warp.coords.geodetic.geodetic_bowring``."""
+    one = wp.float64(1.0)
+    b = a * (one - f)
+    e2 = f * (wp.float64(2.0) - f)
+    p = wp.sqrt(r_ecf[0] * r_ecf[0] + r_ecf[1] * r_ecf[1])
+    z = r_ecf[2]
+    q = wp.sqrt(p * b * p * b + z * a * z * a)
+    c = p * b / q
+    s = z * a / q
+    num = z + e2 / (one - e2) * b * s * s * s
+    den = p - e2 * a * c * c * c
+    k = wp.sqrt(num * num + den * den)
+    sl = num / k
+    h = (p * den + z * num) / k - a * wp.sqrt(one - e2 * sl * sl)
+    return num, den, h
+
+
+@wp.func
 def geodetic_to_ecf(lla: wp.vec3d, a: wp.float64, f: wp.float64):
     """ECF position [m] of geodetic (lat [rad], lon [rad], h [m]) on the spheroid (a [m], f)."""
     e2 = f * (wp.float64(2.0) - f)

@@ -16,6 +16,10 @@ GRAVITY_POINT, GRAVITY_ZONAL, GRAVITY_HARMONICS, GRAVITY_UNIFORM = range(4)
 HARM_STRIDE = 8  # float64 values per (n, m) row of the harmonics table
 ZONAL_STRIDE = 4  # float64 values per degree row of the zonal table
 
+# -- atmosphere kinds (kernels.atmosphere Atmosphere.kind) -------------------------------------------
+ATMOSPHERE_KINDS = ("none", "exponential", "table")
+ATMOSPHERE_NONE, ATMOSPHERE_EXPONENTIAL, ATMOSPHERE_TABLE = range(3)
+
 # -- shapes (obj_shape_id) ----------------------------------------------------------------------------
 SHAPE_NAMES = ("sphere", "ellipsoid", "cylinder", "cone", "box", "mesh")
 SHAPE_SPHERE, SHAPE_ELLIPSOID, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX, SHAPE_MESH = range(6)

@@ -49,7 +49,7 @@ def _points(rng, n, h_lo, h_hi):
 def test_bowring_geodetic_against_the_exact_inverse():
     """The kernels' one-step geodetic (and its NumPy twin) against coords' exact inverse, -10 km to GEO."""
     from avid_warp.coords.geodetic import WGS84, ecf_to_geodetic_position
-    from avid_warp.environment.atmosphere import geodetic_bowring
+    from avid_warp.coords.geodetic import geodetic_bowring
 
     rng = np.random.default_rng(2)
     lla, r = _points(rng, 20000, -10e3, 36000e3)

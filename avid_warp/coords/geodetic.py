@@ -157,3 +157,20 @@ def ecf_to_geodetic_position(r_ecf, ellipsoid):
     h = a * ((pn - cb) * cl + (zn - bn * sb) * sl)
     lat = np.where(z < 0.0, -lat, lat)
     return np.stack([lat, np.arctan2(y, x), h], axis=-1)
+
+
+def geodetic_bowring(r_ecf, ellipsoid=WGS84):
+    """(latitude [rad], height [m]) of Earth-fixed rows ``r_ecf`` [m], shape (N, 3), by Bowring's
+    one-step formula: the NumPy twin of ``kernels.coords.geodetic_bowring`` (< 3e-8 m, 1e-8 rad
+    from the exact inverse between -10 km and GEO)."""
+    a, f = ellipsoid.a, ellipsoid.f
+    b, e2 = a * (1.0 - f), f * (2.0 - f)
+    x, y, z = r_ecf[:, 0], r_ecf[:, 1], r_ecf[:, 2]
+    p = np.sqrt(x * x + y * y)
+    q = np.sqrt(p * b * p * b + z * a * z * a)
+    c, s = p * b / q, z * a / q
+    num = z + e2 / (1.0 - e2) * b * s * s * s
+    den = p - e2 * a * c * c * c
+    k = np.sqrt(num * num + den * den)
+    sl = num / k
+    return np.arctan2(num, den), (p * den + z * num) / k - a * np.sqrt(1.0 - e2 * sl * sl)

@@ -18,8 +18,9 @@ import math
 
 import numpy as np
 
-from ..coords.geodetic import WGS84, ecf_to_geodetic_position
+from ..coords.geodetic import WGS84, ecf_to_geodetic_position, geodetic_bowring
 from ..frames import Earth
+from ..kernels import ids
 
 # Vallado, Fundamentals of Astrodynamics and Applications (4th ed., 2013), Table 8-4 (p. 567),
 # "Exponential Atmospheric Model" (CIRA-72 below 25 km the U.S. Standard Atmosphere 1976):
@@ -91,23 +92,6 @@ def _positions(r_ecf):
     return r.reshape(-1, 3), r.shape[:-1]
 
 
-def geodetic_bowring(r_ecf, ellipsoid=WGS84):
-    """(latitude [rad], height [m]) of Earth-fixed rows ``r_ecf`` [m], shape (N, 3), by Bowring's
-    one-step formula: the NumPy twin of ``kernels.atmosphere.geodetic_bowring`` (< 3e-8 m, 1e-8 rad
-    from the exact inverse between -10 km and GEO)."""
-    a, f = ellipsoid.a, ellipsoid.f
-    b, e2 = a * (1.0 - f), f * (2.0 - f)
-    x, y, z = r_ecf[:, 0], r_ecf[:, 1], r_ecf[:, 2]
-    p = np.sqrt(x * x + y * y)
-    q = np.sqrt(p * b * p * b + z * a * z * a)
-    c, s = p * b / q, z * a / q
-    num = z + e2 / (1.0 - e2) * b * s * s * s
-    den = p - e2 * a * c * c * c
-    k = np.sqrt(num * num + den * den)
-    sl = num / k
-    return np.arctan2(num, den), (p * den + z * num) / k - a * np.sqrt(1.0 - e2 * sl * sl)
-
-
 def _device_arrays(device, *arrays):
     import warp as wp  # lazy: Warp (0.3-0.5 s) only when a device struct is built
 
@@ -128,7 +112,7 @@ def _empty_struct(device, ellipsoid):
 
     dev, (one,) = _device_arrays(device, np.zeros(1))
     s = ka.Atmosphere()
-    s.kind = ka.KIND_NONE
+    s.kind = ids.ATMOSPHERE_NONE
     s.radius_equator, s.flattening = float(ellipsoid.a), float(ellipsoid.f)
     s.band_count = 1
     s.band_base = s.band_rho = s.band_scale = one
@@ -188,7 +172,7 @@ class ExponentialAtmosphere:
         if key not in self._structs:
             ka, dev, s = _empty_struct(device, self.ellipsoid)
             _, (base, rho, scale) = _device_arrays(dev, *self._rows.T)
-            s.kind = ka.KIND_EXPONENTIAL
+            s.kind = ids.ATMOSPHERE_EXPONENTIAL
             s.band_count = len(self._rows)
             s.band_base, s.band_rho, s.band_scale = base, rho, scale
             self._structs[key] = s
@@ -433,7 +417,7 @@ class MsisAtmosphere:
             return self._structs[key]
         ka, dev, s = _empty_struct(device, WGS84)
         _, (log_rho, temperature) = _device_arrays(dev, self.log_rho.reshape(-1), self.temperature.reshape(-1))
-        s.kind = ka.KIND_TABLE
+        s.kind = ids.ATMOSPHERE_TABLE
         s.h_min, s.dh, s.h_count = float(self.altitudes[0]), float(self.altitude_step), len(self.altitudes)
         s.dlat, s.lat_count = float(self.latitudes[1] - self.latitudes[0]), len(self.latitudes)
         s.dlst, s.lst_count = 2.0 * math.pi / self.lst_count, self.lst_count
