@@ -10,7 +10,7 @@ it to round-off. The other threads of the group return at once.
 
 Only the plain case runs here: ECI, point-mass or zonal gravity, no user terms. Dense output (the rows
 r, v, a at every collision-interval node that the screening reads) is written per lane as the scalar path
-writes it: the same nodes, the same quintic Hermite values (``hermite5_rva`` on the lane's own step ends),
+writes it: the same nodes, the same quintic Hermite values (``hermite5_rva``'s operations, on all lanes at once),
 the exact end state at the last node. A lane whose step would end below the re-entry altitude, whose rates
 become non-finite, or that runs out of steps or step size is handed, from its start, to the scalar path
 (which stops it at the crossing or reports the failure, and writes that object's dense rows from node 0
@@ -207,27 +207,125 @@ def lane_v(y: LaneRV, l: int) -> wp.vec3d:
     return wp.vec3d(y.vx[l], y.vy[l], y.vz[l])
 
 
+@wp.struct
+class LaneNode:
+    """r [m], v [m/s], a [m/s^2] of LANES objects at a dense node, one ``lanef`` per component."""
+
+    rx: lanef
+    ry: lanef
+    rz: lanef
+    vx: lanef
+    vy: lanef
+    vz: lanef
+    ax: lanef
+    ay: lanef
+    az: lanef
+
+
 @wp.func
-def lane_dense_rows(y: LaneRV, k1: LaneRV, y_new: LaneRV, k_new: LaneRV, l: int, hh: wp.float64, hs: wp.float64,
-                    step_end: wp.float64, last: int, next_dense: int, n_dense: int, collision_interval: wp.float64,
-                    obj: int, dense_r_out: wp.array2d(dtype=wp.vec3d), dense_v_out: wp.array2d(dtype=wp.vec3d),
-                    dense_a_out: wp.array2d(dtype=wp.vec3d)) -> int:
-    """Dense rows of lane l's accepted step [step_end - hs, step_end] (done-time [s], hh = direction hs):
-    the scalar path's node loop on the lane's values. Returns the next node still to write."""
+def lane_h5_r(h0: lanef, h1: lanef, h2: lanef, h4: lanef, h5: lanef, h: lanef, hsq: lanef, p0: lanef, v0: lanef,
+              a0: lanef, p1: lanef, v1: lanef, a1: lanef) -> lanef:
+    """One position component of ``hermite5_rva``, its operations in its order."""
+    return (wp.cw_mul(h0, p0) + wp.cw_mul(lanef(wp.float64(1.0)) - h0, p1) + wp.cw_mul(wp.cw_mul(h1, v0)
+            + wp.cw_mul(h4, v1), h) + wp.cw_mul(wp.cw_mul(h2, a0) + wp.cw_mul(h5, a1), hsq))
+
+
+@wp.func
+def lane_h5_v(d0: lanef, d1: lanef, d2: lanef, d4: lanef, d5: lanef, h: lanef, p0: lanef, v0: lanef, a0: lanef,
+              p1: lanef, v1: lanef, a1: lanef) -> lanef:
+    """One velocity component of ``hermite5_rva``."""
+    return wp.cw_mul(d0, p0 - p1) + wp.cw_mul(d1, v0) + wp.cw_mul(d4, v1) + wp.cw_mul(wp.cw_mul(d2, a0)
+                                                                                  + wp.cw_mul(d5, a1), h)
+
+
+@wp.func
+def lane_h5_a(e0: lanef, e1: lanef, e2: lanef, e4: lanef, e5: lanef, p0: lanef, v0: lanef, a0: lanef, p1: lanef,
+              v1: lanef, a1: lanef) -> lanef:
+    """One acceleration component of ``hermite5_rva``."""
+    return wp.cw_mul(e0, p0 - p1) + wp.cw_mul(e1, v0) + wp.cw_mul(e4, v1) + wp.cw_mul(e2, a0) + wp.cw_mul(e5, a1)
+
+
+@wp.func
+def lane_hermite5_rva(y0: LaneRV, k0: LaneRV, y1: LaneRV, k1: LaneRV, h: lanef, s: lanef) -> LaneNode:
+    """``hermite5_rva`` of each lane (its step ends (y0, k0), (y1, k1), length h [s], fraction s), in SIMD: the
+    same operations in the same order on every lane, so each lane's node is the scalar function's value."""
+    one = lanef(wp.float64(1.0))
+    s2 = wp.cw_mul(s, s)
+    s3 = wp.cw_mul(s2, s)
+    s4 = wp.cw_mul(s3, s)
+    s5 = wp.cw_mul(s4, s)
+    hsq = wp.cw_mul(h, h)
+    h0 = one - wp.float64(10.0) * s3 + wp.float64(15.0) * s4 - wp.float64(6.0) * s5
+    h1 = s - wp.float64(6.0) * s3 + wp.float64(8.0) * s4 - wp.float64(3.0) * s5
+    h2 = wp.float64(0.5) * s2 - wp.float64(1.5) * s3 + wp.float64(1.5) * s4 - wp.float64(0.5) * s5
+    h5 = wp.float64(0.5) * s3 - s4 + wp.float64(0.5) * s5
+    h4 = wp.float64(-4.0) * s3 + wp.float64(7.0) * s4 - wp.float64(3.0) * s5
+    d0 = wp.cw_div(wp.float64(-30.0) * s2 + wp.float64(60.0) * s3 - wp.float64(30.0) * s4, h)
+    d1 = one - wp.float64(18.0) * s2 + wp.float64(32.0) * s3 - wp.float64(15.0) * s4
+    d2 = s - wp.float64(4.5) * s2 + wp.float64(6.0) * s3 - wp.float64(2.5) * s4
+    d4 = wp.float64(-12.0) * s2 + wp.float64(28.0) * s3 - wp.float64(15.0) * s4
+    d5 = wp.float64(1.5) * s2 - wp.float64(4.0) * s3 + wp.float64(2.5) * s4
+    e0 = wp.cw_div(wp.float64(-60.0) * s + wp.float64(180.0) * s2 - wp.float64(120.0) * s3, hsq)
+    e1 = wp.cw_div(wp.float64(-36.0) * s + wp.float64(96.0) * s2 - wp.float64(60.0) * s3, h)
+    e2 = one - wp.float64(9.0) * s + wp.float64(18.0) * s2 - wp.float64(10.0) * s3
+    e4 = wp.cw_div(wp.float64(-24.0) * s + wp.float64(84.0) * s2 - wp.float64(60.0) * s3, h)
+    e5 = wp.float64(3.0) * s - wp.float64(12.0) * s2 + wp.float64(10.0) * s3
+    out = LaneNode()
+    out.rx = lane_h5_r(h0, h1, h2, h4, h5, h, hsq, y0.rx, y0.vx, k0.vx, y1.rx, y1.vx, k1.vx)
+    out.ry = lane_h5_r(h0, h1, h2, h4, h5, h, hsq, y0.ry, y0.vy, k0.vy, y1.ry, y1.vy, k1.vy)
+    out.rz = lane_h5_r(h0, h1, h2, h4, h5, h, hsq, y0.rz, y0.vz, k0.vz, y1.rz, y1.vz, k1.vz)
+    out.vx = lane_h5_v(d0, d1, d2, d4, d5, h, y0.rx, y0.vx, k0.vx, y1.rx, y1.vx, k1.vx)
+    out.vy = lane_h5_v(d0, d1, d2, d4, d5, h, y0.ry, y0.vy, k0.vy, y1.ry, y1.vy, k1.vy)
+    out.vz = lane_h5_v(d0, d1, d2, d4, d5, h, y0.rz, y0.vz, k0.vz, y1.rz, y1.vz, k1.vz)
+    out.ax = lane_h5_a(e0, e1, e2, e4, e5, y0.rx, y0.vx, k0.vx, y1.rx, y1.vx, k1.vx)
+    out.ay = lane_h5_a(e0, e1, e2, e4, e5, y0.ry, y0.vy, k0.vy, y1.ry, y1.vy, k1.vy)
+    out.az = lane_h5_a(e0, e1, e2, e4, e5, y0.rz, y0.vz, k0.vz, y1.rz, y1.vz, k1.vz)
+    return out
+
+
+DENSE_NONE = wp.constant(0)  # no node of this lane in this round
+DENSE_HERMITE = wp.constant(1)  # a node inside the step: its interpolant
+DENSE_END = wp.constant(2)  # the last node at the end of the last step: the end state itself
+
+
+@wp.func
+def lanes_dense_rows(y0: LaneRV, k0: LaneRV, y1: LaneRV, k1: LaneRV, hh: lanef, hs: lanef, step_end: lanef,
+                     last: lanei, stepped: lanei, next_dense: lanei, n_dense: int, collision_interval: wp.float64,
+                     i0: int, dense_r_out: wp.array2d(dtype=wp.vec3d), dense_v_out: wp.array2d(dtype=wp.vec3d),
+                     dense_a_out: wp.array2d(dtype=wp.vec3d)) -> lanei:
+    """Dense rows of the lanes with ``stepped`` (an accepted step (y0, k0) -> (y1, k1) ending at done-time
+    ``step_end`` [s], hh = direction hs): the scalar path's node loop of each lane, the nodes of one round of
+    all lanes evaluated together. Returns each lane's next node still to write."""
     nd = next_dense
-    while nd <= n_dense and wp.float64(nd) * collision_interval <= step_end * (wp.float64(1.0) + wp.float64(1e-14)):
-        if nd == n_dense and last == 1:
-            dense_r_out[obj, nd] = lane_r(y_new, l)  # the end state itself, not its interpolant
-            dense_v_out[obj, nd] = lane_v(y_new, l)
-            dense_a_out[obj, nd] = lane_v(k_new, l)
-        else:
-            frac = (wp.float64(nd) * collision_interval - (step_end - hs)) / hs
-            node = hermite5_rva(lane_r(y, l), lane_v(y, l), lane_v(k1, l), lane_r(y_new, l), lane_v(y_new, l),
-                                lane_v(k_new, l), hh, frac)
-            dense_r_out[obj, nd] = node.r
-            dense_v_out[obj, nd] = node.v
-            dense_a_out[obj, nd] = node.a
-        nd += 1
+    pending = int(1)
+    while pending == 1:
+        pending = 0
+        mode = lanei(DENSE_NONE)
+        frac = lanef()
+        h_node = lanef(wp.float64(1.0))  # lanes without a node: finite numbers, never stored
+        for l in range(LANES):
+            if stepped[l] == 1 and nd[l] <= n_dense:
+                if wp.float64(nd[l]) * collision_interval <= step_end[l] * (wp.float64(1.0) + wp.float64(1e-14)):
+                    pending = 1
+                    if nd[l] == n_dense and last[l] == 1:
+                        mode[l] = DENSE_END
+                    else:
+                        mode[l] = DENSE_HERMITE
+                        frac[l] = (wp.float64(nd[l]) * collision_interval - (step_end[l] - hs[l])) / hs[l]
+                        h_node[l] = hh[l]
+        if pending == 1:
+            node = lane_hermite5_rva(y0, k0, y1, k1, h_node, frac)
+            for l in range(LANES):
+                if mode[l] == DENSE_END:
+                    dense_r_out[i0 + l, nd[l]] = lane_r(y1, l)
+                    dense_v_out[i0 + l, nd[l]] = lane_v(y1, l)
+                    dense_a_out[i0 + l, nd[l]] = lane_v(k1, l)
+                elif mode[l] == DENSE_HERMITE:
+                    dense_r_out[i0 + l, nd[l]] = wp.vec3d(node.rx[l], node.ry[l], node.rz[l])
+                    dense_v_out[i0 + l, nd[l]] = wp.vec3d(node.vx[l], node.vy[l], node.vz[l])
+                    dense_a_out[i0 + l, nd[l]] = wp.vec3d(node.ax[l], node.ay[l], node.az[l])
+                if mode[l] != DENSE_NONE:
+                    nd[l] = nd[l] + 1
     return nd
 
 
@@ -393,6 +491,10 @@ def make_lanes_interval(rv_interval):
             s3 = lane_weighted_sq(e3, y, y_new, rtol, atol)
             k_new = lane_rate(p.gravity, y_new)  # FSAL for every lane (used where the step is accepted)
 
+            y_start = y  # the step's start, for the dense rows (y and k1 take the accepted lanes' ends)
+            k_start = k1
+            stepped = lanei()
+            last_step = lanei()
             running = 0
             for l in range(LANES):
                 if lane_state[l] == LANE_RUN:
@@ -416,10 +518,8 @@ def make_lanes_interval(rv_interval):
                                 lane_state[l] = LANE_DONE
                             else:
                                 done[l] = done[l] + hl
-                            if n_dense > 0:
-                                next_dense[l] = lane_dense_rows(y, k1, y_new, k_new, l, hh[l], hl, done[l], last,
-                                                                next_dense[l], n_dense, collision_interval, i0 + l,
-                                                                dense_r_out, dense_v_out, dense_a_out)
+                            stepped[l] = 1
+                            last_step[l] = last
                             y = lane_take(y, l, y_new)
                             k1 = lane_take(k1, l, k_new)
                             fac = FAC_MAX
@@ -440,6 +540,10 @@ def make_lanes_interval(rv_interval):
                         h[l] = wp.min(h[l], h_max)
                     if lane_state[l] == LANE_RUN:
                         running = 1
+            if n_dense > 0:
+                next_dense = lanes_dense_rows(y_start, k_start, y_new, k_new, hh, hs, done, last_step, stepped,
+                                              next_dense, n_dense, collision_interval, i0, dense_r_out, dense_v_out,
+                                              dense_a_out)
         for l in range(LANES):
             obj = i0 + l
             if lane_state[l] == LANE_DONE and obj < n_rows:
