@@ -20,6 +20,10 @@ ZONAL_STRIDE = 4  # float64 values per degree row of the zonal table
 ATMOSPHERE_KINDS = ("none", "exponential", "table")
 ATMOSPHERE_NONE, ATMOSPHERE_EXPONENTIAL, ATMOSPHERE_TABLE = range(3)
 
+# -- Earth shadow models of radiation pressure (kernels.third_body shadow_factor) ----------------------
+SHADOW_MODELS = ("none", "cylindrical", "conical")
+SHADOW_NONE, SHADOW_CYLINDRICAL, SHADOW_CONICAL = range(3)
+
 # -- shapes (obj_shape_id) ----------------------------------------------------------------------------
 SHAPE_NAMES = ("sphere", "ellipsoid", "cylinder", "cone", "box", "mesh")
 SHAPE_SPHERE, SHAPE_ELLIPSOID, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX, SHAPE_MESH = range(6)

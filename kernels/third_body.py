@@ -29,13 +29,13 @@ reflectivities rho_s, rho_d (absorbed 1 - rho_s - rho_d), M&G eq. 3.75 with a La
 
 import warp as wp
 
+from . import ids
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
-# Shadow model ids: the index of the name in avid_warp.environment.radiation.SHADOW_MODELS
-# ("none", "cylindrical", "conical"); to move into kernels/ids.py.
-SHADOW_NONE = wp.constant(0)
-SHADOW_CYLINDRICAL = wp.constant(1)
-SHADOW_CONICAL = wp.constant(2)
+SHADOW_NONE = wp.constant(ids.SHADOW_NONE)
+SHADOW_CYLINDRICAL = wp.constant(ids.SHADOW_CYLINDRICAL)
+SHADOW_CONICAL = wp.constant(ids.SHADOW_CONICAL)
 
 R_EARTH_SHADOW = wp.constant(wp.float64(6378137.0))  # WGS84 equatorial radius [m]
 R_SUN = wp.constant(wp.float64(6.957e8))  # nominal solar radius [m] (IAU 2015 resolution B3)

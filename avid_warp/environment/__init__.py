@@ -1,4 +1,5 @@
-"""The space environment on the host: atmosphere models (and, beside them, ephemerides and radiation).
+"""The space environment on the host: atmosphere models, Sun and Moon ephemerides, third-body gravity
+and solar radiation pressure.
 
 Each model builds the Warp struct its kernel module reads (``device_struct(device)``) and evaluates
 itself in NumPy for tests and users; docs/environment.md describes the models and their accuracy.
@@ -15,9 +16,36 @@ from .atmosphere import (
     read_space_weather,
 )
 
-# ephemeris.py and radiation.py (Sun and Moon positions, radiation pressure): their exports go here.
+from .ephemeris import AU, GM_MOON, GM_SUN, EphemerisTable, body_positions, build_table
+from .radiation import (
+    SHADOW_MODELS,
+    SRP_MODELS,
+    SRP_PRESSURE_1AU,
+    SolarRadiationPressure,
+    shadow_factor,
+    srp_cannonball_acc,
+    srp_flat_plate_force,
+)
+from .third_body import ThirdBodyGravity, no_third_bodies_struct, point_mass_acc, third_bodies_struct
 
 __all__ = [
+    "AU",
+    "GM_MOON",
+    "GM_SUN",
+    "EphemerisTable",
+    "body_positions",
+    "build_table",
+    "SHADOW_MODELS",
+    "SRP_MODELS",
+    "SRP_PRESSURE_1AU",
+    "SolarRadiationPressure",
+    "shadow_factor",
+    "srp_cannonball_acc",
+    "srp_flat_plate_force",
+    "ThirdBodyGravity",
+    "no_third_bodies_struct",
+    "point_mass_acc",
+    "third_bodies_struct",
     "AP_RANGE",
     "CSV_COLUMNS",
     "F107_RANGE",

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..constants import WGS84_A
+from ..kernels import ids
 from .ephemeris import AU
 
 SRP_PRESSURE_1AU = 4.56e-6
@@ -27,8 +28,8 @@ R_SUN = 6.957e8
 """Nominal solar radius [m] (IAU 2015 resolution B3)."""
 R_EARTH_SHADOW = WGS84_A
 """Radius of the spherical Earth that casts the shadow [m] (WGS84 equatorial)."""
-SHADOW_MODELS = ("none", "cylindrical", "conical")
-"""Shadow models; the index is the kernels' id (kernels/third_body.py SHADOW_*)."""
+SHADOW_MODELS = ids.SHADOW_MODELS
+"""Shadow models; the index is the kernels' id (kernels/ids.py SHADOW_*)."""
 SRP_MODELS = ("cannonball", "flat_plate")
 """Radiation-pressure models."""
 CR_RANGE = (0.0, 2.5)
@@ -98,7 +99,7 @@ class SolarRadiationPressure:
 
     @property
     def shadow_id(self):
-        """The kernels' id of ``shadow`` (kernels/third_body.py SHADOW_*)."""
+        """The kernels' id of ``shadow`` (kernels/ids.py SHADOW_*)."""
         return SHADOW_MODELS.index(self.shadow)
 
     def acceleration(self, r, r_sun, *, mass=None, q=None):
