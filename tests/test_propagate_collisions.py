@@ -68,9 +68,11 @@ def test_a_user_loop_sees_the_collisions_one_stretch_at_a_time(device):
     seen = loop(sim, 60.0)
     assert [(o.kind, t) for o, t in seen] == [("collision", 16.0), ("collision", 32.0)]
     (first, _), (second, _) = seen
-    # first stretch: both d = 3 m pairs, (0, 1) and (4, 5), at the closed-form contact time
-    assert first.ids.tolist() == [0, 1, 4, 5]
-    assert first.detail["id_a"].tolist() == [0, 4] and first.detail["id_b"].tolist() == [1, 5]
+    # first stretch: both d = 3 m pairs, (0, 1) and (4, 5), at the closed-form contact time; they touch at
+    # the same instant, so their order is the round-off of their times (on CUDA (4, 5) came first)
+    pairs = list(zip(first.detail["id_a"].tolist(), first.detail["id_b"].tolist()))
+    assert sorted(pairs) == [(0, 1), (4, 5)]
+    assert first.ids.tolist() == [i for pair in pairs for i in pair]  # the pairs in log order, flattened
     assert first.t == pytest.approx(contact_time(3.0), abs=1e-5)
     assert first.detail["time"] == pytest.approx([contact_time(3.0)] * 2, abs=1e-5)
     # equal masses, elastic: the impulse is the approach speed (the CW pull adds n^2 d t ~ 7e-6 m/s)

@@ -52,7 +52,8 @@ def _run(sim, screener, span, chunk, rtol, *, keep_last=False):
 
 
 def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, radius=1.0, mode="collide",
-                  threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, sort_queries=None, out=print):
+                  threshold=None, degree=2, rtol=1e-10, brute_max=10_000, device=None, sort_queries=None,
+                  cell_lists=None, out=print):
     """Print and return the table (list of dict rows); times in seconds, see the module docstring."""
     dev = pick_device(device)
     cfg = CollisionConfig(interval=interval, margin=margin, mode=mode, conjunction_threshold=threshold)
@@ -74,6 +75,7 @@ def bench_collide(sizes, *, interval=60.0, span=720.0, chunk=None, margin=1.0, r
         sim = _simulation(r, v, degree=degree, radius=radius, device=dev)
         screener = Screener(cfg, dev)
         screener.sort_queries = sort_queries
+        screener.cell_lists = cell_lists
         prop, scr, cand, events, last = _run(sim, screener, span, chunk, rtol, keep_last=True)
         row = {"n": n, "prop_s": prop, "screen_s": scr, "intervals_per_s": intervals / (prop + scr),
                "obj_s_per_s": n * span / (prop + scr), "screen_obj_s_per_s": n * span / scr,
@@ -138,6 +140,8 @@ def add_arguments(parser):
     parser.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
     parser.add_argument("--sort-queries", choices=("auto", "on", "off"), default="auto",
                         help="run grid queries in (group, cell) order (auto: on CUDA only)")
+    parser.add_argument("--cell-lists", choices=("auto", "on", "off"), default="auto",
+                        help="dense cell lists instead of the grouped wp.HashGrid (auto: on the CPU only)")
 
 
 def main(args):
@@ -145,7 +149,8 @@ def main(args):
     return bench_collide(sizes, interval=args.interval, span=args.span, chunk=args.chunk, margin=args.margin,
                          radius=args.radius, mode=args.mode, threshold=args.threshold, degree=args.degree,
                          rtol=args.rtol, brute_max=args.brute_max, device=args.device,
-                         sort_queries={"auto": None, "on": True, "off": False}[args.sort_queries])
+                         sort_queries={"auto": None, "on": True, "off": False}[args.sort_queries],
+                         cell_lists={"auto": None, "on": True, "off": False}[args.cell_lists])
 
 
 def cli():

@@ -1,15 +1,14 @@
 """Collision and conjunction screening of dense-output paths over collision intervals.
 
 Input is ``Simulation.advance_dense``'s output: times t_j = t0 + j collision_interval (j = 0..m) and,
-per object i,
-r[i, j] [m], v[i, j] [m/s], a[i, j] [m/s^2] (simulation frame, (obj_capacity, m + 1) vec3d arrays),
-with each object's bounding radius [m] and active flag. On interval j an object's path is the quintic
-Hermite polynomial through (r, v, a) at both ends.
+per object i, r[i, j] [m], v[i, j] [m/s], a[i, j] [m/s^2] (simulation frame, (obj_capacity, m + 1)
+vec3d arrays), with each object's bounding radius [m] and active flag. On interval j an object's path
+is the quintic Hermite polynomial through (r, v, a) at both ends.
 
 * ``CollisionConfig``: validated settings (collision interval, margin, mode, capacities).
-* ``Screener``: swept broad phase (``wp.HashGrid`` of each object's enclosing sphere of its curved
-  path over each interval, hashed relative to a local origin and grouped by interval and radial
-  shell of the path's distance range from the Earth's centre) + continuous closest approach of every
+* ``Screener``: swept broad phase (each object's enclosing sphere of its curved path over each
+  interval, grouped by interval and radial shell of its distance range from the Earth's centre, in
+  dense cell lists on the CPU and a ``wp.HashGrid`` on CUDA) + continuous closest approach of every
   candidate pair; buffers are kept between calls and grow on overflow (nothing is dropped).
   ``screen(...)`` is the one-call form.
 * ``brute_force_screen``: all-pairs reference (exact polynomial roots in NumPy, or an all-pairs Warp
@@ -294,8 +293,8 @@ class Screener(ScreenParts):
         self._grid = None
         self._grid_pending = None
         self._grid_inputs = None  # the deferred grid_inputs launch of the last screen (see _hash)
-        # dense cell lists for the screen's queries (False: the grouped wp.HashGrid, the previous version)
-        self.cell_lists = True
+        # dense cell lists (False: the grouped wp.HashGrid); None: CPU only (H200: 6.5x slower, performance.md)
+        self.cell_lists = None
         self._grid_dims = None
         self._buffers = {}
         self._cand = None
@@ -626,6 +625,7 @@ class Screener(ScreenParts):
                                     short_first)
         if self.device is None:
             self.device = dense_r.device if isinstance(dense_r, wp.array) else wp.get_device("cpu")
+        self.cell_lists = (not self.device.is_cuda) if self.cell_lists is None else self.cell_lists
         self._ctx = None
         r, v, a = (_to_device(wp, x, wp.vec3d, self.device, name)
                    for x, name in ((dense_r, "dense_r"), (dense_v, "dense_v"), (dense_a, "dense_a")))
