@@ -119,6 +119,9 @@ class PopulationModel(ArrayGroup):
         "obj_shape_params": FieldSpec("vec3d", (3,), 0.0, "m", "body axes",
                                       "Shape parameters (see avid_warp.shapes)"),
         "obj_bounding_radius": FieldSpec("float64", (), 0.0, "m", "", "Bounding radius about the centre of mass"),
+        "obj_cd": FieldSpec("float64", (), 2.2, "", "", "Drag coefficient Cd of the cannonball drag"),
+        "obj_drag_area": FieldSpec("float64", (), 0.0, "m^2", "", "Drag reference area A (0: no drag); the "
+                                   "drag is -1/2 rho Cd A / mass |v_rel| v_rel"),
         "obj_user": FieldSpec("float64", (), 0.0, "", "", "Per-object parameters of user force terms"),
     }
     obj_radius = alias_attr("obj_bounding_radius")
@@ -343,14 +346,15 @@ class Population:
     # -- appending -------------------------------------------------------------------------------
     @renamed_kwargs(w="omega", radius="bounding_radius", nocollide_until="no_collide_until")
     def append(self, *, r, v, q, omega, mass, inertia, shape_id, shape_params, bounding_radius, user=None,
-               name="obj", group=-1, no_collide_until=-np.inf):
+               name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0):
         """Append N objects from arrays (bulk copies, no per-object Python loop); returns their slice.
 
         r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; omega: (N, 3) [rad/s]
         body axes; mass: (N,) [kg]; inertia: (N, 3) [kg m^2]; shape_id: (N,); shape_params: (N, 3) [m];
         bounding_radius: (N,) [m]; user: (N, n_user) or None; name: the name (N == 1) or a prefix
         (N > 1); group: birth group id (fragments of one event); no_collide_until: time [s] before which
-        members of one group do not collide with each other (fragments born together overlap at birth).
+        members of one group do not collide with each other (fragments born together overlap at birth);
+        cd: (N,) drag coefficient [-] in [0, 100]; drag_area: (N,) drag reference area [m^2] >= 0 (0: no drag).
         (``w=``, ``radius=``, ``nocollide_until=`` are the deprecated spellings.)
         """
         r = as_float_array(r, "r", shape=(-1, 3))
@@ -368,7 +372,14 @@ class Population:
             "obj_active": np.ones(n, dtype=np.int32),
             "obj_group": np.broadcast_to(np.asarray(group, dtype=np.int32), (n,)),
             "obj_no_collide_until": np.broadcast_to(np.asarray(no_collide_until, dtype=np.float64), (n,)),
+            "obj_cd": as_float_array(np.broadcast_to(cd, (n,)), "cd"),
+            "obj_drag_area": as_float_array(np.broadcast_to(drag_area, (n,)), "drag_area"),
         }
+        for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2")):
+            bad = ~((columns[field] >= 0.0) & (columns[field] <= hi))  # NaN fails too
+            if np.any(bad):
+                raise ValueError(f"{key} must be in [0, {hi:g}]{unit}, got {columns[field][bad][0]!r} "
+                                 f"(row {int(np.argmax(bad))})")
         if np.any(columns["obj_mass"] <= 0.0):
             bad = columns["obj_mass"][columns["obj_mass"] <= 0.0][0]
             raise ValueError(f"mass must be > 0 kg, got {bad!r}")

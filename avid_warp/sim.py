@@ -15,6 +15,7 @@ from .dynamics import surface
 from .dynamics.forces import ForceTerm, kernels_for
 from .dynamics.gravity import GravityModel
 from .dynamics.integrators import DOP853, RK4, make_integrator
+from .environment.atmosphere import ExponentialAtmosphere, MsisAtmosphere
 from .events import EventLayer
 from .events.lineage import Lineage
 from .frames import Earth, check_frame
@@ -70,6 +71,10 @@ class Simulation(Stepping, RunChecks):
               ``reentry_altitude`` (``reentry_floor()``) is stopped inside the step at its crossing
               time (from the step's interpolant; a closed-form arc at its root) and removed by a
               "reentry" event; it is listed in ``sim.ends`` and reported by ``propagate_until``.
+    atmosphere: None (no drag, default) or an ``avid_warp.environment.ExponentialAtmosphere`` /
+              ``MsisAtmosphere`` (built with this simulation's ``earth``): cannonball drag
+              -1/2 rho Cd A / m |v_rel| v_rel on every object added with ``drag_area`` > 0, v_rel the velocity
+              relative to the co-rotating atmosphere (docs/environment.md, "Drag").
     on_failure: "deactivate" (default): an object whose integration fails (non-finite state, step-size
               underflow, too many steps) is deactivated at its last finite state, listed in ``sim.ends``
               with the reason and time, and the run goes on (unless every active object failed: then
@@ -79,7 +84,7 @@ class Simulation(Stepping, RunChecks):
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
                  energy_loss=None, cascade=None, min_altitude=0.0,
-                 on_failure="deactivate"):
+                 on_failure="deactivate", atmosphere=None):
         self.wp = init_warp()
         self.frame = check_frame(frame)
         self.gravity = gravity if gravity is not None else GravityModel.point_mass()
@@ -89,6 +94,7 @@ class Simulation(Stepping, RunChecks):
         if not isinstance(self.earth, Earth):
             raise TypeError(f"earth must be an avid_warp.Earth, got {type(earth).__name__}")
         self.device = pick_device(device)
+        self.atmosphere = self._checked_atmosphere(atmosphere)
         self.attitude = bool(attitude)
         self.terms = tuple(terms)
         for term in self.terms:
@@ -137,29 +143,52 @@ class Simulation(Stepping, RunChecks):
         self._params = {}
         self._pool = None
 
+    def _checked_atmosphere(self, atmosphere):
+        """``atmosphere`` (None or a model of avid_warp.environment), refused if its Earth is not ours."""
+        if atmosphere is None:
+            return None
+        if not isinstance(atmosphere, (ExponentialAtmosphere, MsisAtmosphere)):
+            raise TypeError("atmosphere must be None, an avid_warp.environment.ExponentialAtmosphere or "
+                            f"MsisAtmosphere, got {type(atmosphere).__name__}")
+        if isinstance(atmosphere, MsisAtmosphere):
+            mine, its = self.earth, atmosphere.earth
+            if abs(mine.omega - its.omega) > 1e-15 or abs(mine.theta_epoch - its.theta_epoch) > 1e-12:
+                raise ValueError(f"atmosphere.earth (omega {its.omega!r} rad/s, theta_epoch {its.theta_epoch!r} rad) "
+                                 f"must be the simulation's earth (omega {mine.omega!r}, theta_epoch "
+                                 f"{mine.theta_epoch!r}): build MsisAtmosphere(..., earth=sim_earth) and pass "
+                                 "Simulation(earth=sim_earth)")
+        return atmosphere
+
     # -- building the population -----------------------------------------------------------------
-    def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False):
+    def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False,
+            cd=2.2, drag_area=0.0):
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
         ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
-        ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``)."""
+        ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``).
+        ``cd`` [-] in [0, 100] and ``drag_area`` [m^2] >= 0: its cannonball drag (needs ``atmosphere=``;
+        the default area 0 means no drag)."""
         if not isinstance(body, Body):
             raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
         sl = self.add_many(body, r=r[None], v=as_float_array(v, "v", shape=(3,))[None],
                            q=as_float_array(q, "q", shape=(4,))[None],
                            omega=as_float_array(omega, "omega", shape=(3,))[None],
-                           user=None if user is None else np.atleast_2d(user), name=body.name, suborbital=suborbital)
+                           user=None if user is None else np.atleast_2d(user), name=body.name, suborbital=suborbital,
+                           cd=as_float_array(cd, "cd", shape=())[None],
+                           drag_area=as_float_array(drag_area, "drag_area", shape=())[None])
         return sl.start
 
     def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None,
-                 suborbital=False):
+                 suborbital=False, cd=2.2, drag_area=0.0):
         """Add N objects from arrays (no per-object Python loop): ``bodies`` is one Body shared by all
         or a sequence of N Bodies; r, v (N, 3); q (N, 4) or (4,); omega (N, 3) or (3,); user
         (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
         ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
-        (unless ``suborbital``) orbits that reach below it, are refused naming the row."""
+        (unless ``suborbital``) orbits that reach below it, are refused naming the row. ``cd`` [-] and
+        ``drag_area`` [m^2]: scalars or (N,), the cannonball drag (see ``add``)."""
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
+        drag = self._checked_drag(cd, drag_area, n)
         v_checked = as_float_array(v, "v", shape=(n, 3))
         if not isinstance(suborbital, (bool, np.bool_)):
             raise TypeError(f"suborbital must be True or False, got {suborbital!r}")
@@ -188,10 +217,29 @@ class Simulation(Stepping, RunChecks):
             label = name or "obj"
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
-        sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model)
+        sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model, **drag)
         self.geometry.register(sl.start, bodies, n=n if isinstance(bodies, Body) else None)
         self.lineage.add_roots(sl.start, n, self.t)
         return sl
+
+    def _checked_drag(self, cd, drag_area, n):
+        """{"cd": (n,), "drag_area": (n,)} checked: finite, cd in [0, 100], area in [0, 1e6] m^2, an area
+        > 0 only with an atmosphere (else the drag would silently be missing)."""
+        out = {}
+        for key, value, hi, unit in (("cd", cd, 100.0, ""), ("drag_area", drag_area, 1e6, " m^2")):
+            arr = as_float_array(value, key)
+            if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != n):
+                raise ValueError(f"{key} must be a scalar or have shape ({n},) (one per object), got {arr.shape}")
+            arr = np.broadcast_to(arr, (n,))
+            bad = (arr < 0.0) | (arr > hi)
+            if np.any(bad):
+                raise ValueError(f"{key} must be in [0, {hi:g}]{unit}, got {float(arr[bad][0])!r} "
+                                 f"(row {int(np.argmax(bad))})")
+            out[key] = arr
+        if self.atmosphere is None and np.any(out["drag_area"] > 0.0):
+            raise ValueError("drag_area > 0 needs an atmosphere: Simulation(..., atmosphere=ExponentialAtmosphere()) "
+                             "or MsisAtmosphere(...)")
+        return out
 
     # -- outputs ---------------------------------------------------------------------------------
     def _sample(self):
@@ -202,7 +250,8 @@ class Simulation(Stepping, RunChecks):
         _, _, rates, _ = kernels_for(self.terms)
         acc = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
         omega_dot = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
-        self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_user] + self.state_arrays()
+        self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_cd, pop.obj_drag_area, pop.obj_user]
+                     + self.state_arrays()
                      + [self._dyn_params(), float(self.t), acc, omega_dot])
         q = pop.numpy("obj_q")
         w = pop.numpy("obj_omega")

@@ -12,6 +12,7 @@ from ._deprecated import renamed_kwargs
 from .constants import WGS84_A, WGS84_F
 from .dynamics.forces import kernels_for
 from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
+from .environment.atmosphere import no_atmosphere_struct
 from .kernels import ids as kernel_ids
 from .kernels.ids import STATUS_REASONS
 from .population import STATE_FIELDS
@@ -19,7 +20,7 @@ from .validation import positive
 
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
-SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_active") + STATE_FIELDS + (
+SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_cd", "obj_drag_area", "obj_active") + STATE_FIELDS + (
     "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
 
@@ -75,6 +76,9 @@ class Stepping:
             p.gravity = self.gravity.field(self.device)
             p.radius_equator = WGS84_A
             p.flattening = WGS84_F
+            p.drag_on = 0 if self.atmosphere is None else 1
+            p.atmosphere = (no_atmosphere_struct(self.device) if self.atmosphere is None
+                            else self.atmosphere.device_struct(self.device))
             self._params[split] = p
         p = self._params[split]
         stop = self.reentry_floor()  # read at every launch: the event layer's altitude may be set later
@@ -92,9 +96,9 @@ class Stepping:
         return max(levels) if levels else None
 
     def _uses_exact(self, integ):
-        """Closed forms apply: point mass, no terms, no torque, ECI, adaptive integrator requested."""
+        """Closed forms apply: point mass, no terms, no drag, no torque, ECI, adaptive integrator requested."""
         return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
-                and self.collider is None
+                and self.collider is None and self.atmosphere is None
                 and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
 
     def propagator_name(self, integ):
@@ -159,7 +163,8 @@ class Stepping:
     def _integrate(self, rows, n, integ, t_a, t_b, state, h, dense):
         """One integration launch over rows [0, n) of ``rows`` (the population or gathered rows)."""
         dop853, rk4, _, exact = kernels_for(self.terms)
-        model = [rows.obj_mass, rows.obj_inertia, rows.obj_user, rows.obj_active]  # model, then state in
+        model = [rows.obj_mass, rows.obj_inertia, rows.obj_cd, rows.obj_drag_area, rows.obj_user,
+                 rows.obj_active]  # model, then state in
         if dense is None and self._uses_exact(integ):
             self._launch(exact, [rows.obj_inertia, rows.obj_active] + state
                          + [self._dyn_params(), float(t_a), float(t_b), rows.obj_status, rows.obj_stop_time], n)

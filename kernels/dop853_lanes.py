@@ -331,8 +331,9 @@ def lanes_dense_rows(y0: LaneRV, k0: LaneRV, y1: LaneRV, k1: LaneRV, hh: lanef, 
 
 @wp.func
 def lanes_apply(p: DynParams) -> int:
-    """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal gravity."""
-    if on_cpu() == 0 or p.frame != FRAME_ECI:
+    """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal gravity,
+    no drag (the lanes evaluate gravity alone; with drag every lane takes the scalar path)."""
+    if on_cpu() == 0 or p.frame != FRAME_ECI or p.drag_on != 0:
         return 0
     if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
         return 1
@@ -352,6 +353,8 @@ def make_lanes_interval(rv_interval):
     def lanes_interval(
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
+        cd: wp.array(dtype=wp.float64),  # drag coefficient [-]
+        drag_area: wp.array(dtype=wp.float64),  # drag reference area [m^2]
         user: wp.array2d(dtype=wp.float64),
         active: wp.array(dtype=wp.int32),
         r: wp.array(dtype=wp.vec3d),  # in/out
@@ -556,8 +559,8 @@ def make_lanes_interval(rv_interval):
                     steps_rejected_out[obj] = rejected[l]
                     stop_time_out[obj] = t_end
             elif lane_state[l] == LANE_SCALAR:
-                rv_interval(mass, inertia, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol, h_max,
-                            max_steps, collision_interval, status_out, steps_accepted_out, steps_rejected_out,
+                rv_interval(mass, inertia, cd, drag_area, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol,
+                            h_max, max_steps, collision_interval, status_out, steps_accepted_out, steps_rejected_out,
                             stop_time_out, dense_r_out, dense_v_out, dense_a_out, obj)
 
     return lanes_interval

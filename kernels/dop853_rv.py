@@ -52,24 +52,26 @@ def rv_weighted_sq(e: RV, y0: RV, y1: RV, rtol: wp.float64, atol: wp.float64) ->
 
 def make_rv_interval(acc):
     """``rv_interval(...)``: one object's DOP853 interval on (r, v) around ``acc(p, t, y: State, obj, mass,
-    inertia, user) -> vec3d`` [m/s^2]; same arguments and outputs as the generic kernel, plus the row i."""
+    inertia, cda, user) -> vec3d`` [m/s^2]; same arguments and outputs as the generic kernel, plus the row i."""
 
     @wp.func
-    def rate(p: DynParams, t: wp.float64, y: RV, frozen: State, obj: int, m: wp.float64, inert: wp.vec3d,
-             user: wp.array2d(dtype=wp.float64)) -> RV:
+    def rate(p: DynParams, t: wp.float64, y: RV, frozen: State, obj: int, m: wp.float64,
+             inert: wp.vec3d, cda: wp.float64, user: wp.array2d(dtype=wp.float64)) -> RV:
         """(v, a) at (t, y); ``frozen`` carries the object's q and omega for terms that read them."""
         x = frozen
         x.r = y.r
         x.v = y.v
         out = RV()
         out.r = y.v
-        out.v = acc(p, t, x, obj, m, inert, user)
+        out.v = acc(p, t, x, obj, m, inert, cda, user)
         return out
 
     @wp.func
     def rv_interval(
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
+        cd: wp.array(dtype=wp.float64),  # drag coefficient [-]
+        drag_area: wp.array(dtype=wp.float64),  # drag reference area [m^2]
         user: wp.array2d(dtype=wp.float64),
         r: wp.array(dtype=wp.vec3d),  # in/out
         v: wp.array(dtype=wp.vec3d),  # in/out
@@ -95,6 +97,7 @@ def make_rv_interval(acc):
     ):
         m = mass[i]
         inert = inertia[i]
+        cda = cd[i] * drag_area[i]  # Cd A [m^2]
         frozen = State()
         frozen.q = q[i]
         frozen.omega = omega[i]
@@ -113,7 +116,7 @@ def make_rv_interval(acc):
             h = wp.min(h, h_max)
         t = t_start
         done = wp.float64(0.0)
-        k1 = rate(p, t, y, frozen, i, m, inert, user)
+        k1 = rate(p, t, y, frozen, i, m, inert, cda, user)
         n_dense = int(0)
         next_dense = int(1)
         if collision_interval > wp.float64(0.0):
@@ -147,36 +150,36 @@ def make_rv_interval(acc):
             done_prev = done
             t_prev = t
             hh = direction * hs
-            k2 = rate(p, t + T.C_2 * hh, rv_axpy(y, hh * T.A_2_1, k1), frozen, i, m, inert, user)
+            k2 = rate(p, t + T.C_2 * hh, rv_axpy(y, hh * T.A_2_1, k1), frozen, i, m, inert, cda, user)
             y3 = rv_axpy(rv_axpy(y, hh * T.A_3_1, k1), hh * T.A_3_2, k2)
-            k3 = rate(p, t + T.C_3 * hh, y3, frozen, i, m, inert, user)
+            k3 = rate(p, t + T.C_3 * hh, y3, frozen, i, m, inert, cda, user)
             y4 = rv_axpy(rv_axpy(y, hh * T.A_4_1, k1), hh * T.A_4_3, k3)
-            k4 = rate(p, t + T.C_4 * hh, y4, frozen, i, m, inert, user)
+            k4 = rate(p, t + T.C_4 * hh, y4, frozen, i, m, inert, cda, user)
             y5 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_5_1, k1), hh * T.A_5_3, k3), hh * T.A_5_4, k4)
-            k5 = rate(p, t + T.C_5 * hh, y5, frozen, i, m, inert, user)
+            k5 = rate(p, t + T.C_5 * hh, y5, frozen, i, m, inert, cda, user)
             y6 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_6_1, k1), hh * T.A_6_4, k4), hh * T.A_6_5, k5)
-            k6 = rate(p, t + T.C_6 * hh, y6, frozen, i, m, inert, user)
+            k6 = rate(p, t + T.C_6 * hh, y6, frozen, i, m, inert, cda, user)
             y7 = rv_axpy(y, hh * T.A_7_1, k1)
             y7 = rv_axpy(rv_axpy(rv_axpy(y7, hh * T.A_7_4, k4), hh * T.A_7_5, k5), hh * T.A_7_6, k6)
-            k7 = rate(p, t + T.C_7 * hh, y7, frozen, i, m, inert, user)
+            k7 = rate(p, t + T.C_7 * hh, y7, frozen, i, m, inert, cda, user)
             y8 = rv_axpy(rv_axpy(y, hh * T.A_8_1, k1), hh * T.A_8_4, k4)
             y8 = rv_axpy(rv_axpy(rv_axpy(y8, hh * T.A_8_5, k5), hh * T.A_8_6, k6), hh * T.A_8_7, k7)
-            k8 = rate(p, t + T.C_8 * hh, y8, frozen, i, m, inert, user)
+            k8 = rate(p, t + T.C_8 * hh, y8, frozen, i, m, inert, cda, user)
             y9 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_9_1, k1), hh * T.A_9_4, k4), hh * T.A_9_5, k5)
             y9 = rv_axpy(rv_axpy(rv_axpy(y9, hh * T.A_9_6, k6), hh * T.A_9_7, k7), hh * T.A_9_8, k8)
-            k9 = rate(p, t + T.C_9 * hh, y9, frozen, i, m, inert, user)
+            k9 = rate(p, t + T.C_9 * hh, y9, frozen, i, m, inert, cda, user)
             y10 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_10_1, k1), hh * T.A_10_4, k4), hh * T.A_10_5, k5)
             y10 = rv_axpy(rv_axpy(rv_axpy(y10, hh * T.A_10_6, k6), hh * T.A_10_7, k7), hh * T.A_10_8, k8)
             y10 = rv_axpy(y10, hh * T.A_10_9, k9)
-            k10 = rate(p, t + T.C_10 * hh, y10, frozen, i, m, inert, user)
+            k10 = rate(p, t + T.C_10 * hh, y10, frozen, i, m, inert, cda, user)
             y11 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_11_1, k1), hh * T.A_11_4, k4), hh * T.A_11_5, k5)
             y11 = rv_axpy(rv_axpy(rv_axpy(y11, hh * T.A_11_6, k6), hh * T.A_11_7, k7), hh * T.A_11_8, k8)
             y11 = rv_axpy(rv_axpy(y11, hh * T.A_11_9, k9), hh * T.A_11_10, k10)
-            k11 = rate(p, t + T.C_11 * hh, y11, frozen, i, m, inert, user)
+            k11 = rate(p, t + T.C_11 * hh, y11, frozen, i, m, inert, cda, user)
             y12 = rv_axpy(rv_axpy(rv_axpy(y, hh * T.A_12_1, k1), hh * T.A_12_4, k4), hh * T.A_12_5, k5)
             y12 = rv_axpy(rv_axpy(rv_axpy(y12, hh * T.A_12_6, k6), hh * T.A_12_7, k7), hh * T.A_12_8, k8)
             y12 = rv_axpy(rv_axpy(rv_axpy(y12, hh * T.A_12_9, k9), hh * T.A_12_10, k10), hh * T.A_12_11, k11)
-            k12 = rate(p, t + hh, y12, frozen, i, m, inert, user)
+            k12 = rate(p, t + hh, y12, frozen, i, m, inert, cda, user)
 
             y_new = rv_axpy(rv_axpy(rv_axpy(y, hh * T.B_1, k1), hh * T.B_6, k6), hh * T.B_7, k7)
             y_new = rv_axpy(rv_axpy(rv_axpy(y_new, hh * T.B_8, k8), hh * T.B_9, k9), hh * T.B_10, k10)
@@ -204,7 +207,7 @@ def make_rv_interval(acc):
                 else:
                     done = done + hs
                     t = t_start + direction * done
-                k_new = rate(p, t, y_new, frozen, i, m, inert, user)
+                k_new = rate(p, t, y_new, frozen, i, m, inert, cda, user)
                 if rv_is_finite(k_new) == 0:
                     code = STATUS_NON_FINITE  # the last finite state is kept
                     break

@@ -4,11 +4,14 @@ State: position r and velocity v in the simulation frame [m, m/s], attitude q (b
 frame, unit quaternion x, y, z, w), angular velocity omega of the body relative to INERTIAL space,
 in body axes [rad/s]. In ECF the translational equations carry the Coriolis and centrifugal terms, and
 the attitude kinematics use the body's rate relative to the rotating frame, omega - R^T Omega_earth.
+Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``) and
+the user terms.
 """
 
 import warp as wp
 
 from . import ids
+from .atmosphere import ATMOSPHERE_EXPONENTIAL, Atmosphere, atmosphere_density
 from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
@@ -35,6 +38,8 @@ class DynParams:
     stop_altitude: wp.float64  # re-entry altitude over the spheroid [m] (with stop_on)
     radius_equator: wp.float64  # spheroid of the altitude: equatorial radius [m]
     flattening: wp.float64  # and flattening [-]
+    drag_on: int  # 1: cannonball drag of the co-rotating atmosphere on objects with cd * drag_area > 0
+    atmosphere: Atmosphere  # the density model of the drag (kind none when drag_on is 0)
 
 
 @wp.struct
@@ -99,6 +104,26 @@ def omega_earth(p: DynParams) -> wp.vec3d:
 
 
 @wp.func
+def drag_acc(p: DynParams, t: wp.float64, r: wp.vec3d, v: wp.vec3d, mass: wp.float64,
+             cda: wp.float64) -> wp.vec3d:
+    """Cannonball drag [m/s^2] in the simulation frame: -1/2 rho (Cd A / m) |v_rel| v_rel, v_rel the
+    velocity relative to the co-rotating atmosphere (v - omega_E x r in ECI; v itself in ECF), rho
+    from ``p.atmosphere`` at the Earth-fixed position. cda = Cd A [m^2]; 0 for an object without drag."""
+    out = wp.vec3d()
+    if cda > wp.float64(0.0):
+        theta = earth_angle(p, t)
+        r_ecf = r
+        v_rel = v
+        if p.frame == FRAME_ECI:
+            v_rel = v - wp.cross(omega_earth(p), r)  # omega_E is along z: same components in ECI and ECF
+            if p.atmosphere.kind != ATMOSPHERE_EXPONENTIAL:  # its geodetic height is the same for r: no sin/cos
+                r_ecf = rotate_z(-theta, r)
+        rho = atmosphere_density(p.atmosphere, r_ecf, theta, t)
+        out = (wp.float64(-0.5) * rho * cda / mass * wp.length(v_rel)) * v_rel
+    return out
+
+
+@wp.func
 def state_axpy(y: State, a: wp.float64, k: State) -> State:
     """y + a k, component-wise (the quaternion as a 4-vector)."""
     out = State()
@@ -142,6 +167,7 @@ def make_derivative(user_term):
         obj: int,
         mass: wp.float64,
         inertia: wp.vec3d,
+        cda: wp.float64,
         user: wp.array2d(dtype=wp.float64),
     ) -> Loads:
         theta = earth_angle(p, t)
@@ -169,6 +195,8 @@ def make_derivative(user_term):
             x.v_ecf = y.v
             # fictitious forces of the rotating frame: Coriolis and centrifugal
             acc = gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
+        if p.drag_on != 0:
+            acc = acc + drag_acc(p, t, y.r, y.v, mass, cda)
         wrench = user_term(x)
         out = Loads()
         out.acc = acc + wrench.force / mass
@@ -186,9 +214,10 @@ def make_derivative(user_term):
         obj: int,
         mass: wp.float64,
         inertia: wp.vec3d,
+        cda: wp.float64,
         user: wp.array2d(dtype=wp.float64),
     ) -> State:
-        f = loads(p, t, y, obj, mass, inertia, user)
+        f = loads(p, t, y, obj, mass, inertia, cda, user)
         dy = State()
         dy.r = y.v
         dy.v = f.acc
@@ -211,12 +240,13 @@ def make_derivative(user_term):
         obj: int,
         mass: wp.float64,
         inertia: wp.vec3d,
+        cda: wp.float64,
         user: wp.array2d(dtype=wp.float64),
     ) -> wp.vec3d:
         """I^-1 tau [rad/s^2], body axes: the rate change the split scheme applies as half kicks."""
         out = wp.vec3d()
         if p.has_torque != 0:
-            f = loads(p, t, y, obj, mass, inertia, user)
+            f = loads(p, t, y, obj, mass, inertia, cda, user)
             for k in range(3):
                 if inertia[k] > wp.float64(0.0):
                     out[k] = f.torque[k] / inertia[k]
@@ -234,22 +264,30 @@ def gravity_only_acc(
     obj: int,
     mass: wp.float64,
     inertia: wp.vec3d,
+    cda: wp.float64,
     user: wp.array2d(dtype=wp.float64),
 ) -> wp.vec3d:
     """Acceleration [m/s^2] in the simulation frame when no user term acts: gravity, plus in ECF the frame's
     Coriolis and centrifugal terms (the sum ``loads`` forms, without its TermInput). A point or zonal field
-    is symmetric about z, so in ECI it is evaluated on r itself: no Earth angle, no sin/cos per stage."""
+    is symmetric about z, so in ECI it is evaluated on r itself: no Earth angle, no sin/cos per stage.
+    With ``p.drag_on`` the cannonball drag (``drag_acc``) is added."""
+    acc = wp.vec3d()
     if p.frame == FRAME_ECI:
         if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
-            return gravity_acc_axisymmetric(p.gravity, y.r)
-        theta = earth_angle(p, t)
-        return rotate_z(theta, gravity_acc_ecf(p.gravity, rotate_z(-theta, y.r)))
-    om = omega_earth(p)
-    return gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
+            acc = gravity_acc_axisymmetric(p.gravity, y.r)
+        else:
+            theta = earth_angle(p, t)
+            acc = rotate_z(theta, gravity_acc_ecf(p.gravity, rotate_z(-theta, y.r)))
+    else:
+        om = omega_earth(p)
+        acc = gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
+    if p.drag_on != 0:
+        acc = acc + drag_acc(p, t, y.r, y.v, mass, cda)
+    return acc
 
 
 def make_translational_acc(derivative):
-    """acc(p, t, y, obj, mass, inertia, user) -> vec3d [m/s^2], the translational part of ``derivative``
+    """acc(p, t, y, obj, mass, inertia, cda, user) -> vec3d [m/s^2], the translational part of ``derivative``
     (from ``make_derivative``) for 3DOF runs: ``gravity_only_acc`` when it was built without user terms,
     else its full right-hand side's dv/dt (q and omega of ``y`` held at their values)."""
     if getattr(derivative, "user_term", None) is zero_wrench:
@@ -263,9 +301,10 @@ def make_translational_acc(derivative):
         obj: int,
         mass: wp.float64,
         inertia: wp.vec3d,
+        cda: wp.float64,
         user: wp.array2d(dtype=wp.float64),
     ) -> wp.vec3d:
-        return derivative(p, t, y, obj, mass, inertia, user).v
+        return derivative(p, t, y, obj, mass, inertia, cda, user).v
 
     return acc_with_terms
 

@@ -176,7 +176,7 @@ def make_integrators(derivative, angular_kick):
 
     @wp.func
     def split_rotation(p: DynParams, t0: wp.float64, hh: wp.float64, y: State, k0: State, y1: State, k1: State,
-                       kick0: wp.vec3d, obj: int, m: wp.float64, inert: wp.vec3d,
+                       kick0: wp.vec3d, obj: int, m: wp.float64, inert: wp.vec3d, cda: wp.float64,
                        user: wp.array2d(dtype=wp.float64)) -> State:
         """Rotation over the accepted step [t0, t0 + hh]: exact torque-free flow; with torque, n Strang
         sub-steps (half kick, free flow, half kick) with the position taken from the step's Hermite
@@ -209,7 +209,7 @@ def make_integrators(derivative, angular_kick):
                 mid.v = hermite5(y.r, y.v, k0.v, y1.r, y1.v, k1.v, hh, frac, 1)
                 mid.q = q
                 mid.omega = omega
-                kick = angular_kick(p, t0 + tau, mid, obj, m, inert, user)
+                kick = angular_kick(p, t0 + tau, mid, obj, m, inert, cda, user)
             omega = omega + half * kick
         out.q = q
         out.omega = omega
@@ -217,15 +217,15 @@ def make_integrators(derivative, angular_kick):
 
 
     @wp.func
-    def rk4_step(p: DynParams, t: wp.float64, y: State, dt: wp.float64, obj: int, m: wp.float64, inert: wp.vec3d,
-                 user: wp.array2d(dtype=wp.float64)) -> State:
+    def rk4_step(p: DynParams, t: wp.float64, y: State, dt: wp.float64, obj: int, m: wp.float64,
+                 inert: wp.vec3d, cda: wp.float64, user: wp.array2d(dtype=wp.float64)) -> State:
         """One classical RK4 step of length dt [s] from (t, y)."""
         half = wp.float64(0.5) * dt
         sixth = dt / wp.float64(6.0)
-        k1 = derivative(p, t, y, obj, m, inert, user)
-        k2 = derivative(p, t + half, state_axpy(y, half, k1), obj, m, inert, user)
-        k3 = derivative(p, t + half, state_axpy(y, half, k2), obj, m, inert, user)
-        k4 = derivative(p, t + dt, state_axpy(y, dt, k3), obj, m, inert, user)
+        k1 = derivative(p, t, y, obj, m, inert, cda, user)
+        k2 = derivative(p, t + half, state_axpy(y, half, k1), obj, m, inert, cda, user)
+        k3 = derivative(p, t + half, state_axpy(y, half, k2), obj, m, inert, cda, user)
+        k4 = derivative(p, t + dt, state_axpy(y, dt, k3), obj, m, inert, cda, user)
         out = state_axpy(y, sixth, k1)
         out = state_axpy(out, wp.float64(2.0) * sixth, k2)
         out = state_axpy(out, wp.float64(2.0) * sixth, k3)
@@ -237,6 +237,8 @@ def make_integrators(derivative, angular_kick):
         # model
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
+        cd: wp.array(dtype=wp.float64),  # drag coefficient [-]
+        drag_area: wp.array(dtype=wp.float64),  # drag reference area [m^2]
         user: wp.array2d(dtype=wp.float64),
         # state in
         active: wp.array(dtype=wp.int32),
@@ -272,22 +274,24 @@ def make_integrators(derivative, angular_kick):
         i = wp.tid()
         if wp.static(lanes):
             if p.attitude == 0 and lanes_apply(p) == 1:
-                # CPU, 3DOF, gravity alone: row i steps rows i .. i + LANES - 1 in lockstep (kernels/dop853_lanes.py)
+                # CPU, 3DOF, gravity alone, no drag: rows i .. i + LANES - 1 in lockstep (kernels/dop853_lanes.py)
                 if i % LANES == 0:
-                    lanes_interval(mass, inertia, user, active, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol,
-                                   h_max, max_steps, collision_interval, status_out, steps_accepted_out,
-                                   steps_rejected_out, stop_time_out, dense_r_out, dense_v_out, dense_a_out, i)
+                    lanes_interval(mass, inertia, cd, drag_area, user, active, r, v, q, omega, obj_h, p, t_start,
+                                   t_end, rtol, atol, h_max, max_steps, collision_interval, status_out,
+                                   steps_accepted_out, steps_rejected_out, stop_time_out, dense_r_out, dense_v_out,
+                                   dense_a_out, i)
                 return
         if active[i] == 0:
             return
         if p.attitude == 0:
             # 3DOF: q and omega are frozen; (r, v) alone through the stages (kernels/dop853_rv.py)
-            rv_interval(mass, inertia, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol, h_max, max_steps,
-                        collision_interval, status_out, steps_accepted_out, steps_rejected_out, stop_time_out,
-                        dense_r_out, dense_v_out, dense_a_out, i)
+            rv_interval(mass, inertia, cd, drag_area, user, r, v, q, omega, obj_h, p, t_start, t_end, rtol, atol,
+                        h_max, max_steps, collision_interval, status_out, steps_accepted_out, steps_rejected_out,
+                        stop_time_out, dense_r_out, dense_v_out, dense_a_out, i)
             return
         m = mass[i]
         inert = inertia[i]
+        cda = cd[i] * drag_area[i]  # Cd A [m^2]
         y = load_state(r, v, q, omega, i)
         direction = wp.float64(1.0)
         if t_end < t_start:
@@ -307,10 +311,10 @@ def make_integrators(derivative, angular_kick):
             h = wp.min(h, h_max)
         kick = wp.vec3d()
         if split == 1:
-            kick = angular_kick(p, t_start, y, i, m, inert, user)
+            kick = angular_kick(p, t_start, y, i, m, inert, cda, user)
         t = t_start
         done = wp.float64(0.0)
-        k1 = derivative(p, t, y, i, m, inert, user)
+        k1 = derivative(p, t, y, i, m, inert, cda, user)
         n_dense = int(0)
         next_dense = int(1)
         if collision_interval > wp.float64(0.0):
@@ -345,36 +349,36 @@ def make_integrators(derivative, angular_kick):
             t_prev = t
             kick_prev = kick
             hh = direction * hs
-            k2 = derivative(p, t + T.C_2 * hh, state_axpy(y, hh * T.A_2_1, k1), i, m, inert, user)
+            k2 = derivative(p, t + T.C_2 * hh, state_axpy(y, hh * T.A_2_1, k1), i, m, inert, cda, user)
             y3 = state_axpy(state_axpy(y, hh * T.A_3_1, k1), hh * T.A_3_2, k2)
-            k3 = derivative(p, t + T.C_3 * hh, y3, i, m, inert, user)
+            k3 = derivative(p, t + T.C_3 * hh, y3, i, m, inert, cda, user)
             y4 = state_axpy(state_axpy(y, hh * T.A_4_1, k1), hh * T.A_4_3, k3)
-            k4 = derivative(p, t + T.C_4 * hh, y4, i, m, inert, user)
+            k4 = derivative(p, t + T.C_4 * hh, y4, i, m, inert, cda, user)
             y5 = state_axpy(state_axpy(state_axpy(y, hh * T.A_5_1, k1), hh * T.A_5_3, k3), hh * T.A_5_4, k4)
-            k5 = derivative(p, t + T.C_5 * hh, y5, i, m, inert, user)
+            k5 = derivative(p, t + T.C_5 * hh, y5, i, m, inert, cda, user)
             y6 = state_axpy(state_axpy(state_axpy(y, hh * T.A_6_1, k1), hh * T.A_6_4, k4), hh * T.A_6_5, k5)
-            k6 = derivative(p, t + T.C_6 * hh, y6, i, m, inert, user)
+            k6 = derivative(p, t + T.C_6 * hh, y6, i, m, inert, cda, user)
             y7 = state_axpy(y, hh * T.A_7_1, k1)
             y7 = state_axpy(state_axpy(state_axpy(y7, hh * T.A_7_4, k4), hh * T.A_7_5, k5), hh * T.A_7_6, k6)
-            k7 = derivative(p, t + T.C_7 * hh, y7, i, m, inert, user)
+            k7 = derivative(p, t + T.C_7 * hh, y7, i, m, inert, cda, user)
             y8 = state_axpy(state_axpy(y, hh * T.A_8_1, k1), hh * T.A_8_4, k4)
             y8 = state_axpy(state_axpy(state_axpy(y8, hh * T.A_8_5, k5), hh * T.A_8_6, k6), hh * T.A_8_7, k7)
-            k8 = derivative(p, t + T.C_8 * hh, y8, i, m, inert, user)
+            k8 = derivative(p, t + T.C_8 * hh, y8, i, m, inert, cda, user)
             y9 = state_axpy(state_axpy(state_axpy(y, hh * T.A_9_1, k1), hh * T.A_9_4, k4), hh * T.A_9_5, k5)
             y9 = state_axpy(state_axpy(state_axpy(y9, hh * T.A_9_6, k6), hh * T.A_9_7, k7), hh * T.A_9_8, k8)
-            k9 = derivative(p, t + T.C_9 * hh, y9, i, m, inert, user)
+            k9 = derivative(p, t + T.C_9 * hh, y9, i, m, inert, cda, user)
             y10 = state_axpy(state_axpy(state_axpy(y, hh * T.A_10_1, k1), hh * T.A_10_4, k4), hh * T.A_10_5, k5)
             y10 = state_axpy(state_axpy(state_axpy(y10, hh * T.A_10_6, k6), hh * T.A_10_7, k7), hh * T.A_10_8, k8)
             y10 = state_axpy(y10, hh * T.A_10_9, k9)
-            k10 = derivative(p, t + T.C_10 * hh, y10, i, m, inert, user)
+            k10 = derivative(p, t + T.C_10 * hh, y10, i, m, inert, cda, user)
             y11 = state_axpy(state_axpy(state_axpy(y, hh * T.A_11_1, k1), hh * T.A_11_4, k4), hh * T.A_11_5, k5)
             y11 = state_axpy(state_axpy(state_axpy(y11, hh * T.A_11_6, k6), hh * T.A_11_7, k7), hh * T.A_11_8, k8)
             y11 = state_axpy(state_axpy(y11, hh * T.A_11_9, k9), hh * T.A_11_10, k10)
-            k11 = derivative(p, t + T.C_11 * hh, y11, i, m, inert, user)
+            k11 = derivative(p, t + T.C_11 * hh, y11, i, m, inert, cda, user)
             y12 = state_axpy(state_axpy(state_axpy(y, hh * T.A_12_1, k1), hh * T.A_12_4, k4), hh * T.A_12_5, k5)
             y12 = state_axpy(state_axpy(state_axpy(y12, hh * T.A_12_6, k6), hh * T.A_12_7, k7), hh * T.A_12_8, k8)
             y12 = state_axpy(state_axpy(state_axpy(y12, hh * T.A_12_9, k9), hh * T.A_12_10, k10), hh * T.A_12_11, k11)
-            k12 = derivative(p, t + hh, y12, i, m, inert, user)
+            k12 = derivative(p, t + hh, y12, i, m, inert, cda, user)
 
             y_new = state_axpy(state_axpy(state_axpy(y, hh * T.B_1, k1), hh * T.B_6, k6), hh * T.B_7, k7)
             y_new = state_axpy(state_axpy(state_axpy(y_new, hh * T.B_8, k8), hh * T.B_9, k9), hh * T.B_10, k10)
@@ -405,13 +409,13 @@ def make_integrators(derivative, angular_kick):
                 else:
                     done = done + hs
                     t = t_start + direction * done
-                k_new = derivative(p, t, y_new, i, m, inert, user)
+                k_new = derivative(p, t, y_new, i, m, inert, cda, user)
                 if split == 1:
-                    y_new = split_rotation(p, t - hh, hh, y, k1, y_new, k_new, kick, i, m, inert, user)
-                    kick = angular_kick(p, t, y_new, i, m, inert, user)
+                    y_new = split_rotation(p, t - hh, hh, y, k1, y_new, k_new, kick, i, m, inert, cda, user)
+                    kick = angular_kick(p, t, y_new, i, m, inert, cda, user)
                     if p.has_torque != 0:
                         # terms may depend on attitude: re-evaluate at the rotated state (FSAL stays exact)
-                        k_new = derivative(p, t, y_new, i, m, inert, user)
+                        k_new = derivative(p, t, y_new, i, m, inert, cda, user)
                 if state_is_finite(y_new) == 0 or state_is_finite(k_new) == 0:
                     # an accepted state (or its rates) that is not finite: no step size can help; the
                     # last finite state is kept
@@ -484,6 +488,8 @@ def make_integrators(derivative, angular_kick):
         # model
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
+        cd: wp.array(dtype=wp.float64),  # drag coefficient [-]
+        drag_area: wp.array(dtype=wp.float64),  # drag reference area [m^2]
         user: wp.array2d(dtype=wp.float64),
         # state in
         active: wp.array(dtype=wp.int32),
@@ -508,6 +514,7 @@ def make_integrators(derivative, angular_kick):
             return
         m = mass[i]
         inert = inertia[i]
+        cda = cd[i] * drag_area[i]  # Cd A [m^2]
         y = load_state(r, v, q, omega, i)
         code = STATUS_OK
         t_stop = t_start + wp.float64(n_steps) * dt
@@ -518,12 +525,12 @@ def make_integrators(derivative, angular_kick):
             if code != STATUS_OK:
                 break
             t = t_start + wp.float64(s) * dt
-            y_new = rk4_step(p, t, y, dt, i, m, inert, user)
+            y_new = rk4_step(p, t, y, dt, i, m, inert, cda, user)
             if p.stop_on != 0 and height_over_stop(p, y_new.r) < wp.float64(0.0):
-                a0 = derivative(p, t, y, i, m, inert, user).v
-                a1 = derivative(p, t + dt, y_new, i, m, inert, user).v
+                a0 = derivative(p, t, y, i, m, inert, cda, user).v
+                a1 = derivative(p, t + dt, y_new, i, m, inert, cda, user).v
                 frac = hermite_crossing(p, y.r, y.v, a0, y_new.r, y_new.v, a1, dt)
-                y_new = rk4_step(p, t, y, frac * dt, i, m, inert, user)
+                y_new = rk4_step(p, t, y, frac * dt, i, m, inert, cda, user)
                 t_stop = t + frac * dt
                 code = STATUS_REENTRY
             y = y_new
@@ -538,6 +545,8 @@ def make_integrators(derivative, angular_kick):
         # model
         mass: wp.array(dtype=wp.float64),
         inertia: wp.array(dtype=wp.vec3d),
+        cd: wp.array(dtype=wp.float64),  # drag coefficient [-]
+        drag_area: wp.array(dtype=wp.float64),  # drag reference area [m^2]
         user: wp.array2d(dtype=wp.float64),
         # state in
         r: wp.array(dtype=wp.vec3d),
@@ -553,7 +562,8 @@ def make_integrators(derivative, angular_kick):
     ):
         """Acceleration [m/s^2] (simulation frame) and angular acceleration [rad/s^2] (body axes) at t."""
         i = wp.tid()
-        dy = derivative(p, t, load_state(r, v, q, omega, i), i, mass[i], inertia[i], user)
+        dy = derivative(p, t, load_state(r, v, q, omega, i), i, mass[i], inertia[i], cd[i] * drag_area[i],
+                        user)
         a_out[i] = dy.v
         omega_dot_out[i] = dy.omega
 
