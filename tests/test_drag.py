@@ -191,3 +191,22 @@ def test_area_without_atmosphere_and_bad_atmosphere_raise():
         Simulation("ECI", device=DEVICE).add(BALL, r=r, v=v, drag_area=1.0)
     with pytest.raises(TypeError, match="atmosphere must be None"):
         Simulation("ECI", device=DEVICE, atmosphere="exponential")
+
+
+def test_advance_subset_carries_the_drag():
+    """The collision layer's advance_subset gathers cd and drag_area: one object advanced alone ends
+    where advance_all takes it, bit for bit."""
+    from avid_warp.dynamics.integrators import DOP853
+
+    integ = DOP853(rtol=1e-12, atol=1e-6)
+    ends = []
+    for subset in (False, True):
+        sim = _sim(n=3)
+        sim.population.update_rows("obj_drag_area", [0, 2], np.array([0.5, 4.0]))
+        if subset:
+            sim.advance_subset(integ, [2], 0.0, 1800.0)
+        else:
+            sim.advance_all(integ, 0.0, 1800.0)
+        ends.append(sim.population.numpy("obj_r")[2])
+    assert np.array_equal(ends[0], ends[1])
+    assert np.linalg.norm(ends[0] - _run(_sim(area=4.0), span=1800.0).position[-1][0]) < 1e-3
