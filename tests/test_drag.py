@@ -20,9 +20,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from avid_warp import Body, Earth, GravityModel, Simulation, Sphere
+from avid_warp import Body, Box, Earth, EventLayer, GravityModel, Simulation, Sphere
 from avid_warp.constants import EGM2008_GM
 from avid_warp.environment import ExponentialAtmosphere, MsisAtmosphere
+from avid_warp.events import _drag_columns
 from avid_warp.frames import ecf_from_eci, eci_from_ecf
 
 BALL = Body("ball", 100.0, shape=Sphere(0.5))
@@ -210,3 +211,45 @@ def test_advance_subset_carries_the_drag():
         ends.append(sim.population.numpy("obj_r")[2])
     assert np.array_equal(ends[0], ends[1])
     assert np.linalg.norm(ends[0] - _run(_sim(area=4.0), span=1800.0).position[-1][0]) < 1e-3
+
+
+def _exploded(area):
+    events = EventLayer(seed=5)
+    events.schedule(50.0, "explosion", [0], lc_min=0.1)
+    sim = Simulation("ECI", GravityModel.point_mass(), device=DEVICE, earth=EARTH, atmosphere=ATM, events=events)
+    r, v = _leo(altitude=400e3)
+    sim.add(Body("sat", 800.0, shape=Box(2.0, 1.5, 1.0)), r=r, v=v, cd=2.4, drag_area=area)
+    sim.run(60.0, rtol=1e-10)
+    pop = sim.population
+    born = np.arange(1, pop.obj_count)
+    return pop.numpy("obj_cd")[born], pop.numpy("obj_drag_area")[born], pop.numpy("obj_mass")[born]
+
+
+def test_fragments_of_a_parent_with_drag_carry_the_break_up_models_area():
+    """Fragments take NASA SBM's average cross-section and the parent's Cd (so debris decays); the
+    fragments of a drag-free parent stay drag-free."""
+    cd, area, mass = _exploded(area=4.0)
+    assert cd.size > 10 and np.all(cd == 2.4)
+    log_am = np.log10(area / mass)
+    assert np.all(area > 0.0) and -3.0 < np.median(log_am) < 1.0  # SBM's A/m range for fragments
+    cd0, area0, _ = _exploded(area=0.0)
+    assert cd0.size == cd.size and np.all(area0 == 0.0)
+
+
+def test_separated_parts_scale_the_parents_area_with_mass_to_the_two_thirds():
+    """A separated part takes the parent's Cd and its area scaled by (m / M)^(2/3) (same density, shape)."""
+    sim = _sim(area=3.0)
+    mass = np.array([12.5, 87.5])
+    cd, area = _drag_columns(sim.population, _Parts(mass), 0)
+    np.testing.assert_allclose(cd, [CD, CD])
+    np.testing.assert_allclose(area, 3.0 * (mass / BALL.mass) ** (2.0 / 3.0), rtol=1e-15)
+
+
+class _Parts:
+    """The part of a ``Separation`` that ``_drag_columns`` reads: the parts' masses, no ``area``."""
+
+    def __init__(self, mass):
+        self.mass = mass
+
+    def __len__(self):
+        return len(self.mass)

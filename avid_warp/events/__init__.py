@@ -311,11 +311,29 @@ def _spawn(sim, event, spawn_set, name, parent, bodies=None):
     """Replace the event's parents by the objects of ``spawn_set`` (a Separation or Fragments), whose
     parent ids are ``parent`` (one id, or one per object) and whose bodies are ``bodies`` (None: their
     population shape, see ``_register``)."""
+    cd, drag_area = _drag_columns(sim.population, spawn_set, parent)
     sim.population.deactivate(list(event.ids))
     sl = sim.population.append(**spawn_set.population_columns(), name=name, group=event.seq,
-                               no_collide_until=event.time + float(spawn_set.no_collide_s))
+                               no_collide_until=event.time + float(spawn_set.no_collide_s), cd=cd,
+                               drag_area=drag_area)
     _register(sim, event, sl, parent, bodies)
     return Outcome(removed=np.array(event.ids, dtype=np.int64), spawned=np.arange(sl.start, sl.stop))
+
+
+def _drag_columns(pop, spawn_set, parent):
+    """(cd, drag_area) per spawned object: where its parent has drag (area > 0), fragments take the
+    break-up model's average cross-section [m^2] (NASA SBM, ``Fragments.area``) and separated parts the
+    parent's area scaled by (m / M)^(2/3) (same density and shape), both with the parent's Cd; where the
+    parent has none, none (drag-free runs are unchanged)."""
+    n = len(spawn_set)
+    ids = np.broadcast_to(np.asarray(parent, dtype=np.int64), (n,))
+    known = {int(i): (float(pop.obj_cd[int(i):int(i) + 1].numpy()[0]),
+                      float(pop.obj_drag_area[int(i):int(i) + 1].numpy()[0]),
+                      float(pop.obj_mass[int(i):int(i) + 1].numpy()[0])) for i in np.unique(ids)}  # a few rows
+    cd_p, area_p, mass_p = (np.array([known[int(i)][k] for i in ids], dtype=np.float64) for k in range(3))
+    area = getattr(spawn_set, "area", None)
+    own = np.asarray(area, dtype=np.float64) if area is not None else area_p * (spawn_set.mass / mass_p) ** (2.0 / 3.0)
+    return cd_p, np.where(area_p > 0.0, own, 0.0)
 
 
 def _register(sim, event, sl, parent, bodies=None):
