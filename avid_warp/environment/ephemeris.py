@@ -11,8 +11,8 @@ What the approximation costs: none inside the run for the forces (the frozen fra
 Sun, the Moon and the objects are all in it); GCRS itself is 0.33 deg away in 2024 (precession since
 J2000), which is what a user mixing J2000/GCRS vectors into the ECI state would get wrong; the frozen
 frame drifts from the true pole of date by about 20"/yr, which matters only for the Earth-fixed side
-(issue 17). Time: the epoch is UTC; the series take TT = UTC + 32.184 s + leap seconds (ERFA's table
-when pyerfa is installed, else 37 s, valid since 2017-01-01); TDB - TT (< 2 ms) is ignored.
+(issue 17). Time: the epoch is UTC; the series take TT = UTC + 32.184 s + leap seconds (ERFA's
+table, from pyerfa); TDB - TT (< 2 ms) is ignored.
 
 Sources:
 - ``"analytic"``: the low-precision series of Montenbruck & Gill, Satellite Orbits (Springer 2000),
@@ -70,16 +70,11 @@ def _as_utc(epoch, field="epoch"):
 
 
 def tt_minus_utc(epoch):
-    """TT - UTC [s] at ``epoch`` (datetime, UTC): 32.184 s + leap seconds (ERFA's table if pyerfa is
-    installed, else 37 s, valid from 2017-01-01; earlier epochs then raise)."""
+    """TT - UTC [s] at ``epoch`` (datetime, UTC): 32.184 s + leap seconds (ERFA's table, 1960 onwards)."""
     epoch = _as_utc(epoch)
-    try:
-        import erfa  # optional: pyerfa ships with astropy; its leap-second table covers 1960 onwards
-    except ImportError:
-        if epoch < _dt.datetime(2017, 1, 1, tzinfo=_dt.timezone.utc):
-            raise ValueError(f"epoch {epoch.isoformat()} is before 2017-01-01: install pyerfa for its leap seconds")
-        return 32.184 + 37.0
     import warnings
+
+    import erfa  # lazy: pyerfa (a dependency) only when an ephemeris is built
 
     frac = (epoch.hour * 3600 + epoch.minute * 60 + epoch.second + epoch.microsecond * 1e-6) / 86400.0
     with warnings.catch_warnings():  # "dubious year" past the table's end: its last count is the best known
