@@ -290,12 +290,10 @@ class Screener(ScreenParts):
         self.cand_capacity = config.candidate_capacity
         self.event_capacity = config.event_capacity
         self.stats = {}
-        self._grid = None
-        self._grid_pending = None
+        self._grid, self._grid_pending, self._grid_dims = None, None, None  # hash grid, built at first use
         self._grid_inputs = None  # the deferred grid_inputs launch of the last screen (see _hash)
         # dense cell lists (False: the grouped wp.HashGrid); None: CPU only (H200: 6.5x slower, performance.md)
         self.cell_lists = None
-        self._grid_dims = None
         self._buffers = {}
         self._cand = None
 
@@ -507,8 +505,10 @@ class Screener(ScreenParts):
         everyone = cloud is not None and self.stats.get("cloud", 0) >= pop["active"]  # no absolute query to make
         cells = (self._build_cells(centre, hull, radial, bins, member, bounding_radius, n, m, pop)
                  if method == "grid" and self.cell_lists and not everyone else None)
-        if cells is not None and self._ctx is not None:
-            self._ctx["cells"] = cells  # ``partners`` queries these lists
+        if cells is not None and self._ctx is not None:  # ``partners`` queries these lists
+            self._ctx["cells"] = cells
+        use_grid = method == "grid" and cells is None and not everyone
+        grid_id = self._hash_grid().id if use_grid else None  # built here: two launch threads building it crashed
         grows = 0
         while True:
             cap = self.cand_capacity
@@ -529,7 +529,7 @@ class Screener(ScreenParts):
                                       int(self.cells_half and cloud is None)] + args, device=self.device)
                 else:
                     wp.launch(self.k.query_pairs, dim=hi - lo,
-                              inputs=[self._hash_grid().id, bounding_radius, centre, hull, radial, points, order[lo:hi],
+                              inputs=[grid_id, bounding_radius, centre, hull, radial, points, order[lo:hi],
                                       self._wide, member, n, bins, float(pop["hull_max"])] + args, device=self.device)
                 if cloud is not None and "cells" in cloud:
                     c = cloud["cells"]
