@@ -23,7 +23,8 @@ Layout (every table optional except ``duration`` and at least one body or popula
     [gravity]    kind = "point" | "zonal" | "harmonics" | "uniform"; degree, order, model ("EGM2008",
                  "EGM96"), symmetric, gradient_torque, mu [m^3/s^2] (point), g [m/s^2] and down_ecf
                  or down_site(_deg) = [lat, lon, h] (uniform)
-    [forces]     reserved for force terms beyond gravity (none is built in yet: any entry is an error)
+    [forces]     reserved for user force terms (none can be named yet: any entry is an error; drag is
+                 [atmosphere] with the objects' cd and drag_area)
     [integrator] method = "dop853" | "rk4", rtol, atol, dt [s] (rk4 step / dop853 largest step),
                  max_steps (defaults and ranges: ``avid_warp.dynamics.integrators.DOP853`` / ``RK4``),
                  backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
@@ -36,6 +37,16 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  ``avid_warp.collision.step.Cascade`` fields (lc_min, specific_energy, no_collide_s,
                  sphere_contact). Defaults, ranges and messages are those classes'. Changed in issue 12:
                  the margin default was 0 m and conjunction_threshold defaulted to 1000 m
+    [atmosphere] model = "exponential" | "msis": the atmosphere of the cannonball drag (objects with
+                 drag_area > 0; without this table there is no drag and a drag_area > 0 is refused).
+                 exponential: optional bands = [[h0 m, rho0 kg/m^3, H m], ...] (default Vallado Table 8-4).
+                 msis (NRLMSIS 2.1 sampled onto a table, needs the top-level epoch and duration > 0):
+                 f107, f107a [sfu] in [60, 400] and ap in [0, 400], each a number or one per UTC day
+                 from the epoch's date covering the run; or space_weather = "file.csv" (columns date,
+                 f107, f107a, ap; relative to the scenario file); days (default: the UTC days the run
+                 touches); the grid altitude_min, altitude_max, altitude_step [m], latitude_step [rad]
+                 (or latitude_step_deg), lst_step [s], time_step [s] (``MsisAtmosphere``'s defaults
+                 and checks; docs/environment.md gives the interpolation error of each grid)
     [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
                  (default: no re-entry check); event draws are seeded from ``seed``
     [output]     path (.h5, relative to the working directory), record_every [s], system (the output
@@ -49,10 +60,12 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  inertia (3 principal moments or a 3x3 tensor [kg m^2]), surface_points [[x, y, z], ...],
                  state = {...}, q = [x, y, z, w] (body -> simulation frame), omega [rad/s] (inertial,
                  body axes; or omega_deg [deg/s]),
-                 suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry)
+                 suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry),
+                 cd [-] in [0, 100] (default 2.2) and drag_area [m^2] in [0, 1e6] (default 0: no drag)
 
     [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
-                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital,
+                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital, cd and
+                 drag_area (as for a body: a number, or one per object),
                  generator = {kind = "cloud", parent = {state}, sigma_position [m], sigma_velocity [m/s]}
                            | {kind = "shell", alt_min [m], alt_max [m], ecc_max}
                            | {kind = "file", file = "x.npz" | "x.csv", system = "ECI"}
@@ -91,6 +104,7 @@ from ..io.output_files import same_file
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
 from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table, _toml_text,
     apply_overrides, parse_override)
+from .environment import ATMOSPHERE_MODELS, atmosphere_section
 from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
 # the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
 from ..sim import Simulation
@@ -99,7 +113,7 @@ from .specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsS
 
 __all__ = ["Scenario", "ScenarioError", "ScenarioKeyDeprecationWarning", "BodySpec", "PopulationSpec",
            "IntegratorSpec", "CollisionSpec", "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario",
-           "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS"]
+           "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS", "ATMOSPHERE_MODELS"]
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
@@ -109,7 +123,8 @@ class Scenario:
     epoch: UTC datetime or None; earth: ``Earth``; gravity: ``GravityModel``; frame: "ECI"/"ECF";
     duration [s]; attitude: 6DOF; seed; integrator, collisions, output: the specs above; bodies,
     populations: tuples of ``BodySpec`` / ``PopulationSpec``; min_altitude [m] over WGS84 (None: no
-    check); events: ``EventsSpec``.
+    check); events: ``EventsSpec``; atmosphere: ``avid_warp.environment.ExponentialAtmosphere`` /
+    ``MsisAtmosphere`` (with this scenario's Earth) or None (no drag).
     """
 
     source: str
@@ -130,6 +145,7 @@ class Scenario:
     populations: tuple
     min_altitude: float = 0.0
     events: EventsSpec = EventsSpec()
+    atmosphere: object = None
 
     @property
     def obj_count(self):
@@ -154,15 +170,15 @@ class Scenario:
         sim = Simulation(self.frame, self.gravity, earth=self.earth, device=device, attitude=self.attitude,
                          capacity=max(self.obj_count, 1), rotation=integ.rotation, exact=integ.exact,
                          rotation_substep=integ.rotation_substep, min_altitude=self.min_altitude,
-                         events=self.events.event_layer(self.seed), **kwargs)
+                         events=self.events.event_layer(self.seed), atmosphere=self.atmosphere, **kwargs)
         for i, spec in enumerate(self.bodies):
             with self._naming(f"bodies[{i}]", spec.body.name):
                 sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega,
-                        suborbital=spec.suborbital)
+                        suborbital=spec.suborbital, cd=spec.cd, drag_area=spec.drag_area)
         for i, pop in enumerate(self.populations):
             with self._naming(f"populations[{i}]", pop.name):
                 sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.q, omega=pop.omega, name=pop.name,
-                             suborbital=pop.suborbital)
+                             suborbital=pop.suborbital, cd=pop.cd, drag_area=pop.drag_area)
         return sim
 
     @contextlib.contextmanager
@@ -263,12 +279,14 @@ def _scenario(root, text, overrides):
     ctx.min_altitude = _min_altitude(root)
     ctx.earth = _earth(root.table("earth", {}), epoch)
     gravity = _gravity(root.table("gravity", {}))
+    ctx.atmosphere = atmosphere_section(root.table("atmosphere", None), epoch, duration)
     ctx.mu = gravity.mu if gravity.mu > 0.0 else EGM2008_GM
     ctx.orbit_mu = None if gravity.kind == "uniform" else gravity.mu  # a uniform field has no orbit
     forces = root.table("forces", {})
     for key in sorted(forces.data):  # reserved: no term beyond gravity (and its gradient torque) exists yet
         forces.fail(key, "unknown force term: the built-in terms are gravity ([gravity]) and its gradient "
-                         "torque (gravity.gradient_torque); other terms cannot be named in a scenario yet")
+                         "torque (gravity.gradient_torque), and the drag of [atmosphere] with the objects' cd "
+                         "and drag_area; other terms cannot be named in a scenario yet")
     integ = _integrator(root.table("integrator", {}))
     collisions = _collisions(root.table("collisions", {}))
     events = _events(root.table("events", {}))
@@ -284,7 +302,8 @@ def _scenario(root, text, overrides):
         root.fail("", "needs at least one [[bodies]] or [[populations]] entry")
     _unique_names(root, bodies, populations)
     return Scenario(ctx.source, text, overrides, name, epoch, ctx.frame, ctx.earth, gravity, duration, attitude,
-                    seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events)
+                    seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events,
+                    atmosphere=ctx.atmosphere)
 
 
 def _unique_names(root, bodies, populations):

@@ -303,7 +303,8 @@ def _is_numeric_nest(value):
 @dataclass
 class _Context:
     """What the section parsers share: the file, the simulation frame, Earth, gravity's GM (``orbit_mu``:
-    None for a uniform field, which has no orbit), the minimum altitude and the device of the memory check."""
+    None for a uniform field, which has no orbit), the minimum altitude, the device of the memory check and the
+    atmosphere model (None: none, so no object may have a drag area)."""
 
     source: str
     base_dir: str
@@ -313,6 +314,7 @@ class _Context:
     orbit_mu: float = EGM2008_GM
     min_altitude: float = 0.0
     device: object = None
+    atmosphere: object = None
 
 
 # ---------------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from ..generators import elements_to_cartesian, leo_shell
 from ..population import check_memory
 from ..sim import Simulation
 from ..validation import QUATERNION_UNIT_TOL
+from .environment import drag_keys
 from .schema import _REQUIRED, _range_text, config_from_table, warn_renamed_key
 from .specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
     IntegratorSpec, OutputSpec, PopulationSpec)
@@ -268,9 +269,10 @@ def _body(table):
     q = _quaternion(table, table.renamed("quaternion", "q"), (4,))
     omega = _rates(table, table.renamed("omega_body", "omega", deg=True), (3,))
     suborbital = table.boolean("suborbital", False)
+    cd, drag_area = drag_keys(table)
     table.finish()
     _surface(table, "state", r[None], v[None], suborbital, lambda i: name)
-    return BodySpec(body, r, v, q, omega, system, suborbital)
+    return BodySpec(body, r, v, q, omega, system, suborbital, cd, drag_area)
 
 
 def _quaternion(table, name, shape):
@@ -399,9 +401,11 @@ def _population(table, seed, index, before):
     gen.finish()
     n = r.shape[0]
     q, omega = _population_attitudes(table, n, extra, np.random.default_rng(entropy + [1]))
+    cd, drag_area = drag_keys(table, n)
     table.finish()
     _surface(table, "generator", r, v, suborbital, lambda i: f"{name}_{i}" if n > 1 else name)
-    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(omega), suborbital)
+    return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(omega), suborbital, cd,
+                          drag_area)
 
 
 def _check_memory(table, key, n_total, before):

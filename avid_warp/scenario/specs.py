@@ -38,7 +38,8 @@ class BodySpec:
 
     body: ``avid_warp.Body``; r [m], v [m/s] (3,); q (4,) body -> frame (x, y, z, w); omega (3,)
     [rad/s] inertial, body axes; system: the coordinate system the state was given in; suborbital: its
-    orbit may meet the Earth (``Simulation.add(suborbital=True)``). ``quaternion`` / ``omega_body``
+    orbit may meet the Earth (``Simulation.add(suborbital=True)``); cd [-] and drag_area [m^2]: its cannonball
+    drag (``Simulation.add(cd=, drag_area=)``). ``quaternion`` / ``omega_body``
     (attributes and keywords) are the deprecated old names of ``q`` / ``omega``.
     """
 
@@ -49,6 +50,8 @@ class BodySpec:
     omega: np.ndarray
     system: str
     suborbital: bool = False
+    cd: float = 2.2
+    drag_area: float = 0.0
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
@@ -58,7 +61,8 @@ class BodySpec:
 class PopulationSpec:
     """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, q (N, 4) body ->
     frame, omega (N, 3) [rad/s] body axes; generator: "cloud", "shell" or "file"; suborbital: orbits may
-    meet the Earth (``Simulation.add_many(suborbital=True)``). ``quaternion`` / ``omega_body`` are the
+    meet the Earth (``Simulation.add_many(suborbital=True)``); cd [-] and drag_area [m^2]: a number or (N,),
+    the cannonball drag (``Simulation.add_many(cd=, drag_area=)``). ``quaternion`` / ``omega_body`` are the
     deprecated old names of ``q`` / ``omega``."""
 
     name: str
@@ -69,6 +73,8 @@ class PopulationSpec:
     q: np.ndarray
     omega: np.ndarray
     suborbital: bool = False
+    cd: object = 2.2
+    drag_area: object = 0.0
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
