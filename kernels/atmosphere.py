@@ -28,6 +28,11 @@ Table lookup (host layout in avid_warp/environment/atmosphere.py), flat index
   UT/longitude terms, up to 5 % at 400 km, stay resolved); linear in log density between two slots,
   the first/last table before/after the ends.
 Interpolation is multilinear in log density (the density is exponential in h to first order).
+
+Temperature (for the speed of sound of aerodynamic tables): the table's own (NRLMSIS); for the
+exponential kind the U.S. Standard Atmosphere 1976 profile (``ussa1976_temperature``, NOAA/NASA/USAF,
+NOAA-S/T 76-1562, 1976: the molecular-scale temperature's geopotential layers below 86 km, the kinetic
+temperature's four geometric segments above). NumPy twin: avid_warp/environment/atmosphere.py.
 """
 
 import warp as wp
@@ -90,6 +95,47 @@ class Atmosphere:
     """ln(density [kg/m^3]) at the nodes, shape (time_count * h_count * lat_count * lst_count,)."""
     temperature: wp.array(dtype=wp.float64)
     """Temperature [K] at the nodes, same layout as log_rho."""
+
+
+# U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562), Table 4: geopotential base altitudes H_b [m'] and
+# molecular-scale temperature T_M,b [K] of the seven layers below 84.852 km' (86 km geometric), with the
+# lapse rates L_b [K/m'] between them; geopotential H = r0 Z / (r0 + Z), r0 = 6356766 m (its eq. 18).
+USSA_R0 = wp.constant(wp.float64(6356766.0))
+USSA_H = wp.constant(wp.types.vector(8, wp.float64)(0.0, 11000.0, 20000.0, 32000.0, 47000.0, 51000.0, 71000.0,
+                                                     84852.0))
+USSA_T = wp.constant(wp.types.vector(8, wp.float64)(288.15, 216.65, 216.65, 228.65, 270.65, 270.65, 214.65,
+                                                     186.946))
+USSA_L = wp.constant(wp.types.vector(8, wp.float64)(-0.0065, 0.0, 0.001, 0.0028, 0.0, -0.0028, -0.002, 0.0))
+
+
+@wp.func
+def ussa1976_temperature(h: wp.float64) -> wp.float64:
+    """Temperature [K] of the U.S. Standard Atmosphere 1976 at geometric altitude h [m] (taken as the
+    geodetic height). Below 86 km the molecular-scale temperature T_M (which the standard's speed of
+    sound uses; the kinetic temperature is T_M M/M0, within 0.042 % of it above 80 km, equal below);
+    86-91 km isothermal 186.8673 K; 91-110 km the ellipse T_c + A sqrt(1 - ((Z - 91 km)/a)^2)
+    (T_c = 263.1905 K, A = -76.3232 K, a = -19.9429 km); 110-120 km 12 K/km from 240 K; above
+    120 km T_inf - (T_inf - T_10) exp(-lambda xi), xi = (Z - 120 km)(r0 + 120 km)/(r0 + Z),
+    T_inf = 1000 K, T_10 = 360 K, lambda = 0.01875 /km (its eqs. 23-31). Below -5 km the first lapse
+    continues; the step at 86 km is 0.079 K (T_M to kinetic)."""
+    if h < wp.float64(86000.0):
+        hg = USSA_R0 * h / (USSA_R0 + h)
+        k = int(0)
+        for j in range(1, 7):
+            if hg >= USSA_H[j]:
+                k = j
+        return USSA_T[k] + USSA_L[k] * (hg - USSA_H[k])
+    z = h * wp.float64(1.0e-3)  # km
+    if z < wp.float64(91.0):
+        return wp.float64(186.8673)
+    if z < wp.float64(110.0):
+        x = (z - wp.float64(91.0)) / wp.float64(-19.9429)
+        return wp.float64(263.1905) - wp.float64(76.3232) * wp.sqrt(wp.max(wp.float64(1.0) - x * x, wp.float64(0.0)))
+    if z < wp.float64(120.0):
+        return wp.float64(240.0) + wp.float64(12.0) * (z - wp.float64(110.0))
+    r0 = USSA_R0 * wp.float64(1.0e-3)
+    xi = (z - wp.float64(120.0)) * (r0 + wp.float64(120.0)) / (r0 + z)
+    return wp.float64(1000.0) - wp.float64(640.0) * wp.exp(wp.float64(-0.01875) * xi)
 
 
 @wp.func
@@ -187,10 +233,14 @@ def atmosphere_density(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: w
 @wp.func
 def atmosphere_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64) -> wp.float64:
     """Temperature [K] at r_ecf (kind ATMOSPHERE_TABLE: linear in the nodes, held at the end nodes
-    outside the altitude range); NaN for kinds without one (none, exponential), so a caller that
-    needs it fails loudly (non-finite state) instead of silently."""
+    outside the altitude range; kind ATMOSPHERE_EXPONENTIAL: the U.S. Standard Atmosphere 1976 profile
+    at the geodetic height); NaN for kind none, so a caller that needs it fails loudly (non-finite
+    state) instead of silently."""
     if atm.kind == ATMOSPHERE_TABLE:
         return table_lookup(atm, atm.temperature, table_coords(atm, r_ecf, theta, t), 0)
+    if atm.kind == ATMOSPHERE_EXPONENTIAL:
+        num, den, h = geodetic_bowring(r_ecf, atm.radius_equator, atm.flattening)
+        return ussa1976_temperature(h)
     return wp.float64(wp.nan)
 
 
@@ -201,7 +251,10 @@ def atmosphere_density_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.f
     if atm.kind == ATMOSPHERE_TABLE:
         x = table_coords(atm, r_ecf, theta, t)
         return wp.exp(table_lookup(atm, atm.log_rho, x, 1)), table_lookup(atm, atm.temperature, x, 0)
-    return atmosphere_density(atm, r_ecf, theta, t), atmosphere_temperature(atm, r_ecf, theta, t)
+    if atm.kind == ATMOSPHERE_EXPONENTIAL:
+        num, den, h = geodetic_bowring(r_ecf, atm.radius_equator, atm.flattening)
+        return exponential_density(atm, h), ussa1976_temperature(h)
+    return wp.float64(0.0), wp.float64(wp.nan)
 
 
 @wp.kernel

@@ -95,7 +95,32 @@ def test_exponential_device_matches_host(device):
     theta, t = rng.uniform(0, 6.3, 512), rng.uniform(0, 1e6, 512)
     rho, temp = _device_eval(model, r, theta, t, device)
     np.testing.assert_allclose(rho, model.density(r), rtol=1e-12)
-    assert np.all(np.isnan(temp))  # no temperature in this model
+    np.testing.assert_allclose(temp, model.temperature_at(r), rtol=1e-13)  # U.S. Standard Atmosphere 1976
+
+
+# U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562), Table I: kinetic temperature [K] at geometric
+# altitude [km] (below 80 km equal to the molecular-scale temperature the profile gives there)
+USSA1976_TABLE_I = ((0.0, 288.150), (5.0, 255.676), (10.0, 223.252), (15.0, 216.650), (25.0, 221.552),
+                    (30.0, 226.509), (50.0, 270.650), (60.0, 247.021), (70.0, 219.585), (80.0, 198.639),
+                    (90.0, 186.87), (100.0, 195.08), (110.0, 240.00), (120.0, 360.00), (150.0, 634.39),
+                    (200.0, 854.56), (300.0, 976.01), (500.0, 999.24), (1000.0, 1000.00))
+
+
+def test_ussa1976_temperature_against_the_standards_table(device):
+    from avid_warp.environment import ussa1976_temperature
+
+    h = np.array([z for z, _ in USSA1976_TABLE_I]) * 1e3
+    expected = np.array([t for _, t in USSA1976_TABLE_I])
+    np.testing.assert_allclose(ussa1976_temperature(h), expected, atol=6e-3)  # the table's rounding
+    b = 6378137.0 * (1.0 - 1.0 / 298.257223563)
+    r = np.stack([np.zeros_like(h), np.zeros_like(h), b + h], axis=-1)  # over the pole: geodetic h exact
+    _, temp = _device_eval(ExponentialAtmosphere(), r, np.zeros(len(h)), np.zeros(len(h)), device)
+    np.testing.assert_allclose(temp, ussa1976_temperature(h), rtol=1e-12, atol=1e-9)
+    # continuous (to the standard's rounded constants) at the layer bases except the 0.079 K step at 86 km (molecular-scale to kinetic)
+    for z in (11e3, 20e3, 32e3, 47e3, 51e3, 71e3, 91e3, 110e3, 120e3):
+        zg = z if z > 86e3 else z * 6356766.0 / (6356766.0 - z)  # geometric height of a geopotential base
+        assert abs(ussa1976_temperature(zg - 1e-6) - ussa1976_temperature(zg + 1e-6)) < 5e-4, z  # 110 km: 3e-4 K
+    assert ussa1976_temperature(86e3 - 1e-6) - ussa1976_temperature(86e3) == pytest.approx(0.0787, abs=2e-3)
 
 
 # -- NRLMSIS table ---------------------------------------------------------------------------------

@@ -1,10 +1,11 @@
-"""The space environment on the host: atmosphere models, Sun and Moon ephemerides, third-body gravity
-and solar radiation pressure.
+"""The space environment on the host: atmosphere models, aerodynamic coefficient tables, Sun and Moon
+ephemerides, third-body gravity and solar radiation pressure.
 
 Each model builds the Warp struct its kernel module reads (``device_struct(device)``) and evaluates
 itself in NumPy for tests and users; docs/environment.md describes the models and their accuracy.
 """
 
+from .aero import AERO_AXES, AERO_COEFFICIENTS, Aero, AeroCoefficients, AeroTable, aero_struct
 from .atmosphere import (
     AP_RANGE,
     CSV_COLUMNS,
@@ -14,6 +15,7 @@ from .atmosphere import (
     MsisAtmosphere,
     no_atmosphere_struct,
     read_space_weather,
+    ussa1976_temperature,
 )
 
 from .ephemeris import AU, GM_MOON, GM_SUN, EphemerisTable, body_positions, build_table
@@ -54,4 +56,11 @@ __all__ = [
     "MsisAtmosphere",
     "no_atmosphere_struct",
     "read_space_weather",
+    "ussa1976_temperature",
+    "AERO_AXES",
+    "AERO_COEFFICIENTS",
+    "Aero",
+    "AeroCoefficients",
+    "AeroTable",
+    "aero_struct",
 ]

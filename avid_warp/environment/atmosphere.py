@@ -57,6 +57,45 @@ VALLADO_TABLE_8_4 = (
 )
 """(h0 [km], rho0 [kg/m^3], H [km]) rows of Vallado's Table 8-4; the last band has no top."""
 
+# U.S. Standard Atmosphere 1976 (NOAA-S/T 76-1562, 1976), Table 4 and eqs. 23-31: geopotential bases
+# H_b [m'], molecular-scale temperatures T_M,b [K] and lapse rates L_b [K/m'] below 86 km (geometric).
+USSA1976_LAYERS = (
+    (0.0, 288.15, -0.0065),
+    (11000.0, 216.65, 0.0),
+    (20000.0, 216.65, 0.001),
+    (32000.0, 228.65, 0.0028),
+    (47000.0, 270.65, 0.0),
+    (51000.0, 270.65, -0.0028),
+    (71000.0, 214.65, -0.002),
+)
+"""(H_b [m'], T_M,b [K], L_b [K/m']) of the U.S. Standard Atmosphere 1976 below 84.852 km'."""
+USSA1976_R0 = 6356766.0
+"""Effective Earth radius of the geopotential altitude H = r0 Z / (r0 + Z) [m] (USSA 1976 eq. 18)."""
+
+
+def ussa1976_temperature(h):
+    """Temperature [K] of the U.S. Standard Atmosphere 1976 at geometric altitude ``h`` [m] (array or
+    scalar; the kernels pass the geodetic height). NumPy twin of ``kernels.atmosphere.ussa1976_temperature``:
+    below 86 km the molecular-scale temperature T_M of the seven geopotential layers (the standard's speed
+    of sound uses it; the kinetic temperature T_M M/M0 is within 0.042 % of it in 80-86 km and equal
+    below 80 km); 86-91 km 186.8673 K; 91-110 km the ellipse 263.1905 - 76.3232 sqrt(1 - ((Z - 91)/19.9429)^2);
+    110-120 km 240 K + 12 K/km; above 120 km 1000 - 640 exp(-0.01875 xi), xi = (Z - 120)(r0 + 120)/(r0 + Z)
+    (Z, r0 in km). Below -5 km (the standard's floor) the first lapse rate continues."""
+    h = np.asarray(h, dtype=np.float64)
+    hg = USSA1976_R0 * h / (USSA1976_R0 + h)
+    base, t_base, lapse = (np.array(c) for c in zip(*USSA1976_LAYERS))
+    k = np.clip(np.searchsorted(base, hg, side="right") - 1, 0, len(base) - 1)
+    low = t_base[k] + lapse[k] * (hg - base[k])
+    z = h * 1e-3
+    x = (z - 91.0) / -19.9429
+    ellipse = 263.1905 - 76.3232 * np.sqrt(np.clip(1.0 - x * x, 0.0, None))
+    r0 = USSA1976_R0 * 1e-3
+    xi = (z - 120.0) * (r0 + 120.0) / (r0 + z)
+    high = 1000.0 - 640.0 * np.exp(-0.01875 * xi)
+    return np.select([h < 86e3, z < 91.0, z < 110.0, z < 120.0], [low, 186.8673, ellipse, 240.0 + 12.0 * (z - 110.0)],
+                     high)
+
+
 F107_RANGE = (60.0, 400.0)
 """Accepted F10.7 and F10.7a [sfu = 1e-22 W m^-2 Hz^-1]."""
 AP_RANGE = (0.0, 400.0)
@@ -132,7 +171,8 @@ class ExponentialAtmosphere:
                (``VALLADO_TABLE_8_4``, 0-1000 km). Below the first base the first band continues,
                above the last base the last band (Vallado's 1000 km row has no top).
     ellipsoid: the ellipsoid of the geodetic height h (default WGS84).
-    No temperature (the device ``atmosphere_temperature`` gives NaN for this kind).
+    Temperature (the speed of sound of aerodynamic tables): the U.S. Standard Atmosphere 1976 profile at
+    h (``ussa1976_temperature``), whatever the bands.
     """
 
     bands: tuple = tuple((h * 1e3, rho, s * 1e3) for h, rho, s in VALLADO_TABLE_8_4)
@@ -165,6 +205,12 @@ class ExponentialAtmosphere:
         is accepted for a common signature and not used (the model is static)."""
         r, shape = _positions(r_ecf)
         return self.density_at_altitude(geodetic_bowring(r, self.ellipsoid)[1]).reshape(shape)
+
+    def temperature_at(self, r_ecf, t=0.0):
+        """Temperature [K] at Earth-fixed ``r_ecf`` [m]: the U.S. Standard Atmosphere 1976 profile at the
+        geodetic height (NumPy twin of the device ``atmosphere_temperature`` for this kind)."""
+        r, shape = _positions(r_ecf)
+        return ussa1976_temperature(geodetic_bowring(r, self.ellipsoid)[1]).reshape(shape)
 
     def device_struct(self, device=None):
         """The ``Atmosphere`` struct of this model on ``device`` (Warp device or name; cached per device)."""
