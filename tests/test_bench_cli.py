@@ -51,3 +51,26 @@ def test_bench_method_lists_are_checked():
         main(["bench", "device", "--device", "cpu", "--n", "10", "--methods", "euler:1"])
     with pytest.raises(ValueError, match="--integrators items need a value > 0"):
         main(["bench", "propagate", "--n", "10", "--integrators", "rk4:-10"])
+
+
+def test_bench_device_drag_times_each_model_against_gravity_only(capsys):
+    from avid_warp.bench import drag as bench_drag
+
+    main(["bench", "device", "--device", "cpu", "--n", "100", "--gravity", "zonal:6", "--methods", "dop853:1e-9",
+          "--span", "3600", "--drag", "exponential", "--attitude", "both", "--sample", "8"])
+    rows = _table(capsys.readouterr().out, 11)
+    assert [(row[3], row[4]) for row in rows] == [("no", "none"), ("no", "exponential"),
+                                                  ("yes", "none"), ("yes", "exponential")]
+    for row in rows:
+        assert float(row[9]) < 1.0  # metres after an hour against DOP853 rtol 1e-13 on the same equations
+        assert float(row[10]) > 0.0
+    assert {row[10] for row in rows if row[4] == "none"} == {"1.00"}  # the unit of the cost column
+    # the timed drag run has the drag: every object an area, the model in the simulation; the baseline none
+    r, v = bench_drag.leo_shell(4, seed=1)
+    sim = bench_drag._sim(bench_drag.GravityModel.zonal(2), r, v, "cpu", False, bench_drag.ExponentialAtmosphere(),
+                          bench_drag.Earth())
+    assert sim.atmosphere is not None
+    assert sim.population.obj_drag_area.numpy()[:4].tolist() == [bench_drag.DRAG_AREA] * 4
+    assert bench_drag.parse_drag("msis,exponential") == ("none", "exponential", "msis")
+    with pytest.raises(ValueError, match=r"--drag items must be among \['none', 'exponential', 'msis'\]"):
+        main(["bench", "device", "--device", "cpu", "--n", "10", "--drag", "jacchia"])

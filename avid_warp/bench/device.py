@@ -7,7 +7,8 @@ DOP853 at rtol 1e-13; the ``ref`` column says which), the bytes the
 kernel moves per object-step (state and model arrays read and written per launch divided by the
 steps of that launch), the achieved fraction of the measured device copy bandwidth, and the device
 memory per object. ``--cpu-ratio N`` also times the same code on Warp's CPU device at N objects
-in the same process and prints the ratio.
+in the same process and prints the ratio. ``--drag exponential,msis`` (and ``--attitude``) times
+the drag against the same gravity-only run instead (``avid_warp.bench.drag``).
 """
 
 import time
@@ -18,7 +19,7 @@ from .. import Body, GravityModel, Simulation, Sphere
 from ..device import init_warp, pick_device
 from ..dynamics.gravity import load_coefficients
 from ..frames import Earth
-from . import heyoka_ref
+from . import drag as bench_drag, heyoka_ref
 from .common import leo_simulation, parse_specs
 
 DAY = 86400.0
@@ -146,8 +147,22 @@ def add_arguments(parser):
     parser.add_argument("--span", type=float, default=DAY)
     parser.add_argument("--cpu-ratio", type=int, default=None, help="N for the GPU vs CPU-device ratio")
     parser.add_argument("--device", default=None)
+    parser.add_argument("--drag", default="none",
+                        help="comma-separated drag models to time against gravity only in the same process: "
+                             "exponential, msis (default none: the gravity-only table above)")
+    parser.add_argument("--attitude", choices=("both", "on", "off"), default="on",
+                        help="6DOF (on, the default), 3DOF (off) or both (with --drag)")
+    parser.add_argument("--sample", type=int, default=64, help="objects whose error is measured")
 
 
 def main(args):
+    if args.drag != "none" or args.attitude != "on":
+        drags = bench_drag.parse_drag(args.drag)
+        modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.attitude]
+        return bench_drag.drag_table([int(float(x)) for x in args.n.split(",")],
+                                     parse_specs(args.methods, "--methods"), drags, device=args.device, span=args.span,
+                                     gravity_specs=tuple(args.gravity.split(",")), attitude_modes=modes,
+                                     sample=args.sample)
     run_table([int(float(x)) for x in args.n.split(",")], parse_specs(args.methods, "--methods"), device=args.device,
-              span=args.span, gravity_specs=tuple(args.gravity.split(",")), cpu_ratio=args.cpu_ratio)
+              span=args.span, gravity_specs=tuple(args.gravity.split(",")), sample=args.sample,
+              cpu_ratio=args.cpu_ratio)
