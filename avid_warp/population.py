@@ -122,6 +122,10 @@ class PopulationModel(ArrayGroup):
         "obj_cd": FieldSpec("float64", (), 2.2, "", "", "Drag coefficient Cd of the cannonball drag"),
         "obj_drag_area": FieldSpec("float64", (), 0.0, "m^2", "", "Drag reference area A (0: no drag); the "
                                    "drag is -1/2 rho Cd A / mass |v_rel| v_rel"),
+        "obj_cr": FieldSpec("float64", (), 1.3, "", "", "Radiation-pressure coefficient Cr of the cannonball SRP "
+                            "(1 absorbing, 2 mirror)"),
+        "obj_srp_area": FieldSpec("float64", (), 0.0, "m^2", "", "SRP area A (0: no radiation pressure): the "
+                                  "cannonball's nu P Cr A / mass, or the flat plate's area"),
         "obj_user": FieldSpec("float64", (), 0.0, "", "", "Per-object parameters of user force terms"),
     }
     obj_radius = alias_attr("obj_bounding_radius")
@@ -346,7 +350,7 @@ class Population:
     # -- appending -------------------------------------------------------------------------------
     @renamed_kwargs(w="omega", radius="bounding_radius", nocollide_until="no_collide_until")
     def append(self, *, r, v, q, omega, mass, inertia, shape_id, shape_params, bounding_radius, user=None,
-               name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0):
+               name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0, cr=1.3, srp_area=0.0):
         """Append N objects from arrays (bulk copies, no per-object Python loop); returns their slice.
 
         r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; omega: (N, 3) [rad/s]
@@ -354,7 +358,8 @@ class Population:
         bounding_radius: (N,) [m]; user: (N, n_user) or None; name: the name (N == 1) or a prefix
         (N > 1); group: birth group id (fragments of one event); no_collide_until: time [s] before which
         members of one group do not collide with each other (fragments born together overlap at birth);
-        cd: (N,) drag coefficient [-] in [0, 100]; drag_area: (N,) drag reference area [m^2] >= 0 (0: no drag).
+        cd: (N,) drag coefficient [-] in [0, 100]; drag_area: (N,) drag reference area [m^2] >= 0 (0: no drag);
+        cr: (N,) radiation-pressure coefficient [-] in [0, 2.5]; srp_area: (N,) SRP area [m^2] >= 0 (0: none).
         (``w=``, ``radius=``, ``nocollide_until=`` are the deprecated spellings.)
         """
         r = as_float_array(r, "r", shape=(-1, 3))
@@ -374,8 +379,11 @@ class Population:
             "obj_no_collide_until": np.broadcast_to(np.asarray(no_collide_until, dtype=np.float64), (n,)),
             "obj_cd": as_float_array(np.broadcast_to(cd, (n,)), "cd"),
             "obj_drag_area": as_float_array(np.broadcast_to(drag_area, (n,)), "drag_area"),
+            "obj_cr": as_float_array(np.broadcast_to(cr, (n,)), "cr"),
+            "obj_srp_area": as_float_array(np.broadcast_to(srp_area, (n,)), "srp_area"),
         }
-        for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2")):
+        for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2"),
+                                     ("obj_cr", "cr", 2.5, ""), ("obj_srp_area", "srp_area", 1e6, " m^2")):
             bad = ~((columns[field] >= 0.0) & (columns[field] <= hi))  # NaN fails too
             if np.any(bad):
                 raise ValueError(f"{key} must be in [0, {hi:g}]{unit}, got {columns[field][bad][0]!r} "

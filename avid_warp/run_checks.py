@@ -1,5 +1,6 @@
 """The checks ``Simulation.run`` makes before any sink opens (so that a refused run leaves no file):
-integrator settings, the RK4 turn limit, events, collision memory and initial overlaps."""
+integrator settings, the RK4 turn limit, events, collision memory and initial overlaps; the Sun/Moon ephemeris
+table is built here too (an astropy source may fail: before any file exists)."""
 
 import numpy as np
 
@@ -42,7 +43,9 @@ class RunChecks:
 
     def _check_before_run(self, duration):
         """Checks of the events and the initial overlaps that need the whole population (before any
-        sink opens, so that a refusal leaves no file)."""
+        sink opens, so that a refusal leaves no file); the Sun/Moon ephemeris table is built over the run."""
+        if getattr(self, "_sun_moon", None) is not None:
+            self._sun_moon.cover(self.t, self.t + duration)
         self.events.validate(self, duration=duration)
         if self.collider is not None:
             self._check_collision_memory()

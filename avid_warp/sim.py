@@ -16,6 +16,8 @@ from .dynamics.forces import ForceTerm, kernels_for
 from .dynamics.gravity import GravityModel
 from .dynamics.integrators import DOP853, RK4, make_integrator
 from .environment.atmosphere import ExponentialAtmosphere, MsisAtmosphere
+from .environment.radiation import srp_columns
+from .environment.third_body import SunMoon
 from .events import EventLayer
 from .events.lineage import Lineage
 from .frames import Earth, check_frame
@@ -75,6 +77,12 @@ class Simulation(Stepping, RunChecks):
               ``MsisAtmosphere`` (built with this simulation's ``earth``): cannonball drag
               -1/2 rho Cd A / m |v_rel| v_rel on every object added with ``drag_area`` > 0, v_rel the velocity
               relative to the co-rotating atmosphere (docs/environment.md, "Drag").
+    epoch:    None, or the UTC ``datetime`` of t = 0 (needed by third_body and srp; docs/third_body.md,
+              "Frame and time": ECI is the CIRS of the epoch, so ``Earth.at_epoch(epoch)`` places the Sun
+              and the Moon correctly over the ground, which ECF runs and Earth-fixed forces need).
+    third_body: None or an ``avid_warp.environment.ThirdBodyGravity``: Sun and/or Moon point-mass gravity.
+    srp:      None or an ``avid_warp.environment.SolarRadiationPressure``: radiation pressure on every object
+              added with ``srp_area`` > 0 (by default each object's area comes from the model).
     on_failure: "deactivate" (default): an object whose integration fails (non-finite state, step-size
               underflow, too many steps) is deactivated at its last finite state, listed in ``sim.ends``
               with the reason and time, and the run goes on (unless every active object failed: then
@@ -84,7 +92,7 @@ class Simulation(Stepping, RunChecks):
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
                  energy_loss=None, cascade=None, min_altitude=0.0,
-                 on_failure="deactivate", atmosphere=None):
+                 on_failure="deactivate", atmosphere=None, epoch=None, third_body=None, srp=None):
         self.wp = init_warp()
         self.frame = check_frame(frame)
         self.gravity = gravity if gravity is not None else GravityModel.point_mass()
@@ -95,6 +103,9 @@ class Simulation(Stepping, RunChecks):
             raise TypeError(f"earth must be an avid_warp.Earth, got {type(earth).__name__}")
         self.device = pick_device(device)
         self.atmosphere = self._checked_atmosphere(atmosphere)
+        self._sun_moon = None if third_body is None and srp is None else SunMoon(epoch, third_body, srp)
+        self.epoch = epoch if self._sun_moon is None else self._sun_moon.epoch
+        self.third_body, self.srp = third_body, srp
         self.attitude = bool(attitude)
         self.terms = tuple(terms)
         for term in self.terms:
@@ -161,12 +172,14 @@ class Simulation(Stepping, RunChecks):
 
     # -- building the population -----------------------------------------------------------------
     def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False,
-            cd=2.2, drag_area=0.0):
+            cd=2.2, drag_area=0.0, cr=None, srp_area=None):
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
         ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
         ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``).
         ``cd`` [-] in [0, 100] and ``drag_area`` [m^2] >= 0: its cannonball drag (needs ``atmosphere=``;
-        the default area 0 means no drag)."""
+        the default area 0 means no drag). ``cr`` [-] in [0, 2.5] and ``srp_area`` [m^2] >= 0: its radiation
+        pressure (needs ``srp=``; None: the model's cr and area_over_mass * mass, or a flat plate's area;
+        0 without ``srp``)."""
         if not isinstance(body, Body):
             raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
@@ -175,17 +188,20 @@ class Simulation(Stepping, RunChecks):
                            omega=as_float_array(omega, "omega", shape=(3,))[None],
                            user=None if user is None else np.atleast_2d(user), name=body.name, suborbital=suborbital,
                            cd=as_float_array(cd, "cd", shape=())[None],
-                           drag_area=as_float_array(drag_area, "drag_area", shape=())[None])
+                           drag_area=as_float_array(drag_area, "drag_area", shape=())[None],
+                           cr=None if cr is None else as_float_array(cr, "cr", shape=())[None],
+                           srp_area=None if srp_area is None else as_float_array(srp_area, "srp_area", shape=())[None])
         return sl.start
 
     def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None,
-                 suborbital=False, cd=2.2, drag_area=0.0):
+                 suborbital=False, cd=2.2, drag_area=0.0, cr=None, srp_area=None):
         """Add N objects from arrays (no per-object Python loop): ``bodies`` is one Body shared by all
         or a sequence of N Bodies; r, v (N, 3); q (N, 4) or (4,); omega (N, 3) or (3,); user
         (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
         ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
         (unless ``suborbital``) orbits that reach below it, are refused naming the row. ``cd`` [-] and
-        ``drag_area`` [m^2]: scalars or (N,), the cannonball drag (see ``add``)."""
+        ``drag_area`` [m^2]: scalars or (N,), the cannonball drag; ``cr``, ``srp_area``: None, scalars or (N,),
+        the radiation pressure (see ``add``)."""
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
         drag = self._checked_drag(cd, drag_area, n)
@@ -217,6 +233,7 @@ class Simulation(Stepping, RunChecks):
             label = name or "obj"
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
+        drag.update(srp_columns(self.srp, cr, srp_area, np.broadcast_to(model["mass"], (n,))))
         sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model, **drag)
         self.geometry.register(sl.start, bodies, n=n if isinstance(bodies, Body) else None)
         self.lineage.add_roots(sl.start, n, self.t)
@@ -248,6 +265,8 @@ class Simulation(Stepping, RunChecks):
         pop = self.population
         n = pop.obj_count
         _, _, rates, _ = kernels_for(self.terms)
+        if self._sun_moon is not None:
+            self._sun_moon.cover(self.t, self.t)
         acc = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
         omega_dot = wp.empty(pop.obj_capacity, dtype=wp.vec3d, device=self.device)
         self._launch(rates, [pop.obj_mass, pop.obj_inertia, pop.obj_cd, pop.obj_drag_area, pop.obj_user]
@@ -494,6 +513,8 @@ class Simulation(Stepping, RunChecks):
         if self.collider is not None and (not isinstance(integ, DOP853) or t < self.t):
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and t >= sim.t ({self.t:g} s), "
                              f"got integrator {integ.name!r} and t = {t:g} s")
+        if self._sun_moon is not None:
+            self._sun_moon.cover(self.t, t)  # the ephemeris table over the whole call, before anything moves
         pending = {e.seq for e in self.events.pending()}
         if t != self.t and not pending <= self._checked_events:  # newly scheduled events: check them once
             self.events.validate(self, duration=t - self.t)

@@ -13,6 +13,7 @@ from .constants import WGS84_A, WGS84_F
 from .dynamics.forces import kernels_for
 from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
 from .environment.atmosphere import no_atmosphere_struct
+from .environment.third_body import no_third_bodies_struct
 from .kernels import ids as kernel_ids
 from .kernels.ids import STATUS_REASONS
 from .population import STATE_FIELDS
@@ -20,7 +21,8 @@ from .validation import positive
 
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
-SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_cd", "obj_drag_area", "obj_active") + STATE_FIELDS + (
+SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_cd", "obj_drag_area", "obj_cr", "obj_srp_area",
+                 "obj_active") + STATE_FIELDS + (
     "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
 
@@ -47,6 +49,24 @@ class SimulationError(RuntimeError):
         self.objects = objects
 
 
+def _params_rows(x, a, b):
+    """``x``, or for a ``DynParams`` with SRP a copy whose per-object SRP arrays are rows a .. b - 1 (a CPU
+    thread's slice of the launch: kernels index them by the launch's row, as the sliced arrays)."""
+    if not getattr(x, "srp_on", 0):
+        return x
+    from .kernels.dynamics import DynParams  # lazy: Warp (see avid_warp.sim's imports)
+    from .kernels.third_body import Radiation
+
+    out, rad = DynParams(), Radiation()
+    for name in DynParams.vars:
+        setattr(out, name, getattr(x, name))
+    for name in Radiation.vars:
+        setattr(rad, name, getattr(x.srp, name))
+    rad.obj_cr, rad.obj_area = x.srp.obj_cr[a:b], x.srp.obj_area[a:b]
+    out.srp = rad
+    return out
+
+
 class _Rows:
     """The arrays one integration launch reads and writes, by population field name: the population
     itself (every object) or gathered copies of some of its rows (``advance_subset``)."""
@@ -60,7 +80,11 @@ class Stepping:
     ``self.device``, the dynamics settings and ``self.events``)."""
 
     # -- device parameters -----------------------------------------------------------------------
-    def _dyn_params(self, split=False):
+    def _dyn_params(self, split=False, rows=None):
+        """The ``DynParams`` of a launch over ``rows`` (the population, default, or ``advance_subset``'s
+        gathered rows): cached per ``split``, with the fields that change between launches set each call
+        (re-entry floor, the Sun/Moon table, the per-object SRP arrays: the population's arrays are
+        reallocated when it grows)."""
         if split not in self._params:
             from .kernels.dynamics import DynParams  # lazy: Warp (see avid_warp.sim's imports)
 
@@ -79,8 +103,19 @@ class Stepping:
             p.drag_on = 0 if self.atmosphere is None else 1
             p.atmosphere = (no_atmosphere_struct(self.device) if self.atmosphere is None
                             else self.atmosphere.device_struct(self.device))
+            sm = self._sun_moon
+            p.third_body_on = 1 if sm is not None and sm.third_body is not None else 0
+            p.srp_on = 1 if sm is not None and sm.srp is not None else 0
+            p.has_torque = 1 if (p.has_torque or (p.srp_on and sm.srp.exerts_torque)) else 0
+            p.third_body = no_third_bodies_struct(self.device)
             self._params[split] = p
         p = self._params[split]
+        sm = self._sun_moon
+        if sm is not None:
+            p.third_body = sm.third_bodies(self.device)  # rebuilt when a span left the table (sm.cover)
+            if p.srp_on:
+                src = self.population if rows is None else rows
+                p.srp = sm.radiation(self.device, src.obj_cr, src.obj_srp_area)
         stop = self.reentry_floor()  # read at every launch: the event layer's altitude may be set later
         p.stop_on = 0 if stop is None else 1
         p.stop_altitude = 0.0 if stop is None else float(stop)
@@ -96,9 +131,10 @@ class Stepping:
         return max(levels) if levels else None
 
     def _uses_exact(self, integ):
-        """Closed forms apply: point mass, no terms, no drag, no torque, ECI, adaptive integrator requested."""
+        """Closed forms apply: point mass, no terms, no drag, no Sun/Moon, no torque, ECI, adaptive integrator
+        requested."""
         return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
-                and self.collider is None and self.atmosphere is None
+                and self.collider is None and self.atmosphere is None and self._sun_moon is None
                 and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
 
     def propagator_name(self, integ):
@@ -114,7 +150,8 @@ class Stepping:
     def _launch(self, kernel, inputs, n=None):
         """Launch ``kernel(*inputs)`` over the ``n`` first rows (default: the live objects); on the CPU,
         disjoint slices run in parallel threads (one Warp CPU launch uses one core): every wp.array of
-        ``inputs`` whose first dimension covers the rows is sliced, structs and scalars pass unchanged."""
+        ``inputs`` whose first dimension covers the rows is sliced, scalars and structs pass unchanged but
+        for a ``DynParams`` with SRP, whose per-object arrays are rows too (``_params_rows``)."""
         wp = self.wp
         n = self.population.obj_count if n is None else int(n)
         if n == 0:
@@ -129,7 +166,8 @@ class Stepping:
         sliced = [isinstance(x, wp.array) and x.shape[0] >= n for x in inputs]
 
         def run(a, b):
-            wp.launch(kernel, dim=b - a, inputs=[x[a:b] if c else x for x, c in zip(inputs, sliced)], device=self.device)
+            wp.launch(kernel, dim=b - a, inputs=[x[a:b] if c else _params_rows(x, a, b) for x, c in zip(inputs, sliced)],
+                      device=self.device)
 
         futures = [self._pool.submit(run, a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         for f in futures:
@@ -162,6 +200,8 @@ class Stepping:
 
     def _integrate(self, rows, n, integ, t_a, t_b, state, h, dense):
         """One integration launch over rows [0, n) of ``rows`` (the population or gathered rows)."""
+        if self._sun_moon is not None:
+            self._sun_moon.cover(t_a, t_b)  # never let the kernels clamp t to the ephemeris table
         dop853, rk4, _, exact = kernels_for(self.terms)
         model = [rows.obj_mass, rows.obj_inertia, rows.obj_cd, rows.obj_drag_area, rows.obj_user,
                  rows.obj_active]  # model, then state in
@@ -174,7 +214,7 @@ class Stepping:
             if dense is None:
                 off = self._no_dense(n)
                 dense = (0.0, off, off, off)
-            params = [self._dyn_params(self.rotation == "split"), float(t_a), float(t_b), float(integ.rtol),
+            params = [self._dyn_params(self.rotation == "split", rows), float(t_a), float(t_b), float(integ.rtol),
                       float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0])]
             self._launch(dop853, model + state + [h] + params + [rows.obj_status, rows.obj_steps_accepted,
                                                                   rows.obj_steps_rejected, rows.obj_stop_time]
@@ -182,7 +222,7 @@ class Stepping:
         else:
             n_steps = int(round((t_b - t_a) / integ.dt))
             dt = (t_b - t_a) / n_steps
-            self._launch(rk4, model + state + [self._dyn_params(), float(t_a), float(dt), n_steps, rows.obj_status,
+            self._launch(rk4, model + state + [self._dyn_params(rows=rows), float(t_a), float(dt), n_steps, rows.obj_status,
                                                rows.obj_stop_time], n)
 
     def advance_subset(self, integ, ids, t_a, t_b, dense=None):

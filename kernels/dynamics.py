@@ -4,8 +4,9 @@ State: position r and velocity v in the simulation frame [m, m/s], attitude q (b
 frame, unit quaternion x, y, z, w), angular velocity omega of the body relative to INERTIAL space,
 in body axes [rad/s]. In ECF the translational equations carry the Coriolis and centrifugal terms, and
 the attitude kinematics use the body's rate relative to the rotating frame, omega - R^T Omega_earth.
-Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``) and
-the user terms.
+Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``), Sun
+and Moon point-mass gravity and solar radiation pressure (kernels/third_body.py ``sun_moon_load``, with
+``p.third_body_on`` / ``p.srp_on``) and the user terms.
 """
 
 import warp as wp
@@ -16,6 +17,7 @@ from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
                       gravity_gradient_torque_body)
+from .third_body import Radiation, ThirdBodies, sun_moon_load
 
 FRAME_ECI = wp.constant(ids.FRAME_ECI)
 FRAME_ECF = wp.constant(ids.FRAME_ECF)
@@ -40,6 +42,10 @@ class DynParams:
     flattening: wp.float64  # and flattening [-]
     drag_on: int  # 1: cannonball drag of the co-rotating atmosphere on objects with cd * drag_area > 0
     atmosphere: Atmosphere  # the density model of the drag (kind none when drag_on is 0)
+    third_body_on: int  # 1: Sun and/or Moon point-mass gravity (third_body.use_sun / use_moon)
+    srp_on: int  # 1: solar radiation pressure on the rows with srp.obj_area > 0
+    third_body: ThirdBodies  # ephemeris table of the Sun and the Moon, ECI (filled when either flag is on)
+    srp: Radiation  # radiation-pressure model; its per-object arrays are the rows of the launch
 
 
 @wp.struct
@@ -201,6 +207,10 @@ def make_derivative(user_term):
         out = Loads()
         out.acc = acc + wrench.force / mass
         out.torque = wrench.torque
+        if p.third_body_on != 0 or p.srp_on != 0:
+            env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj, mass)
+            out.acc = out.acc + env.acc
+            out.torque = out.torque + env.torque
         if p.attitude != 0 and p.gradient_torque != 0:
             r_body = wp.quat_rotate_inv(y.q, x.r)
             out.torque = out.torque + gravity_gradient_torque_body(p.gravity, r_body, inertia)
@@ -270,7 +280,8 @@ def gravity_only_acc(
     """Acceleration [m/s^2] in the simulation frame when no user term acts: gravity, plus in ECF the frame's
     Coriolis and centrifugal terms (the sum ``loads`` forms, without its TermInput). A point or zonal field
     is symmetric about z, so in ECI it is evaluated on r itself: no Earth angle, no sin/cos per stage.
-    With ``p.drag_on`` the cannonball drag (``drag_acc``) is added."""
+    With ``p.drag_on`` the cannonball drag (``drag_acc``) is added; with ``p.third_body_on`` / ``p.srp_on`` the
+    Sun and Moon terms (``sun_moon_load``, q of ``y`` orienting a flat plate)."""
     acc = wp.vec3d()
     if p.frame == FRAME_ECI:
         if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
@@ -283,6 +294,12 @@ def gravity_only_acc(
         acc = gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
     if p.drag_on != 0:
         acc = acc + drag_acc(p, t, y.r, y.v, mass, cda)
+    if p.third_body_on != 0 or p.srp_on != 0:
+        theta = wp.float64(0.0)
+        if p.frame == FRAME_ECF:
+            theta = earth_angle(p, t)
+        acc = acc + sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj,
+                                  mass).acc
     return acc
 
 

@@ -24,6 +24,10 @@ ATMOSPHERE_NONE, ATMOSPHERE_EXPONENTIAL, ATMOSPHERE_TABLE = range(3)
 SHADOW_MODELS = ("none", "cylindrical", "conical")
 SHADOW_NONE, SHADOW_CYLINDRICAL, SHADOW_CONICAL = range(3)
 
+# -- radiation-pressure models (kernels.third_body Radiation.model) ------------------------------------
+SRP_MODELS = ("cannonball", "flat_plate")
+SRP_CANNONBALL, SRP_FLAT_PLATE = range(2)
+
 # -- shapes (obj_shape_id) ----------------------------------------------------------------------------
 SHAPE_NAMES = ("sphere", "ellipsoid", "cylinder", "cone", "box", "mesh")
 SHAPE_SPHERE, SHAPE_ELLIPSOID, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX, SHAPE_MESH = range(6)

@@ -30,12 +30,15 @@ reflectivities rho_s, rho_d (absorbed 1 - rho_s - rho_d), M&G eq. 3.75 with a La
 import warp as wp
 
 from . import ids
+from .frames import rotate_z
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
 SHADOW_NONE = wp.constant(ids.SHADOW_NONE)
 SHADOW_CYLINDRICAL = wp.constant(ids.SHADOW_CYLINDRICAL)
 SHADOW_CONICAL = wp.constant(ids.SHADOW_CONICAL)
+SRP_CANNONBALL = wp.constant(ids.SRP_CANNONBALL)
+SRP_FLAT_PLATE = wp.constant(ids.SRP_FLAT_PLATE)
 
 R_EARTH_SHADOW = wp.constant(wp.float64(6378137.0))  # WGS84 equatorial radius [m]
 R_SUN = wp.constant(wp.float64(6.957e8))  # nominal solar radius [m] (IAU 2015 resolution B3)
@@ -195,3 +198,77 @@ def srp_flat_plate_force(normal_world: wp.vec3d, area: wp.float64, r: wp.vec3d, 
         coef_n = wp.float64(2.0) * (specular * cos_t + diffuse / wp.float64(3.0))
         force = (e * (wp.float64(1.0) - specular) + normal_world * coef_n) * scale
     return force
+
+
+@wp.struct
+class Radiation:
+    """Solar radiation pressure of a run (avid_warp/environment/radiation.py ``device_struct``)."""
+
+    model: int
+    """SRP_CANNONBALL or SRP_FLAT_PLATE."""
+    shadow: int
+    """SHADOW_NONE, SHADOW_CYLINDRICAL or SHADOW_CONICAL."""
+    normal_body: wp.vec3d
+    """Flat plate: outward unit normal in body axes [-]."""
+    offset_body: wp.vec3d
+    """Flat plate: centre of pressure relative to the centre of mass, body axes [m] (torque offset x F)."""
+    specular: wp.float64
+    """Flat plate: specular reflectivity [-]."""
+    diffuse: wp.float64
+    """Flat plate: diffuse reflectivity [-]."""
+    obj_cr: wp.array(dtype=wp.float64)
+    """Cannonball radiation-pressure coefficient Cr per row of the launch [-], shape (rows,), float64."""
+    obj_area: wp.array(dtype=wp.float64)
+    """SRP area per row of the launch [m^2] (0: no SRP on that object), shape (rows,), float64."""
+
+
+@wp.struct
+class SunMoonLoad:
+    """Sun and Moon terms of one object: acceleration in the simulation frame [m/s^2], torque in body axes
+    [N m] (the flat plate's offset x F; zero for a cannonball)."""
+
+    acc: wp.vec3d
+    torque: wp.vec3d
+
+
+@wp.func
+def sun_moon_load(tb: ThirdBodies, rad: Radiation, gravity_on: int, srp_on: int, ecf: int, theta: wp.float64,
+                  t: wp.float64, r: wp.vec3d, q: wp.quatd, obj: int, mass: wp.float64) -> SunMoonLoad:
+    """Third-body gravity (``gravity_on``) and SRP (``srp_on``) on the object of row ``obj`` of the launch
+    (mass [kg], attitude q body -> simulation frame) at r [m] in the simulation frame, time t [s]. The
+    tables are ECI; with ``ecf`` = 1 the simulation frame is ECF = Rz(-theta) ECI and the Sun and the Moon
+    are turned into it (every formula here is rotation-equivariant: the same as turning r in and the
+    acceleration back, with two rotations fewer)."""
+    out = SunMoonLoad()
+    zero = wp.float64(0.0)
+    acc = wp.vec3d(zero, zero, zero)
+    torque = wp.vec3d(zero, zero, zero)
+    area = zero
+    if srp_on != 0:
+        area = rad.obj_area[obj]
+    s = wp.vec3d(zero, zero, zero)
+    if area > zero or (gravity_on != 0 and tb.use_sun != 0):
+        s = sun_position(tb, t)
+        if ecf != 0:
+            s = rotate_z(-theta, s)
+    if gravity_on != 0:
+        if tb.use_sun != 0:
+            acc = acc + point_mass_acc(tb.mu_sun, r, s)
+        if tb.use_moon != 0:
+            m = moon_position(tb, t)
+            if ecf != 0:
+                m = rotate_z(-theta, m)
+            acc = acc + point_mass_acc(tb.mu_moon, r, m)
+    if area > zero:
+        nu = shadow_factor(r, s, rad.shadow)
+        if nu > zero:
+            if rad.model == SRP_CANNONBALL:
+                acc = acc + srp_cannonball_acc(r, s, rad.obj_cr[obj], area / mass, nu)
+            else:
+                normal = wp.quat_rotate(q, rad.normal_body)
+                force = srp_flat_plate_force(normal, area, r, s, rad.specular, rad.diffuse, nu)
+                acc = acc + force / mass
+                torque = wp.cross(rad.offset_body, wp.quat_rotate_inv(q, force))
+    out.acc = acc
+    out.torque = torque
+    return out

@@ -1,7 +1,8 @@
 """Solar radiation pressure (SRP) and the Earth's shadow: host configuration and NumPy twins.
 
-``SolarRadiationPressure`` is what a simulation will be given (the wiring into the equations of motion
-comes later, docs/third_body.md); the functions below evaluate the device formulas of
+``SolarRadiationPressure`` is what a simulation is given (``Simulation(..., epoch=, srp=)``, docs/third_body.md);
+``srp_columns`` checks the per-object inputs of ``Simulation.add`` (``cr``, ``srp_area``), ``device_struct``
+builds the kernels' ``Radiation`` struct; the functions below evaluate the device formulas of
 kernels/third_body.py in NumPy, for users and as test oracles. Positions are geocentric, in the
 simulation's ECI [m] (the Sun from ``avid_warp.environment.ephemeris``); results in ECI.
 
@@ -30,10 +31,14 @@ R_EARTH_SHADOW = WGS84_A
 """Radius of the spherical Earth that casts the shadow [m] (WGS84 equatorial)."""
 SHADOW_MODELS = ids.SHADOW_MODELS
 """Shadow models; the index is the kernels' id (kernels/ids.py SHADOW_*)."""
-SRP_MODELS = ("cannonball", "flat_plate")
-"""Radiation-pressure models."""
+SRP_MODELS = ids.SRP_MODELS
+"""Radiation-pressure models; the index is the kernels' id (kernels/ids.py SRP_*)."""
 CR_RANGE = (0.0, 2.5)
 """Accepted cannonball radiation-pressure coefficients Cr (1 absorbing, 2 mirror; fits may exceed 2)."""
+SRP_AREA_MAX = 1e6
+"""Largest per-object SRP area [m^2] ``Simulation.add`` accepts (the drag area's bound)."""
+OFFSET_MAX = 1e3
+"""Largest flat-plate centre-of-pressure offset [m]."""
 
 
 def _number(value, name, lo, hi):
@@ -58,7 +63,10 @@ class SolarRadiationPressure:
     normal_body:    plate's outward unit normal in body axes [-] (normalised here; norm in [0.5, 2])
     area:           plate area [m^2], in (0, 1e4]
     specular, diffuse: plate reflectivities [-], each in [0, 1], sum <= 1 (the rest is absorbed)
-    Per-object values (a population's own A/m) come with the wiring; these are the defaults.
+    offset_body:    plate's centre of pressure relative to the centre of mass, body axes [m] (norm <= 1e3):
+                    the torque offset x F of a 6DOF run
+    In a simulation each object carries its own ``cr`` and ``srp_area`` (``Simulation.add``); cr,
+    area_over_mass (times the object's mass) and area are the defaults of objects added without them.
     """
 
     model: str = "cannonball"
@@ -69,6 +77,7 @@ class SolarRadiationPressure:
     area: float = 1.0
     specular: float = 0.0
     diffuse: float = 0.0
+    offset_body: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if self.model not in SRP_MODELS:
@@ -94,6 +103,14 @@ class SolarRadiationPressure:
             raise ValueError(f"SolarRadiationPressure.normal_body must be a finite 3-vector of norm in [0.5, 2], "
                              f"got {self.normal_body!r}")
         values["normal_body"] = tuple(float(x) for x in n / np.linalg.norm(n))
+        try:
+            off = np.asarray(self.offset_body, dtype=np.float64)
+        except (TypeError, ValueError):
+            off = np.full(1, np.nan)
+        if off.shape != (3,) or not np.all(np.isfinite(off)) or np.linalg.norm(off) > OFFSET_MAX:
+            raise ValueError(f"SolarRadiationPressure.offset_body must be a finite 3-vector [m] of norm <= "
+                             f"{OFFSET_MAX:g}, got {self.offset_body!r}")
+        values["offset_body"] = tuple(float(x) for x in off)
         for name, value in values.items():
             object.__setattr__(self, name, value)
 
@@ -101,6 +118,27 @@ class SolarRadiationPressure:
     def shadow_id(self):
         """The kernels' id of ``shadow`` (kernels/ids.py SHADOW_*)."""
         return SHADOW_MODELS.index(self.shadow)
+
+    @property
+    def model_id(self):
+        """The kernels' id of ``model`` (kernels/ids.py SRP_*)."""
+        return SRP_MODELS.index(self.model)
+
+    @property
+    def exerts_torque(self):
+        """True for a flat plate whose centre of pressure is off the centre of mass."""
+        return self.model == "flat_plate" and any(x != 0.0 for x in self.offset_body)
+
+    def device_struct(self):
+        """The kernels' ``Radiation`` struct of this model, its per-object arrays unset (the caller sets
+        ``obj_cr`` and ``obj_area`` to the rows of each launch)."""
+        from ..kernels import third_body as kt  # lazy: Warp kernels (0.3-0.5 s)
+
+        s = kt.Radiation()
+        s.model, s.shadow = self.model_id, self.shadow_id
+        s.normal_body, s.offset_body = self.normal_body, self.offset_body
+        s.specular, s.diffuse = self.specular, self.diffuse
+        return s
 
     def acceleration(self, r, r_sun, *, mass=None, q=None):
         """SRP acceleration [m/s^2] in ECI at r (N, 3) [m] with the Sun at r_sun (N, 3) or (3,) [m], shadow
@@ -114,6 +152,44 @@ class SolarRadiationPressure:
         normal = _rotate(np.atleast_2d(np.asarray(q, dtype=np.float64)), np.asarray(self.normal_body))
         force = srp_flat_plate_force(normal, self.area, r, r_sun, self.specular, self.diffuse, nu)
         return force / np.asarray(mass, dtype=np.float64).reshape(-1, 1)
+
+
+def srp_columns(srp, cr, srp_area, mass):
+    """{"cr": (n,), "srp_area": (n,)} for n objects of masses ``mass`` (n,) [kg] added with ``cr`` and
+    ``srp_area`` (None, a scalar or (n,)) under the model ``srp`` (None: no radiation pressure).
+
+    None takes the model's default: cr = srp.cr; srp_area = srp.area_over_mass * mass (cannonball) or
+    srp.area (flat plate), 0 without a model. ValueError for a value out of range (cr in CR_RANGE,
+    srp_area in [0, SRP_AREA_MAX] m^2), a shape other than () or (n,), an srp_area > 0 without a model
+    (the force would silently be missing), or a cr given to a flat plate (its reflection is the model's
+    specular/diffuse; a per-object Cr would be ignored)."""
+    mass = np.asarray(mass, dtype=np.float64).reshape(-1)
+    n = mass.shape[0]
+    if srp is not None and srp.model == "flat_plate" and cr is not None:
+        raise ValueError("cr is the cannonball's coefficient: a flat plate's reflection is set by "
+                         "SolarRadiationPressure(specular=, diffuse=); leave cr out (or use model='cannonball')")
+    if cr is None:
+        cr = srp.cr if srp is not None else 1.3
+    if srp_area is None:
+        srp_area = 0.0 if srp is None else (srp.area_over_mass * mass if srp.model == "cannonball" else srp.area)
+    out = {}
+    for key, value, (lo, hi), unit in (("cr", cr, CR_RANGE, ""), ("srp_area", srp_area, (0.0, SRP_AREA_MAX), " m^2")):
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{key} must be a number or ({n},) numbers in [{lo:g}, {hi:g}]{unit}, got {value!r}") from None
+        if arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != n):
+            raise ValueError(f"{key} must be a scalar or have shape ({n},) (one per object), got {arr.shape}")
+        arr = np.broadcast_to(arr, (n,))
+        bad = ~((arr >= lo) & (arr <= hi))  # NaN fails too
+        if np.any(bad):
+            raise ValueError(f"{key} must be in [{lo:g}, {hi:g}]{unit}, got {float(arr[bad][0])!r} "
+                             f"(row {int(np.argmax(bad))})")
+        out[key] = arr
+    if srp is None and np.any(out["srp_area"] > 0.0):
+        raise ValueError("srp_area > 0 needs radiation pressure: Simulation(..., epoch=datetime, "
+                         "srp=SolarRadiationPressure(...))")
+    return out
 
 
 def _rows(x, name):

@@ -10,6 +10,9 @@ a device as the ``ThirdBodies`` struct of kernels/third_body.py. ``point_mass_ac
 
 which equals mu (d / |d|^3 - s / |s|^3) (direct and indirect terms, Earth-centred frame) without the
 cancellation of its two nearly equal terms (4.3 digits lost for the Sun at LEO).
+
+``SunMoon`` is what a ``Simulation(epoch=, third_body=, srp=)`` holds: the models, the ephemeris table
+over the spans the run covers, and the device structs.
 """
 
 import math
@@ -17,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ephemeris import BODIES, GM_MOON, GM_SUN, SOURCES, EphemerisTable, build_table
+from .ephemeris import BODIES, GM_MOON, GM_SUN, SOURCES, EphemerisTable, _as_utc, build_table
+from .radiation import SolarRadiationPressure
 
 DEFAULT_STEP = 3600.0
 """Default spacing of the ephemeris nodes [s] (Hermite error 0.02 m for the Moon, 0.2 m for the Sun)."""
@@ -83,6 +87,74 @@ class ThirdBodyGravity:
         return acc
 
 
+class SunMoon:
+    """The Sun and Moon forces of one simulation: the epoch, the third-body and radiation-pressure models,
+    the ephemeris table over the spans the run covers, and their device structs.
+
+    ``cover(t_a, t_b)`` (called before every launch, and by ``run`` / ``propagate_until`` before any sink
+    opens) builds the table over [t_a, t_b] plus a margin (``MARGIN`` or two nodes, whichever is longer) on
+    nodes k * step from the epoch, and rebuilds it when a later span leaves it: the kernels, which clamp
+    t to the table, never see a time outside it. Without third-body gravity (SRP alone) the Sun's table
+    comes from the analytic series at ``DEFAULT_STEP``.
+    """
+
+    MARGIN = 86400.0
+    """Table margin beyond each end of a requested span [s] (a loop of short calls rebuilds once a day)."""
+
+    def __init__(self, epoch, third_body=None, srp=None):
+        if third_body is not None and not isinstance(third_body, ThirdBodyGravity):
+            raise TypeError("third_body must be None or an avid_warp.environment.ThirdBodyGravity, got "
+                            f"{type(third_body).__name__}")
+        if srp is not None and not isinstance(srp, SolarRadiationPressure):
+            raise TypeError("srp must be None or an avid_warp.environment.SolarRadiationPressure, got "
+                            f"{type(srp).__name__}")
+        if epoch is None:
+            raise ValueError("third_body and srp need the epoch of t = 0 (the Sun's and the Moon's positions): "
+                             "Simulation(..., epoch=datetime.datetime(2024, 3, 20, 12, tzinfo=datetime.timezone.utc))")
+        self.epoch = _as_utc(epoch)
+        self.third_body = third_body
+        self.srp = srp
+        self.source = third_body if third_body is not None else ThirdBodyGravity()
+        self.table = None
+        self._structs = {}
+        self._radiation = {}
+
+    def cover(self, t_a, t_b):
+        """Make the table cover [t_a, t_b] [s] (rebuilt, with margins, when it does not); True if rebuilt."""
+        lo, hi = min(t_a, t_b), max(t_a, t_b)
+        if self.table is not None and self.table.t_start <= lo and hi <= self.table.t_end:
+            return False
+        step = self.source.step
+        margin = max(self.MARGIN, 2.0 * step)
+        start = math.floor((lo - margin) / step) * step  # nodes on the epoch's grid: a rebuild keeps them
+        self.table = self.source.table(self.epoch, hi + margin - start, t_start=start)
+        self.table.check_covers(lo, hi)
+        self._structs = {}
+        return True
+
+    def third_bodies(self, device):
+        """The ``ThirdBodies`` struct of the current table on ``device`` (cached until the table changes)."""
+        key = str(device)
+        if key not in self._structs:
+            if self.table is None:
+                raise RuntimeError("SunMoon.cover(t_a, t_b) must run before the first launch")
+            tb = self.third_body
+            self._structs[key] = third_bodies_struct(self.table, device, use_sun=tb is not None and "sun" in tb.bodies,
+                                                     use_moon=tb is not None and "moon" in tb.bodies,
+                                                     mu_sun=self.source.mu_sun, mu_moon=self.source.mu_moon)
+        return self._structs[key]
+
+    def radiation(self, device, obj_cr, obj_area):
+        """The ``Radiation`` struct with the per-object arrays ``obj_cr``, ``obj_area`` (the rows of the
+        launch: set on every call, since the population's arrays are reallocated when it grows)."""
+        key = str(device)
+        if key not in self._radiation:
+            self._radiation[key] = self.srp.device_struct()
+        s = self._radiation[key]
+        s.obj_cr, s.obj_area = obj_cr, obj_area
+        return s
+
+
 def third_bodies_struct(table, device=None, *, use_sun=True, use_moon=True, mu_sun=GM_SUN, mu_moon=GM_MOON):
     """``ThirdBodies`` struct (kernels/third_body.py) holding ``table`` on ``device``; use_sun / use_moon
     switch each body's gravity (the Sun's table serves SRP and the shadow either way)."""
@@ -100,11 +172,20 @@ def third_bodies_struct(table, device=None, *, use_sun=True, use_moon=True, mu_s
     return s
 
 
+_NO_THIRD_BODIES = {}
+
+
 def no_third_bodies_struct(device=None):
-    """A ``ThirdBodies`` struct with both bodies off (2-node zero tables, every field valid to read)."""
-    zeros = np.zeros((2, 3))
-    empty = EphemerisTable(None, "none", 0.0, 1.0, np.array([0.0, 1.0]), zeros, zeros, zeros, zeros)
-    return third_bodies_struct(empty, device, use_sun=False, use_moon=False)
+    """A ``ThirdBodies`` struct with both bodies off (2-node zero tables, every field valid to read); one
+    per device, reused."""
+    import warp as wp  # lazy: Warp (see third_bodies_struct)
+
+    key = str(wp.get_device(device))
+    if key not in _NO_THIRD_BODIES:
+        zeros = np.zeros((2, 3))
+        empty = EphemerisTable(None, "none", 0.0, 1.0, np.array([0.0, 1.0]), zeros, zeros, zeros, zeros)
+        _NO_THIRD_BODIES[key] = third_bodies_struct(empty, device, use_sun=False, use_moon=False)
+    return _NO_THIRD_BODIES[key]
 
 
 def point_mass_acc(mu, r, s):

@@ -312,23 +312,26 @@ def _spawn(sim, event, spawn_set, name, parent, bodies=None):
     parent ids are ``parent`` (one id, or one per object) and whose bodies are ``bodies`` (None: their
     population shape, see ``_register``)."""
     cd, drag_area = _drag_columns(sim.population, spawn_set, parent)
+    cr, srp_area = _drag_columns(sim.population, spawn_set, parent, fields=("obj_cr", "obj_srp_area"))
     sim.population.deactivate(list(event.ids))
     sl = sim.population.append(**spawn_set.population_columns(), name=name, group=event.seq,
                                no_collide_until=event.time + float(spawn_set.no_collide_s), cd=cd,
-                               drag_area=drag_area)
+                               drag_area=drag_area, cr=cr, srp_area=srp_area)
     _register(sim, event, sl, parent, bodies)
     return Outcome(removed=np.array(event.ids, dtype=np.int64), spawned=np.arange(sl.start, sl.stop))
 
 
-def _drag_columns(pop, spawn_set, parent):
+def _drag_columns(pop, spawn_set, parent, fields=("obj_cd", "obj_drag_area")):
     """(cd, drag_area) per spawned object: where its parent has drag (area > 0), fragments take the
     break-up model's average cross-section [m^2] (NASA SBM, ``Fragments.area``) and separated parts the
     parent's area scaled by (m / M)^(2/3) (same density and shape), both with the parent's Cd; where the
-    parent has none, none (drag-free runs are unchanged)."""
+    parent has none, none (drag-free runs are unchanged). ``fields``: the (coefficient, area) population
+    fields; ("obj_cr", "obj_srp_area") gives radiation pressure the same way (Cr, SRP area)."""
     n = len(spawn_set)
     ids = np.broadcast_to(np.asarray(parent, dtype=np.int64), (n,))
-    known = {int(i): (float(pop.obj_cd[int(i):int(i) + 1].numpy()[0]),
-                      float(pop.obj_drag_area[int(i):int(i) + 1].numpy()[0]),
+    coef_field, area_field = (getattr(pop, f) for f in fields)
+    known = {int(i): (float(coef_field[int(i):int(i) + 1].numpy()[0]),
+                      float(area_field[int(i):int(i) + 1].numpy()[0]),
                       float(pop.obj_mass[int(i):int(i) + 1].numpy()[0])) for i in np.unique(ids)}  # a few rows
     cd_p, area_p, mass_p = (np.array([known[int(i)][k] for i in ids], dtype=np.float64) for k in range(3))
     area = getattr(spawn_set, "area", None)
