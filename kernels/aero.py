@@ -26,6 +26,9 @@ free path lambda = M0 / (sqrt(2) pi sigma^2 N_A rho), sigma = 3.65e-10 m (the sa
 
 import warp as wp
 
+from .atmosphere import ATMOSPHERE_EXPONENTIAL, Atmosphere, atmosphere_air
+from .frames import rotate_z
+
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
 AXIS_COUNT = 5  # mach, alpha, beta, altitude, knudsen (log10): avid_warp.environment.aero.AERO_AXES
@@ -159,6 +162,51 @@ def aero_loads(aero: AeroModel, obj: int, rho: wp.float64, temperature: wp.float
     force = qs * (-cf[0] * x_w + cf[2] * y_w - cf[1] * z_w)
     torque = (qs * length) * cm + wp.cross(aero.obj_cop_body[obj], force)
     return force, torque
+
+
+@wp.func
+def aero_wrench(aero: AeroModel, atm: Atmosphere, ecf: int, earth_omega: wp.float64, theta: wp.float64,
+                t: wp.float64, r: wp.vec3d, v: wp.vec3d, q: wp.quatd, obj: int):
+    """(force in the SIMULATION frame [N], torque in body axes [N m]) of the air on object ``obj`` at
+    position r [m], velocity v [m/s] (simulation frame: ECI, or ECF when ecf = 1), attitude q (body ->
+    simulation frame), time t [s], Earth angle theta [rad]. The relative wind is v - omega_E x r in
+    ECI (omega_E along z: the same components in both frames), v in ECF; the air's density,
+    temperature and height come from ``atm`` at the Earth-fixed position (not turned to ECF for the
+    exponential kind, whose height does not depend on the longitude)."""
+    v_rel = v
+    r_ecf = r
+    if ecf == 0:
+        v_rel = v - wp.cross(wp.vec3d(wp.float64(0.0), wp.float64(0.0), earth_omega), r)
+        if atm.kind != ATMOSPHERE_EXPONENTIAL:
+            r_ecf = rotate_z(-theta, r)
+    rho, temperature, h = atmosphere_air(atm, r_ecf, theta, t)
+    f_body, torque = aero_loads(aero, obj, rho, temperature, h, wp.quat_rotate_inv(q, v_rel))
+    return wp.quat_rotate(q, f_body), torque
+
+
+@wp.kernel
+def aero_wrench_kernel(
+    # model
+    aero: AeroModel,
+    atm: Atmosphere,
+    # params
+    ecf: int,
+    earth_omega: wp.float64,
+    # state in
+    t: wp.array(dtype=wp.float64),
+    theta: wp.array(dtype=wp.float64),
+    r: wp.array(dtype=wp.vec3d),
+    v: wp.array(dtype=wp.vec3d),
+    q: wp.array(dtype=wp.quatd),
+    # outputs
+    force_out: wp.array(dtype=wp.vec3d),
+    torque_out: wp.array(dtype=wp.vec3d),
+):
+    """Force [N] (simulation frame) and torque [N m] (body axes) on object i at its state (tests)."""
+    i = wp.tid()
+    f, m = aero_wrench(aero, atm, ecf, earth_omega, theta[i], t[i], r[i], v[i], q[i], i)
+    force_out[i] = f
+    torque_out[i] = m
 
 
 @wp.kernel

@@ -257,6 +257,20 @@ def atmosphere_density_temperature(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.f
     return wp.float64(0.0), wp.float64(wp.nan)
 
 
+@wp.func
+def atmosphere_air(atm: Atmosphere, r_ecf: wp.vec3d, theta: wp.float64, t: wp.float64):
+    """(density [kg/m^3], temperature [K], geodetic height [m]) at r_ecf, one geodetic computation (the
+    aerodynamic tables' inputs: Mach needs the temperature, an altitude axis the height)."""
+    if atm.kind == ATMOSPHERE_TABLE:
+        x = table_coords(atm, r_ecf, theta, t)
+        return (wp.exp(table_lookup(atm, atm.log_rho, x, 1)), table_lookup(atm, atm.temperature, x, 0),
+                atm.h_min + x[0] * atm.dh)
+    num, den, h = geodetic_bowring(r_ecf, atm.radius_equator, atm.flattening)
+    if atm.kind == ATMOSPHERE_EXPONENTIAL:
+        return exponential_density(atm, h), ussa1976_temperature(h), h
+    return wp.float64(0.0), wp.float64(wp.nan), h
+
+
 @wp.kernel
 def atmosphere_kernel(
     # state in

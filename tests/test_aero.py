@@ -263,3 +263,66 @@ def test_constructor_errors(build, error, message):
     with pytest.raises(error) as e:
         build()
     assert message in str(e.value)
+
+
+def test_wrench_in_eci_and_ecf_against_numpy(device):
+    """``aero_wrench``: relative wind v - omega_E x r, density, temperature and geodetic height of the
+    atmosphere, body-axes loads turned to the simulation frame; ECI and ECF give one physical force."""
+    import warp as wp
+
+    from avid_warp.attitude import quat_to_matrix
+    from avid_warp.coords.geodetic import geodetic_bowring
+    from avid_warp.environment import ExponentialAtmosphere
+    from avid_warp.kernels import aero as ka
+
+    table, _, _ = _grid_table()
+    atm = ExponentialAtmosphere()
+    n, omega_e = 64, 7.292115e-5
+    radius = 6378137.0 + RNG.uniform(5e3, 110e3, n)
+    u = RNG.normal(size=(n, 3))
+    r_eci = radius[:, None] * u / np.linalg.norm(u, axis=1)[:, None]
+    v_eci = RNG.normal(0.0, 3000.0, (n, 3))
+    q = RNG.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    t = RNG.uniform(0.0, 1e4, n)
+    theta = 0.3 + omega_e * t
+    cop = np.array([-0.3, 0.02, 0.01])
+    s = aero_struct([table], np.zeros(n, dtype=np.int32), np.full(n, 0.7), np.full(n, 1.9), np.tile(cop, (n, 1)), device)
+
+    def launch(ecf, r, v, quat):
+        f = wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=device)
+        m = wp.full(n, wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=device)
+        arrays = [wp.array(x, dtype=d, device=device) for x, d in ((t, wp.float64), (theta, wp.float64),
+                                                                   (r, wp.vec3d), (v, wp.vec3d), (quat, wp.quatd))]
+        wp.launch(ka.aero_wrench_kernel, dim=n, inputs=[s, atm.device_struct(device), ecf, omega_e] + arrays,
+                  outputs=[f, m], device=device)
+        return f.numpy(), m.numpy()
+
+    f_eci, m_eci = launch(0, r_eci, v_eci, q)
+    # reference: the same formulas in NumPy
+    rz = np.array([[[c, s_, 0.0], [-s_, c, 0.0], [0.0, 0.0, 1.0]] for c, s_ in zip(np.cos(theta), np.sin(theta))])
+    r_ecf = np.einsum("nij,nj->ni", rz, r_eci)  # Rz(-theta) r
+    v_rel = v_eci - np.cross([0.0, 0.0, omega_e], r_eci)
+    rot = quat_to_matrix(q)
+    body = np.einsum("nji,nj->ni", rot, v_rel)
+    speed = np.linalg.norm(body, axis=1)
+    alpha, beta = np.arctan2(body[:, 2], body[:, 0]), np.arcsin(body[:, 1] / speed)
+    rho, temp = atm.density(r_ecf), atm.temperature_at(r_ecf)
+    h = geodetic_bowring(r_ecf)[1]
+    mach = speed / np.sqrt(1.4 * 8314.32 / 28.9644 * temp)
+    c = table.evaluate(mach=mach, alpha=alpha, altitude=h)
+    q_s = 0.5 * rho * speed ** 2 * 0.7
+    for k in range(n):
+        x_w, y_w, z_w = _wind_axes(alpha[k], beta[k])
+        fb = q_s[k] * (-c[k, 0] * x_w + c[k, 2] * y_w - c[k, 1] * z_w)
+        np.testing.assert_allclose(f_eci[k], rot[k] @ fb, rtol=1e-10, atol=1e-10 * q_s[k])
+        np.testing.assert_allclose(m_eci[k], q_s[k] * 1.9 * c[k, 3:] + np.cross(cop, fb), rtol=1e-10, atol=1e-10 * q_s[k])
+    # the same states in ECF: r_ecf, v_ecf = Rz(-theta) (v - omega x r), q_ecf = Rz(-theta) q
+    v_ecf = np.einsum("nij,nj->ni", rz, v_rel)
+    half = -0.5 * theta
+    qz = np.stack([np.zeros(n), np.zeros(n), np.sin(half), np.cos(half)], axis=-1)
+    from avid_warp.attitude import qmul
+
+    f_ecf, m_ecf = launch(1, r_ecf, v_ecf, qmul(qz, q))
+    np.testing.assert_allclose(np.einsum("nji,nj->ni", rz, f_ecf), f_eci, rtol=1e-9, atol=1e-9 * np.max(q_s))
+    np.testing.assert_allclose(m_ecf, m_eci, rtol=1e-9, atol=1e-9 * np.max(q_s))
