@@ -126,6 +126,12 @@ class PopulationModel(ArrayGroup):
                             "(1 absorbing, 2 mirror)"),
         "obj_srp_area": FieldSpec("float64", (), 0.0, "m^2", "", "SRP area A (0: no radiation pressure): the "
                                   "cannonball's nu P Cr A / mass, or the flat plate's area"),
+        "obj_aero_table": FieldSpec("int32", (), -1, "", "", "Aerodynamic coefficient table (index into the "
+                                    "simulation's tables; -1: none, the cannonball drag applies)"),
+        "obj_aero_ref_area": FieldSpec("float64", (), 0.0, "m^2", "", "Aerodynamic reference area S"),
+        "obj_aero_ref_length": FieldSpec("float64", (), 1.0, "m", "", "Aerodynamic reference length L"),
+        "obj_aero_cop": FieldSpec("vec3d", (3,), 0.0, "m", "body axes", "Centre of pressure relative to the "
+                                  "centre of mass"),
         "obj_user": FieldSpec("float64", (), 0.0, "", "", "Per-object parameters of user force terms"),
     }
     obj_radius = alias_attr("obj_bounding_radius")
@@ -350,7 +356,8 @@ class Population:
     # -- appending -------------------------------------------------------------------------------
     @renamed_kwargs(w="omega", radius="bounding_radius", nocollide_until="no_collide_until")
     def append(self, *, r, v, q, omega, mass, inertia, shape_id, shape_params, bounding_radius, user=None,
-               name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0, cr=1.3, srp_area=0.0):
+               name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0, cr=1.3, srp_area=0.0, aero_table=-1,
+               aero_ref_area=0.0, aero_ref_length=1.0, aero_cop=(0.0, 0.0, 0.0)):
         """Append N objects from arrays (bulk copies, no per-object Python loop); returns their slice.
 
         r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; omega: (N, 3) [rad/s]
@@ -359,7 +366,9 @@ class Population:
         (N > 1); group: birth group id (fragments of one event); no_collide_until: time [s] before which
         members of one group do not collide with each other (fragments born together overlap at birth);
         cd: (N,) drag coefficient [-] in [0, 100]; drag_area: (N,) drag reference area [m^2] >= 0 (0: no drag);
-        cr: (N,) radiation-pressure coefficient [-] in [0, 2.5]; srp_area: (N,) SRP area [m^2] >= 0 (0: none).
+        cr: (N,) radiation-pressure coefficient [-] in [0, 2.5]; srp_area: (N,) SRP area [m^2] >= 0 (0: none);
+        aero_table: (N,) index of the simulation's aerodynamic table (-1: none), with aero_ref_area [m^2],
+        aero_ref_length [m] and aero_cop (N, 3) [m, body axes] (checked by ``Aero``).
         (``w=``, ``radius=``, ``nocollide_until=`` are the deprecated spellings.)
         """
         r = as_float_array(r, "r", shape=(-1, 3))
@@ -381,6 +390,10 @@ class Population:
             "obj_drag_area": as_float_array(np.broadcast_to(drag_area, (n,)), "drag_area"),
             "obj_cr": as_float_array(np.broadcast_to(cr, (n,)), "cr"),
             "obj_srp_area": as_float_array(np.broadcast_to(srp_area, (n,)), "srp_area"),
+            "obj_aero_table": np.broadcast_to(np.asarray(aero_table, dtype=np.int32), (n,)),
+            "obj_aero_ref_area": as_float_array(np.broadcast_to(aero_ref_area, (n,)), "aero_ref_area"),
+            "obj_aero_ref_length": as_float_array(np.broadcast_to(aero_ref_length, (n,)), "aero_ref_length"),
+            "obj_aero_cop": as_float_array(np.broadcast_to(aero_cop, (n, 3)), "aero_cop"),
         }
         for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2"),
                                      ("obj_cr", "cr", 2.5, ""), ("obj_srp_area", "srp_area", 1e6, " m^2")):

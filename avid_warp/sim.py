@@ -8,6 +8,7 @@ import numpy as np
 
 from . import attitude as att
 from ._signals import deferred_interrupt
+from .aerodynamics import KEEP, AeroRows
 from .bodies import Body, bodies_to_arrays
 from .constants import WGS84_B
 from .device import init_warp, pick_device
@@ -106,6 +107,7 @@ class Simulation(Stepping, RunChecks):
         self._sun_moon = None if third_body is None and srp is None else SunMoon(epoch, third_body, srp)
         self.epoch = epoch if self._sun_moon is None else self._sun_moon.epoch
         self.third_body, self.srp = third_body, srp
+        self.aero = AeroRows()
         self.attitude = bool(attitude)
         self.terms = tuple(terms)
         for term in self.terms:
@@ -172,14 +174,16 @@ class Simulation(Stepping, RunChecks):
 
     # -- building the population -----------------------------------------------------------------
     def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False,
-            cd=2.2, drag_area=0.0, cr=None, srp_area=None):
+            cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None):
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
         ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
         ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``).
         ``cd`` [-] in [0, 100] and ``drag_area`` [m^2] >= 0: its cannonball drag (needs ``atmosphere=``;
         the default area 0 means no drag). ``cr`` [-] in [0, 2.5] and ``srp_area`` [m^2] >= 0: its radiation
         pressure (needs ``srp=``; None: the model's cr and area_over_mass * mass, or a flat plate's area;
-        0 without ``srp``)."""
+        0 without ``srp``). ``aero``: None or an ``avid_warp.environment.Aero``, its aerodynamic force and
+        moment from a coefficient table (needs ``atmosphere=``; replaces the cannonball drag: leave
+        ``drag_area`` 0)."""
         if not isinstance(body, Body):
             raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
@@ -190,21 +194,23 @@ class Simulation(Stepping, RunChecks):
                            cd=as_float_array(cd, "cd", shape=())[None],
                            drag_area=as_float_array(drag_area, "drag_area", shape=())[None],
                            cr=None if cr is None else as_float_array(cr, "cr", shape=())[None],
-                           srp_area=None if srp_area is None else as_float_array(srp_area, "srp_area", shape=())[None])
+                           srp_area=None if srp_area is None else as_float_array(srp_area, "srp_area", shape=())[None],
+                           aero=aero)
         return sl.start
 
     def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None,
-                 suborbital=False, cd=2.2, drag_area=0.0, cr=None, srp_area=None):
+                 suborbital=False, cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None):
         """Add N objects from arrays (no per-object Python loop): ``bodies`` is one Body shared by all
         or a sequence of N Bodies; r, v (N, 3); q (N, 4) or (4,); omega (N, 3) or (3,); user
         (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
         ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
         (unless ``suborbital``) orbits that reach below it, are refused naming the row. ``cd`` [-] and
         ``drag_area`` [m^2]: scalars or (N,), the cannonball drag; ``cr``, ``srp_area``: None, scalars or (N,),
-        the radiation pressure (see ``add``)."""
+        the radiation pressure (see ``add``); ``aero``: None, one ``Aero`` or N (each an ``Aero`` or None)."""
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
         drag = self._checked_drag(cd, drag_area, n)
+        aero_columns = self.aero.columns(aero, n, atmosphere=self.atmosphere, drag_area=drag["drag_area"])
         v_checked = as_float_array(v, "v", shape=(n, 3))
         if not isinstance(suborbital, (bool, np.bool_)):
             raise TypeError(f"suborbital must be True or False, got {suborbital!r}")
@@ -234,10 +240,20 @@ class Simulation(Stepping, RunChecks):
         if user is None and self.population.n_user:
             user = np.zeros((n, self.population.n_user))
         drag.update(srp_columns(self.srp, cr, srp_area, np.broadcast_to(model["mass"], (n,))))
+        drag.update(aero_columns)
         sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model, **drag)
         self.geometry.register(sl.start, bodies, n=n if isinstance(bodies, Body) else None)
         self.lineage.add_roots(sl.start, n, self.t)
         return sl
+
+    def set_aero(self, ids, aero=KEEP, *, cd=None, drag_area=None):
+        """Change the aerodynamics of objects ``ids`` without rebuilding the simulation: ``aero`` an
+        ``avid_warp.environment.Aero`` (or one per id) gives them that coefficient table (and sets their
+        cannonball area to 0 unless ``drag_area`` is given), None removes their table; ``cd`` [-] in
+        [0, 100] and ``drag_area`` [m^2] in [0, 1e6] set their cannonball drag. Effective from the next
+        step: between runs, or from an event handler at the event's time (the "aero_change" event does it
+        at a scheduled time)."""
+        self.aero.set(self, ids, aero, cd, drag_area)
 
     def _checked_drag(self, cd, drag_area, n):
         """{"cd": (n,), "drag_area": (n,)} checked: finite, cd in [0, 100], area in [0, 1e6] m^2, an area

@@ -12,6 +12,7 @@ from ._deprecated import renamed_kwargs
 from .constants import WGS84_A, WGS84_F
 from .dynamics.forces import kernels_for
 from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
+from .aerodynamics import no_aero_struct
 from .environment.atmosphere import no_atmosphere_struct
 from .environment.third_body import no_third_bodies_struct
 from .kernels import ids as kernel_ids
@@ -22,7 +23,7 @@ from .validation import positive
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
 SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_cd", "obj_drag_area", "obj_cr", "obj_srp_area",
-                 "obj_active") + STATE_FIELDS + (
+                 "obj_aero_table", "obj_aero_ref_area", "obj_aero_ref_length", "obj_aero_cop", "obj_active") + STATE_FIELDS + (
     "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
 
@@ -50,20 +51,30 @@ class SimulationError(RuntimeError):
 
 
 def _params_rows(x, a, b):
-    """``x``, or for a ``DynParams`` with SRP a copy whose per-object SRP arrays are rows a .. b - 1 (a CPU
-    thread's slice of the launch: kernels index them by the launch's row, as the sliced arrays)."""
-    if not getattr(x, "srp_on", 0):
+    """``x``, or for a ``DynParams`` with SRP or aerodynamic tables a copy whose per-object arrays are rows
+    a .. b - 1 (a CPU thread's slice of the launch: kernels index them by the launch's row, as the sliced
+    arrays)."""
+    if not (getattr(x, "srp_on", 0) or getattr(x, "aero_on", 0)):
         return x
-    from .kernels.dynamics import DynParams  # lazy: Warp (see avid_warp.sim's imports)
-    from .kernels.third_body import Radiation
+    from .kernels.aero import AeroModel  # lazy: Warp (see avid_warp.sim's imports)
+    from .kernels.dynamics import DynParams  # lazy: Warp
+    from .kernels.third_body import Radiation  # lazy: Warp
 
-    out, rad = DynParams(), Radiation()
-    for name in DynParams.vars:
+    out = _struct_copy(DynParams, x)
+    if x.srp_on:
+        out.srp = _struct_copy(Radiation, x.srp)
+        out.srp.obj_cr, out.srp.obj_area = x.srp.obj_cr[a:b], x.srp.obj_area[a:b]
+    if x.aero_on:
+        out.aero = _struct_copy(AeroModel, x.aero)
+        for name in ("obj_table", "obj_ref_area", "obj_ref_length", "obj_cop_body"):
+            setattr(out.aero, name, getattr(x.aero, name)[a:b])
+    return out
+
+
+def _struct_copy(struct_type, x):
+    out = struct_type()
+    for name in struct_type.vars:
         setattr(out, name, getattr(x, name))
-    for name in Radiation.vars:
-        setattr(rad, name, getattr(x.srp, name))
-    rad.obj_cr, rad.obj_area = x.srp.obj_cr[a:b], x.srp.obj_area[a:b]
-    out.srp = rad
     return out
 
 
@@ -83,8 +94,8 @@ class Stepping:
     def _dyn_params(self, split=False, rows=None):
         """The ``DynParams`` of a launch over ``rows`` (the population, default, or ``advance_subset``'s
         gathered rows): cached per ``split``, with the fields that change between launches set each call
-        (re-entry floor, the Sun/Moon table, the per-object SRP arrays: the population's arrays are
-        reallocated when it grows)."""
+        (re-entry floor, the Sun/Moon table, the per-object SRP and aerodynamic arrays: the population's
+        arrays are reallocated when it grows)."""
         if split not in self._params:
             from .kernels.dynamics import DynParams  # lazy: Warp (see avid_warp.sim's imports)
 
@@ -95,7 +106,6 @@ class Stepping:
             p.attitude = 1 if self.attitude else 0
             p.rotation_split = 1 if split else 0
             p.gradient_torque = 1 if getattr(self.gravity, "gradient_torque", False) else 0
-            p.has_torque = 1 if (p.gradient_torque or self.terms) else 0
             p.rotation_substep = float(self.rotation_substep)
             p.gravity = self.gravity.field(self.device)
             p.radius_equator = WGS84_A
@@ -106,15 +116,18 @@ class Stepping:
             sm = self._sun_moon
             p.third_body_on = 1 if sm is not None and sm.third_body is not None else 0
             p.srp_on = 1 if sm is not None and sm.srp is not None else 0
-            p.has_torque = 1 if (p.has_torque or (p.srp_on and sm.srp.exerts_torque)) else 0
             p.third_body = no_third_bodies_struct(self.device)
             self._params[split] = p
         p = self._params[split]
+        src = self.population if rows is None else rows
+        p.aero_on = 1 if self.aero.active else 0  # a table may be given between runs (set_aero)
+        p.aero = self.aero.device_struct(self.device, src) if p.aero_on else no_aero_struct(self.device)
         sm = self._sun_moon
+        p.has_torque = 1 if (p.gradient_torque or self.terms or p.aero_on
+                             or (p.srp_on and sm.srp.exerts_torque)) else 0
         if sm is not None:
             p.third_body = sm.third_bodies(self.device)  # rebuilt when a span left the table (sm.cover)
             if p.srp_on:
-                src = self.population if rows is None else rows
                 p.srp = sm.radiation(self.device, src.obj_cr, src.obj_srp_area)
         stop = self.reentry_floor()  # read at every launch: the event layer's altitude may be set later
         p.stop_on = 0 if stop is None else 1

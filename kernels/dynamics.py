@@ -4,7 +4,8 @@ State: position r and velocity v in the simulation frame [m, m/s], attitude q (b
 frame, unit quaternion x, y, z, w), angular velocity omega of the body relative to INERTIAL space,
 in body axes [rad/s]. In ECF the translational equations carry the Coriolis and centrifugal terms, and
 the attitude kinematics use the body's rate relative to the rotating frame, omega - R^T Omega_earth.
-Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``), Sun
+Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``), the
+aerodynamic force and moment of coefficient tables (kernels/aero.py ``aero_wrench``, with ``p.aero_on``), Sun
 and Moon point-mass gravity and solar radiation pressure (kernels/third_body.py ``sun_moon_load``, with
 ``p.third_body_on`` / ``p.srp_on``) and the user terms.
 """
@@ -13,6 +14,7 @@ import warp as wp
 
 from . import ids
 from .atmosphere import ATMOSPHERE_EXPONENTIAL, Atmosphere, atmosphere_density
+from .aero import AeroModel, aero_wrench
 from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
@@ -46,6 +48,8 @@ class DynParams:
     srp_on: int  # 1: solar radiation pressure on the rows with srp.obj_area > 0
     third_body: ThirdBodies  # ephemeris table of the Sun and the Moon, ECI (filled when either flag is on)
     srp: Radiation  # radiation-pressure model; its per-object arrays are the rows of the launch
+    aero_on: int  # 1: aerodynamic tables (force and moment) on the rows with aero.obj_table >= 0
+    aero: AeroModel  # coefficient tables; its per-object arrays are the rows of the launch
 
 
 @wp.struct
@@ -129,6 +133,32 @@ def drag_acc(p: DynParams, t: wp.float64, r: wp.vec3d, v: wp.vec3d, mass: wp.flo
     return out
 
 
+@wp.struct
+class Loads:
+    """Translational acceleration in the simulation frame [m/s^2] and external torque, body axes [N m]."""
+
+    acc: wp.vec3d
+    torque: wp.vec3d
+
+
+@wp.func
+def aero_load(p: DynParams, t: wp.float64, y: State, obj: int, mass: wp.float64) -> Loads:
+    """Acceleration [m/s^2] (simulation frame) and torque [N m] (body axes) of the object's aerodynamic
+    table (zero for a row without one): the same relative wind and atmosphere as ``drag_acc``."""
+    out = Loads()
+    out.acc = wp.vec3d()
+    out.torque = wp.vec3d()
+    if p.aero_on != 0:
+        if p.aero.obj_table[obj] >= 0:
+            ecf = 0
+            if p.frame == FRAME_ECF:
+                ecf = 1
+            f, m = aero_wrench(p.aero, p.atmosphere, ecf, p.earth_omega, earth_angle(p, t), t, y.r, y.v, y.q, obj)
+            out.acc = f / mass
+            out.torque = m
+    return out
+
+
 @wp.func
 def state_axpy(y: State, a: wp.float64, k: State) -> State:
     """y + a k, component-wise (the quaternion as a 4-vector)."""
@@ -151,14 +181,6 @@ def euler_rigid_body(omega: wp.vec3d, inertia: wp.vec3d, torque: wp.vec3d) -> wp
         if inertia[k] > wp.float64(0.0):
             out[k] = rhs[k] / inertia[k]
     return out
-
-
-@wp.struct
-class Loads:
-    """Translational acceleration in the simulation frame [m/s^2] and external torque, body axes [N m]."""
-
-    acc: wp.vec3d
-    torque: wp.vec3d
 
 
 def make_derivative(user_term):
@@ -207,6 +229,10 @@ def make_derivative(user_term):
         out = Loads()
         out.acc = acc + wrench.force / mass
         out.torque = wrench.torque
+        if p.aero_on != 0:
+            air = aero_load(p, t, y, obj, mass)
+            out.acc = out.acc + air.acc
+            out.torque = out.torque + air.torque
         if p.third_body_on != 0 or p.srp_on != 0:
             env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj, mass)
             out.acc = out.acc + env.acc
@@ -280,7 +306,8 @@ def gravity_only_acc(
     """Acceleration [m/s^2] in the simulation frame when no user term acts: gravity, plus in ECF the frame's
     Coriolis and centrifugal terms (the sum ``loads`` forms, without its TermInput). A point or zonal field
     is symmetric about z, so in ECI it is evaluated on r itself: no Earth angle, no sin/cos per stage.
-    With ``p.drag_on`` the cannonball drag (``drag_acc``) is added; with ``p.third_body_on`` / ``p.srp_on`` the
+    With ``p.drag_on`` the cannonball drag (``drag_acc``) is added, with ``p.aero_on`` the tables' force; with
+    ``p.third_body_on`` / ``p.srp_on`` the
     Sun and Moon terms (``sun_moon_load``, q of ``y`` orienting a flat plate)."""
     acc = wp.vec3d()
     if p.frame == FRAME_ECI:
@@ -294,6 +321,8 @@ def gravity_only_acc(
         acc = gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
     if p.drag_on != 0:
         acc = acc + drag_acc(p, t, y.r, y.v, mass, cda)
+    if p.aero_on != 0:
+        acc = acc + aero_load(p, t, y, obj, mass).acc  # 3DOF: q of y, the frozen attitude, orients the table
     if p.third_body_on != 0 or p.srp_on != 0:
         theta = wp.float64(0.0)
         if p.frame == FRAME_ECF:

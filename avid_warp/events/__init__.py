@@ -22,7 +22,9 @@ import numpy as np
 
 from .. import geometry
 from .._deprecated import warn_renamed
+from ..aerodynamics import KEEP
 from ..bodies import Body
+from ..environment.aero import Aero
 from ..kernels import ids
 from ..shapes import shape_from_params
 from ..validation import as_float_array, positive
@@ -85,6 +87,7 @@ class EventLayer:
             "removal": _apply_removal,
             "reentry": _apply_removal,
             "mass_change": _apply_mass_change,
+            "aero_change": _apply_aero_change,
             "spawn": _apply_spawn,
         }
         self._handlers.update(_BREAKUP_HANDLERS)
@@ -279,6 +282,14 @@ def _apply_mass_change(sim, event, _rng):
     return Outcome(removed=_empty(), spawned=_empty())
 
 
+def _apply_aero_change(sim, event, _rng):
+    """params: aero (an ``Aero``, one per id, or None: no table), cd [-], drag_area [m^2]: as
+    ``Simulation.set_aero``, at the event's time."""
+    p = event.params
+    sim.set_aero(list(event.ids), p.get("aero", KEEP), cd=p.get("cd"), drag_area=p.get("drag_area"))
+    return Outcome(removed=_empty(), spawned=_empty())
+
+
 def _apply_spawn(sim, event, _rng):
     """params: the keyword arguments of ``Population.append`` for the new objects."""
     sl = sim.population.append(**event.params)
@@ -322,7 +333,8 @@ def _spawn(sim, event, spawn_set, name, parent, bodies=None):
 
 
 def _drag_columns(pop, spawn_set, parent, fields=("obj_cd", "obj_drag_area")):
-    """(cd, drag_area) per spawned object: where its parent has drag (area > 0), fragments take the
+    """(cd, drag_area) per spawned object: where its parent has drag (area > 0, or an aerodynamic table:
+    then its reference area, and its cannonball Cd, 2.2 by default), fragments take the
     break-up model's average cross-section [m^2] (NASA SBM, ``Fragments.area``) and separated parts the
     parent's area scaled by (m / M)^(2/3) (same density and shape), both with the parent's Cd; where the
     parent has none, none (drag-free runs are unchanged). ``fields``: the (coefficient, area) population
@@ -330,9 +342,17 @@ def _drag_columns(pop, spawn_set, parent, fields=("obj_cd", "obj_drag_area")):
     n = len(spawn_set)
     ids = np.broadcast_to(np.asarray(parent, dtype=np.int64), (n,))
     coef_field, area_field = (getattr(pop, f) for f in fields)
-    known = {int(i): (float(coef_field[int(i):int(i) + 1].numpy()[0]),
-                      float(area_field[int(i):int(i) + 1].numpy()[0]),
-                      float(pop.obj_mass[int(i):int(i) + 1].numpy()[0])) for i in np.unique(ids)}  # a few rows
+
+    def one(field, i):
+        return field[int(i):int(i) + 1].numpy()[0]
+
+    def parent_area(i):  # a parent flying on a coefficient table gives its reference area to the cannonball
+        if fields[1] == "obj_drag_area" and one(pop.obj_aero_table, i) >= 0:
+            return float(one(pop.obj_aero_ref_area, i))
+        return float(one(area_field, i))
+
+    known = {int(i): (float(one(coef_field, i)), parent_area(i), float(one(pop.obj_mass, i)))
+             for i in np.unique(ids)}  # a few rows
     cd_p, area_p, mass_p = (np.array([known[int(i)][k] for i in ids], dtype=np.float64) for k in range(3))
     area = getattr(spawn_set, "area", None)
     own = np.asarray(area, dtype=np.float64) if area is not None else area_p * (spawn_set.mass / mass_p) ** (2.0 / 3.0)
@@ -407,9 +427,9 @@ _BREAKUP_HANDLERS = {"explosion": _apply_explosion, "collision_breakup": _apply_
                      "separation": _apply_separation}
 
 _BUILTIN_HANDLERS = {"removal": _apply_removal, "reentry": _apply_removal, "mass_change": _apply_mass_change,
-                     "spawn": _apply_spawn, **_BREAKUP_HANDLERS}
+                     "aero_change": _apply_aero_change, "spawn": _apply_spawn, **_BREAKUP_HANDLERS}
 
-_NEEDS_LIVE = ("mass_change", "separation", "explosion", "collision_breakup")
+_NEEDS_LIVE = ("mass_change", "aero_change", "separation", "explosion", "collision_breakup")
 """Kinds whose objects must not have been removed already."""
 
 
@@ -420,7 +440,7 @@ def _where(seq, kind, time, place=None):
 
 
 _ID_COUNTS = {"explosion": (1, 1), "separation": (1, 1), "collision_breakup": (2, 2), "removal": (1, None),
-              "reentry": (1, None), "mass_change": (1, None)}
+              "reentry": (1, None), "mass_change": (1, None), "aero_change": (1, None)}
 """(fewest, most) ids of the built-in kinds (spawn: any number of parents, for the lineage)."""
 
 
@@ -479,6 +499,25 @@ def _check_mass_change(params, ids, where):
             raise ValueError(f"{where}: inertia must have shape (3,) or ({len(ids)}, 3), got {inertia.shape}")
         if np.any(inertia < 0.0):
             raise ValueError(f"{where}: inertia must be >= 0 kg m^2, got {inertia.tolist()}")
+
+
+def _check_aero_change(params, ids, where):
+    _only(params, ("aero", "cd", "drag_area"), where)
+    if not params:
+        raise ValueError(f"{where}: give aero, cd and/or drag_area")
+    aero = params.get("aero")
+    items = aero if isinstance(aero, (list, tuple)) else [aero]
+    if isinstance(aero, (list, tuple)) and len(aero) != len(ids):
+        raise ValueError(f"{where}: aero must be one Aero or {len(ids)} (one per id), got {len(aero)}")
+    for a in items:
+        if a is not None and not isinstance(a, Aero):
+            raise TypeError(f"{where}: aero_change.aero must be an avid_warp.environment.Aero or None, got "
+                            f"{type(a).__name__}")
+    for key, hi in (("cd", 100.0), ("drag_area", 1.0e6)):
+        if key in params:
+            arr = _wrapped(where, as_float_array, params[key], key)
+            if arr.shape not in ((), (len(ids),)) or not np.all((arr >= 0.0) & (arr <= hi)):
+                raise ValueError(f"{where}: {key} must be one value or one per id in [0, {hi:g}], got {params[key]!r}")
 
 
 _SPAWN_REQUIRED = ("r", "v", "q", "omega", "mass", "inertia", "shape_id", "shape_params", "bounding_radius")
@@ -552,6 +591,7 @@ def _check_separation(params, ids, where):
 
 
 _PARAM_CHECKS = {"removal": _check_no_params, "reentry": _check_no_params, "mass_change": _check_mass_change,
+                 "aero_change": _check_aero_change,
                  "spawn": _check_spawn, "explosion": _check_explosion,
                  "collision_breakup": _check_collision_breakup, "separation": _check_separation}
 
