@@ -26,8 +26,10 @@ EXAMPLE_TESTS = {
     "debris_field": "tests/test_examples.py::test_debris_field_small",
     "launch_ecf": "tests/test_examples.py::test_launch_without_rotation_is_the_parabola",
     "leo_debris": "tests/test_examples.py::test_leo_debris_keeps_the_zonal_invariants",
+    "leo_decay": "tests/test_leo_decay.py::test_leo_decay_lifetime_matches_the_averaged_decay_equation",
     "missile_separation": "tests/test_fragmentation_events.py::"
                           "test_missile_separation_example_conserves_momenta_and_tumbles",
+    "reentry_weathervane": "tests/test_aero_eom.py::test_reentry_weathervane_example_oscillates_and_damps_in_amplitude",
     "tumbling_rocket_body": "tests/test_examples.py::test_rocket_body_momentum_changes_by_the_torque_integral",
     "user_force": "tests/test_forces.py::test_drag_example_decays_at_the_analytic_rate",
 }
@@ -38,6 +40,8 @@ EXAMPLE_MAIN_ARGS = {
     "debris_field": ["--n", "10", "--duration", "240", "--device", "cpu"],
     "launch_ecf": ["--n", "3", "--duration", "10", "--device", "cpu"],
     "leo_debris": ["--n", "10", "--hours", "0.05", "--device", "cpu"],
+    "leo_decay": ["--n", "5", "--days", "0.5", "--device", "cpu"],
+    "reentry_weathervane": ["--duration", "2", "--device", "cpu"],
     "missile_separation": ["--duration", "80", "--device", "cpu"],
     "tumbling_rocket_body": ["--duration", "120", "--device", "cpu"],
     "user_force": ["--n", "3", "--days", "0.05", "--device", "cpu"],
