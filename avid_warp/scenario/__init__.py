@@ -104,7 +104,7 @@ from ..io.output_files import same_file
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
 from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table, _toml_text,
     apply_overrides, parse_override)
-from .environment import ATMOSPHERE_MODELS, atmosphere_section
+from .environment import ATMOSPHERE_MODELS, atmosphere_section, srp_section, third_body_section
 from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
 # the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
 from ..sim import Simulation
@@ -124,7 +124,8 @@ class Scenario:
     duration [s]; attitude: 6DOF; seed; integrator, collisions, output: the specs above; bodies,
     populations: tuples of ``BodySpec`` / ``PopulationSpec``; min_altitude [m] over WGS84 (None: no
     check); events: ``EventsSpec``; atmosphere: ``avid_warp.environment.ExponentialAtmosphere`` /
-    ``MsisAtmosphere`` (with this scenario's Earth) or None (no drag).
+    ``MsisAtmosphere`` (with this scenario's Earth) or None (no drag); third_body: ``ThirdBodyGravity`` or
+    None; srp: ``SolarRadiationPressure`` or None (both with the epoch: ``Simulation(epoch=, third_body=, srp=)``).
     """
 
     source: str
@@ -146,6 +147,8 @@ class Scenario:
     min_altitude: float = 0.0
     events: EventsSpec = EventsSpec()
     atmosphere: object = None
+    third_body: object = None
+    srp: object = None
 
     @property
     def obj_count(self):
@@ -170,15 +173,17 @@ class Scenario:
         sim = Simulation(self.frame, self.gravity, earth=self.earth, device=device, attitude=self.attitude,
                          capacity=max(self.obj_count, 1), rotation=integ.rotation, exact=integ.exact,
                          rotation_substep=integ.rotation_substep, min_altitude=self.min_altitude,
-                         events=self.events.event_layer(self.seed), atmosphere=self.atmosphere, **kwargs)
+                         events=self.events.event_layer(self.seed), atmosphere=self.atmosphere, epoch=self.epoch,
+                         third_body=self.third_body, srp=self.srp, **kwargs)
         for i, spec in enumerate(self.bodies):
             with self._naming(f"bodies[{i}]", spec.body.name):
-                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega,
-                        suborbital=spec.suborbital, cd=spec.cd, drag_area=spec.drag_area)
+                sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega, suborbital=spec.suborbital,
+                        cd=spec.cd, drag_area=spec.drag_area, cr=spec.cr, srp_area=spec.srp_area, aero=spec.aero)
         for i, pop in enumerate(self.populations):
             with self._naming(f"populations[{i}]", pop.name):
                 sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.q, omega=pop.omega, name=pop.name,
-                             suborbital=pop.suborbital, cd=pop.cd, drag_area=pop.drag_area)
+                             suborbital=pop.suborbital, cd=pop.cd, drag_area=pop.drag_area, cr=pop.cr,
+                             srp_area=pop.srp_area, aero=pop.aero)
         return sim
 
     @contextlib.contextmanager
@@ -280,13 +285,17 @@ def _scenario(root, text, overrides):
     ctx.earth = _earth(root.table("earth", {}), epoch)
     gravity = _gravity(root.table("gravity", {}))
     ctx.atmosphere = atmosphere_section(root.table("atmosphere", None), epoch, duration)
+    third_body = third_body_section(root.table("third_body", None), epoch)
+    ctx.srp = srp_section(root.table("srp", None), epoch)
     ctx.mu = gravity.mu if gravity.mu > 0.0 else EGM2008_GM
     ctx.orbit_mu = None if gravity.kind == "uniform" else gravity.mu  # a uniform field has no orbit
     forces = root.table("forces", {})
     for key in sorted(forces.data):  # reserved: no term beyond gravity (and its gradient torque) exists yet
         forces.fail(key, "unknown force term: the built-in terms are gravity ([gravity]) and its gradient "
-                         "torque (gravity.gradient_torque), and the drag of [atmosphere] with the objects' cd "
-                         "and drag_area; other terms cannot be named in a scenario yet")
+                         "torque (gravity.gradient_torque), the drag of [atmosphere] with the objects' cd and "
+                         "drag_area or aero tables, the Sun's and the Moon's gravity ([third_body]) and the "
+                         "radiation pressure of [srp] with the objects' cr and srp_area; other terms cannot be "
+                         "named in a scenario yet")
     integ = _integrator(root.table("integrator", {}))
     collisions = _collisions(root.table("collisions", {}))
     events = _events(root.table("events", {}))
@@ -303,7 +312,7 @@ def _scenario(root, text, overrides):
     _unique_names(root, bodies, populations)
     return Scenario(ctx.source, text, overrides, name, epoch, ctx.frame, ctx.earth, gravity, duration, attitude,
                     seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events,
-                    atmosphere=ctx.atmosphere)
+                    atmosphere=ctx.atmosphere, third_body=third_body, srp=ctx.srp)
 
 
 def _unique_names(root, bodies, populations):

@@ -1,19 +1,27 @@
-"""Scenario sections of the space environment: ``[atmosphere]`` and the per-object drag keys (``cd``,
-``drag_area``) of ``[[bodies]]`` and ``[[populations]]``.
+"""Scenario sections of the space environment: ``[atmosphere]``, ``[third_body]``, ``[srp]`` and the
+per-object drag and radiation keys (``cd``, ``drag_area``, ``cr``, ``srp_area``) of ``[[bodies]]`` and
+``[[populations]]`` (their ``aero`` tables: ``avid_warp.scenario.aero``).
 
 Each parser builds the API's own model (``avid_warp.environment.ExponentialAtmosphere`` /
-``MsisAtmosphere``) from a ``_Table`` (``avid_warp.scenario.schema``); an error of the model's own
-checks becomes a ``ScenarioError`` at the key its message names. The keys are described in
-``avid_warp.scenario``'s docstring.
+``MsisAtmosphere`` / ``ThirdBodyGravity`` / ``SolarRadiationPressure``) from a ``_Table``
+(``avid_warp.scenario.schema``); an error of the model's own checks becomes a ``ScenarioError`` at the
+key its message names. The keys are described in ``avid_warp.scenario``'s docstring.
 """
 
+import dataclasses
 import datetime as _dt
+import importlib.util
 import math
+import os
 
 import numpy as np
 
-from ..environment import ExponentialAtmosphere, MsisAtmosphere, read_space_weather
+from ..environment import (GM_MOON, GM_SUN, SHADOW_MODELS, SRP_MODELS, ExponentialAtmosphere, MsisAtmosphere,
+    SolarRadiationPressure, ThirdBodyGravity, read_space_weather)
 from ..environment.atmosphere import ALTITUDE_RANGE, AP_RANGE, F107_RANGE, MAX_DAYS
+from ..environment.ephemeris import BODIES, SOURCES
+from ..environment.radiation import CR_RANGE, SRP_AREA_MAX
+from ..environment.third_body import DEFAULT_STEP, STEP_RANGE
 from .schema import _REQUIRED, _key_named
 
 DAY = 86400.0
@@ -150,3 +158,110 @@ def _per_object(table, name, default, rng, unit, n):
         table.fail(name, f"[{bad[0]}] must be in [{rng[0]:g}, {rng[1]:g}]{u}, got {arr[bad[0]]!r}")
     arr.setflags(write=False)
     return arr
+
+
+# ---------------------------------------------------------------------------------------------
+# Sun and Moon: [third_body], [srp] and the per-object cr, srp_area
+
+MU_RANGE = (0.0, 1.0e21)
+"""Accepted GM of the Sun and the Moon [m^3/s^2] (lower end open; ``ThirdBodyGravity``'s check)."""
+_EPOCH_HINT = "the top-level epoch (UTC, e.g. epoch = 2026-03-20T12:00:00Z): the Sun's and the Moon's positions"
+
+
+def third_body_section(table, epoch):
+    """``ThirdBodyGravity`` of the ``[third_body]`` table (None when absent): bodies ("sun", "moon" or
+    both, default both), ephemeris ("analytic", "astropy"), step [s], mu_sun, mu_moon [m^3/s^2],
+    astropy_ephemeris (astropy's name, or a .bsp file relative to the scenario file). Needs the epoch."""
+    if table is None:
+        return None
+    if epoch is None:
+        table.fail("", f"needs {_EPOCH_HINT} are taken at it")
+    kwargs = {"bodies": _bodies(table),
+              "ephemeris": table.string("ephemeris", "analytic", choices=SOURCES),
+              "step": table.number("step", DEFAULT_STEP, lo=STEP_RANGE[0], hi=STEP_RANGE[1], unit="s"),
+              "mu_sun": table.number("mu_sun", GM_SUN, lo=MU_RANGE[0], hi=MU_RANGE[1], lo_open=True, unit="m^3/s^2"),
+              "mu_moon": table.number("mu_moon", GM_MOON, lo=MU_RANGE[0], hi=MU_RANGE[1], lo_open=True,
+                                      unit="m^3/s^2")}
+    if kwargs["ephemeris"] == "astropy" and importlib.util.find_spec("astropy") is None:
+        table.fail("ephemeris", "'astropy' needs the astropy package, which is not installed (pip install astropy); "
+                                f"accepted without it: {['analytic']}")
+    if table.has("astropy_ephemeris"):
+        if kwargs["ephemeris"] != "astropy":
+            table.fail("astropy_ephemeris", "applies to ephemeris = 'astropy' only")
+        kwargs["astropy_ephemeris"] = _astropy_ephemeris(table)
+    table.finish(allowed=("bodies", "ephemeris", "step", "mu_sun", "mu_moon", "astropy_ephemeris"))
+    return _built(table, ThirdBodyGravity, kwargs, {k: k for k in kwargs})
+
+
+def _bodies(table):
+    """``bodies``: "sun", "moon" or an array of them (no repeats); default both."""
+    what = f"a non-empty subset of {list(BODIES)} (a string or an array of strings, each once)"
+    value = table.raw("bodies", list(BODIES), what)
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, list) or not all(isinstance(b, str) for b in names):
+        table.fail("bodies", f"must be {what}, got {value!r}", True)
+    names = [b.lower() for b in names]
+    if not names or any(b not in BODIES for b in names) or len(set(names)) != len(names):
+        table.fail("bodies", f"must be {what}, got {value!r}")
+    return tuple(names)
+
+
+def _astropy_ephemeris(table):
+    """astropy's ephemeris name ("builtin", "de440", ...), or an SPK kernel (.bsp) relative to the scenario."""
+    text = table.string("astropy_ephemeris")
+    if text.lower().endswith(".bsp") or os.sep in text or "/" in text:
+        return table.path_to_file("astropy_ephemeris")
+    return text
+
+
+_SRP_DEFAULTS = {f.name: f.default for f in dataclasses.fields(SolarRadiationPressure)}
+_SRP_KEYS = {"cannonball": ("cr", "area_over_mass"),
+             "flat_plate": ("normal_body", "area", "specular", "diffuse", "offset_body")}
+"""[srp] keys of each model, beside model and shadow (``SolarRadiationPressure`` fields, same names)."""
+
+
+def srp_section(table, epoch):
+    """``SolarRadiationPressure`` of the ``[srp]`` table (None when absent): model ("cannonball",
+    "flat_plate"), shadow ("none", "cylindrical", "conical") and the model's keys (``_SRP_KEYS``). Needs
+    the epoch."""
+    if table is None:
+        return None
+    if epoch is None:
+        table.fail("", f"needs {_EPOCH_HINT} (the Sun's direction and distance) are taken at it")
+    model = table.string("model", _SRP_DEFAULTS["model"], choices=SRP_MODELS)
+    kwargs = {"model": model, "shadow": table.string("shadow", _SRP_DEFAULTS["shadow"], choices=SHADOW_MODELS)}
+    other = [k for m, keys in _SRP_KEYS.items() if m != model for k in keys if table.has(k)]
+    if other:
+        owner = next(m for m, keys in _SRP_KEYS.items() if other[0] in keys)
+        table.fail(other[0], f"applies to model = {owner!r} only; model = {model!r} takes {list(_SRP_KEYS[model])}")
+    if model == "cannonball":
+        kwargs["cr"] = table.number("cr", _SRP_DEFAULTS["cr"], lo=CR_RANGE[0], hi=CR_RANGE[1])
+        kwargs["area_over_mass"] = table.number("area_over_mass", _SRP_DEFAULTS["area_over_mass"], lo=0.0,
+                                                lo_open=True, hi=100.0, unit="m^2/kg")
+    else:
+        kwargs["normal_body"] = tuple(table.array("normal_body", (3,), np.array(_SRP_DEFAULTS["normal_body"])))
+        kwargs["area"] = table.number("area", _SRP_DEFAULTS["area"], lo=0.0, lo_open=True, hi=1e4, unit="m^2")
+        for key in ("specular", "diffuse"):
+            kwargs[key] = table.number(key, _SRP_DEFAULTS[key], lo=0.0, hi=1.0)
+        kwargs["offset_body"] = tuple(table.array("offset_body", (3,), np.zeros(3), unit="m"))
+    table.finish(allowed=("model", "shadow") + _SRP_KEYS[model])
+    return _built(table, SolarRadiationPressure, kwargs, {k: k for k in kwargs})
+
+
+def srp_keys(table, n=None):
+    """(cr, srp_area) of a ``[[bodies]]`` (``n`` None: numbers) or ``[[populations]]`` entry (``n`` objects:
+    a number or ``n`` numbers each); None where absent (the model's defaults: ``Simulation.add``). Both need
+    ``[srp]``; ``cr`` a cannonball model."""
+    cr = _per_object(table, "cr", None, CR_RANGE, "", n)
+    area = _per_object(table, "srp_area", None, (0.0, SRP_AREA_MAX), "m^2", n)
+    srp = table.ctx.srp
+    if srp is None:
+        if cr is not None:
+            table.fail("cr", "needs an [srp] table (model = \"cannonball\"): without one it would be ignored")
+        if area is not None and np.any(np.asarray(area) > 0.0):
+            table.fail("srp_area", "> 0 needs an [srp] table (model = \"cannonball\" or \"flat_plate\"): without "
+                                   "one the radiation pressure would be missing")
+    elif srp.model == "flat_plate" and cr is not None:
+        table.fail("cr", "is the cannonball's coefficient: a flat plate reflects by [srp] specular and diffuse "
+                         "(leave cr out, or use [srp] model = \"cannonball\")")
+    return cr, area

@@ -303,8 +303,10 @@ def _is_numeric_nest(value):
 @dataclass
 class _Context:
     """What the section parsers share: the file, the simulation frame, Earth, gravity's GM (``orbit_mu``:
-    None for a uniform field, which has no orbit), the minimum altitude, the device of the memory check and the
-    atmosphere model (None: none, so no object may have a drag area)."""
+    None for a uniform field, which has no orbit), the minimum altitude, the device of the memory check, the
+    atmosphere model (None: none, so no object may have a drag area or an aero table), the radiation-pressure
+    model (None: no object may have cr or srp_area) and the aero tables read so far ({absolute path or
+    constant coefficients: AeroTable}, one object per distinct table: the simulation packs them by identity)."""
 
     source: str
     base_dir: str
@@ -315,6 +317,8 @@ class _Context:
     min_altitude: float = 0.0
     device: object = None
     atmosphere: object = None
+    srp: object = None
+    aero_tables: dict = dataclasses.field(default_factory=dict)
 
 
 # ---------------------------------------------------------------------------------------------

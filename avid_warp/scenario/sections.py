@@ -28,7 +28,8 @@ from ..generators import elements_to_cartesian, leo_shell
 from ..population import check_memory
 from ..sim import Simulation
 from ..validation import QUATERNION_UNIT_TOL
-from .environment import drag_keys
+from .aero import aero_key
+from .environment import drag_keys, srp_keys
 from .schema import _REQUIRED, _range_text, config_from_table, warn_renamed_key
 from .specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
     IntegratorSpec, OutputSpec, PopulationSpec)
@@ -270,9 +271,11 @@ def _body(table):
     omega = _rates(table, table.renamed("omega_body", "omega", deg=True), (3,))
     suborbital = table.boolean("suborbital", False)
     cd, drag_area = drag_keys(table)
+    cr, srp_area = srp_keys(table)
+    aero = aero_key(table, drag_area)
     table.finish()
     _surface(table, "state", r[None], v[None], suborbital, lambda i: name)
-    return BodySpec(body, r, v, q, omega, system, suborbital, cd, drag_area)
+    return BodySpec(body, r, v, q, omega, system, suborbital, cd, drag_area, cr, srp_area, aero)
 
 
 def _quaternion(table, name, shape):
@@ -402,10 +405,12 @@ def _population(table, seed, index, before):
     n = r.shape[0]
     q, omega = _population_attitudes(table, n, extra, np.random.default_rng(entropy + [1]))
     cd, drag_area = drag_keys(table, n)
+    cr, srp_area = srp_keys(table, n)
+    aero = aero_key(table, drag_area)
     table.finish()
     _surface(table, "generator", r, v, suborbital, lambda i: f"{name}_{i}" if n > 1 else name)
     return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(omega), suborbital, cd,
-                          drag_area)
+                          drag_area, cr, srp_area, aero)
 
 
 def _check_memory(table, key, n_total, before):

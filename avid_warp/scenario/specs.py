@@ -39,7 +39,9 @@ class BodySpec:
     body: ``avid_warp.Body``; r [m], v [m/s] (3,); q (4,) body -> frame (x, y, z, w); omega (3,)
     [rad/s] inertial, body axes; system: the coordinate system the state was given in; suborbital: its
     orbit may meet the Earth (``Simulation.add(suborbital=True)``); cd [-] and drag_area [m^2]: its cannonball
-    drag (``Simulation.add(cd=, drag_area=)``). ``quaternion`` / ``omega_body``
+    drag (``Simulation.add(cd=, drag_area=)``); cr [-] and srp_area [m^2]: its radiation pressure (None: the
+    [srp] model's defaults); aero: its ``avid_warp.environment.Aero`` coefficient table or None
+    (``Simulation.add(cr=, srp_area=, aero=)``). ``quaternion`` / ``omega_body``
     (attributes and keywords) are the deprecated old names of ``q`` / ``omega``.
     """
 
@@ -52,6 +54,9 @@ class BodySpec:
     suborbital: bool = False
     cd: float = 2.2
     drag_area: float = 0.0
+    cr: float = None
+    srp_area: float = None
+    aero: object = None
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
@@ -62,8 +67,10 @@ class PopulationSpec:
     """N objects sharing one ``Body``: r [m], v [m/s] (N, 3) in the simulation frame, q (N, 4) body ->
     frame, omega (N, 3) [rad/s] body axes; generator: "cloud", "shell" or "file"; suborbital: orbits may
     meet the Earth (``Simulation.add_many(suborbital=True)``); cd [-] and drag_area [m^2]: a number or (N,),
-    the cannonball drag (``Simulation.add_many(cd=, drag_area=)``). ``quaternion`` / ``omega_body`` are the
-    deprecated old names of ``q`` / ``omega``."""
+    the cannonball drag (``Simulation.add_many(cd=, drag_area=)``); cr [-], srp_area [m^2]: None, a number or
+    (N,), the radiation pressure; aero: one ``avid_warp.environment.Aero`` for all or None
+    (``Simulation.add_many(cr=, srp_area=, aero=)``). ``quaternion`` / ``omega_body`` are the deprecated old
+    names of ``q`` / ``omega``."""
 
     name: str
     body: object
@@ -75,6 +82,9 @@ class PopulationSpec:
     suborbital: bool = False
     cd: object = 2.2
     drag_area: object = 0.0
+    cr: object = None
+    srp_area: object = None
+    aero: object = None
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
