@@ -117,7 +117,7 @@ def _index(table, name, rng, unit, needed, days):
             table.fail(name, f"needs one value per UTC day from the epoch's date, {what}; got {len(arr)}")
         bad = np.flatnonzero((arr < rng[0]) | (arr > rng[1]))
         if bad.size:
-            table.fail(name, f"[{bad[0]}] must be {rng_text}, got {arr[bad[0]]!r}")
+            table.fail(name, f"[{bad[0]}] must be {rng_text}, got {float(arr[bad[0]])!r}")
         return arr
     return table.number(name, lo=rng[0], hi=rng[1], unit=unit)
 
@@ -155,7 +155,7 @@ def _per_object(table, name, default, rng, unit, n):
     bad = np.flatnonzero((arr < rng[0]) | (arr > rng[1]))
     if bad.size:
         u = f" {unit}" if unit else ""
-        table.fail(name, f"[{bad[0]}] must be in [{rng[0]:g}, {rng[1]:g}]{u}, got {arr[bad[0]]!r}")
+        table.fail(name, f"[{bad[0]}] must be in [{rng[0]:g}, {rng[1]:g}]{u}, got {float(arr[bad[0]])!r}")
     arr.setflags(write=False)
     return arr
 
@@ -239,11 +239,11 @@ def srp_section(table, epoch):
         kwargs["area_over_mass"] = table.number("area_over_mass", _SRP_DEFAULTS["area_over_mass"], lo=0.0,
                                                 lo_open=True, hi=100.0, unit="m^2/kg")
     else:
-        kwargs["normal_body"] = tuple(table.array("normal_body", (3,), np.array(_SRP_DEFAULTS["normal_body"])))
+        kwargs["normal_body"] = tuple(table.array("normal_body", (3,), np.array(_SRP_DEFAULTS["normal_body"])).tolist())
         kwargs["area"] = table.number("area", _SRP_DEFAULTS["area"], lo=0.0, lo_open=True, hi=1e4, unit="m^2")
         for key in ("specular", "diffuse"):
             kwargs[key] = table.number(key, _SRP_DEFAULTS[key], lo=0.0, hi=1.0)
-        kwargs["offset_body"] = tuple(table.array("offset_body", (3,), np.zeros(3), unit="m"))
+        kwargs["offset_body"] = tuple(table.array("offset_body", (3,), np.zeros(3), unit="m").tolist())
     table.finish(allowed=("model", "shadow") + _SRP_KEYS[model])
     return _built(table, SolarRadiationPressure, kwargs, {k: k for k in kwargs})
 
