@@ -399,3 +399,13 @@ def test_a_malformed_aero_table_is_refused_before_the_run(tmp_path, content, fra
     assert message.startswith(f"{path}: bodies[0].aero.table: malformed coefficient table: ") and fragment in message, \
         message
     assert str(tmp_path / "tables" / "rv.csv") in message
+
+
+def test_shipped_reentry_capsule_scenario_uses_every_new_section():
+    scenario = load_scenario(os.path.join(ROOT, "assets", "scenarios", "reentry_capsule.toml"))
+    capsule, satellite = scenario.bodies
+    np.testing.assert_array_equal(capsule.aero.table.values, AeroTable.from_csv(TABLE).values)
+    assert capsule.aero.cop_body[0] < 0.0 and capsule.drag_area == 0.0  # behind the centre of mass: stable
+    assert scenario.populations[0].aero.table.coefficient("CD") == 1.2
+    assert scenario.third_body.bodies == ("sun", "moon") and scenario.srp.model == "cannonball"
+    assert satellite.cr == 1.4 and satellite.srp_area == 6.0 and scenario.epoch == EPOCH

@@ -10,7 +10,9 @@ accepted values. Overrides (``-o key=value`` on the command line) are applied be
 Layout (every table optional except ``duration`` and at least one body or population)::
 
     name = "demo"                       # label (default: the file's stem)
-    epoch = 2024-03-20T12:00:00Z        # ISO 8601 UTC (TOML datetime or string): Earth rotation angle
+    epoch = 2024-03-20T12:00:00Z        # ISO 8601 UTC (TOML datetime or string, "2024-03-20T12:00:00Z"; a
+                                        # local date-time is UTC): Earth rotation angle, Simulation(epoch=);
+                                        # needed by [third_body], [srp] and [atmosphere] model = "msis"
     frame = "ECI"                       # simulation frame: "ECI" or "ECF"
     duration = 5400.0                   # [s], non-zero (negative: backwards)
     attitude = true                     # 6DOF (false: 3DOF, attitudes held)
@@ -24,7 +26,8 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  "EGM96"), symmetric, gradient_torque, mu [m^3/s^2] (point), g [m/s^2] and down_ecf
                  or down_site(_deg) = [lat, lon, h] (uniform)
     [forces]     reserved for user force terms (none can be named yet: any entry is an error; drag is
-                 [atmosphere] with the objects' cd and drag_area)
+                 [atmosphere] with the objects' cd and drag_area or aero, the Sun and the Moon [third_body]
+                 and [srp] with the objects' cr and srp_area)
     [integrator] method = "dop853" | "rk4", rtol, atol, dt [s] (rk4 step / dop853 largest step),
                  max_steps (defaults and ranges: ``avid_warp.dynamics.integrators.DOP853`` / ``RK4``),
                  backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
@@ -47,6 +50,19 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  touches); the grid altitude_min, altitude_max, altitude_step [m], latitude_step [rad]
                  (or latitude_step_deg), lst_step [s], time_step [s] (``MsisAtmosphere``'s defaults
                  and checks; docs/environment.md gives the interpolation error of each grid)
+    [third_body] Sun and Moon point-mass gravity (``avid_warp.environment.ThirdBodyGravity``; needs the
+                 epoch; an empty table takes every default): bodies = "sun" | "moon" | ["sun", "moon"]
+                 (default both), ephemeris = "analytic" (default) | "astropy" (the astropy package),
+                 step [s] in [60, 86400] (ephemeris nodes, default 3600), mu_sun, mu_moon [m^3/s^2] in
+                 (0, 1e21] (default DE430), astropy_ephemeris (ephemeris = "astropy" only: astropy's
+                 name, "builtin", "de440", ..., or a .bsp file relative to the scenario file)
+    [srp]        solar radiation pressure (``avid_warp.environment.SolarRadiationPressure``; needs the
+                 epoch): model = "cannonball" (default) with cr [-] in [0, 2.5] (default 1.3) and
+                 area_over_mass [m^2/kg] in (0, 100] (default 0.01): the defaults of objects that name
+                 no cr / srp_area; or model = "flat_plate" with normal_body (3, body axes, norm in
+                 [0.5, 2]), area [m^2] in (0, 1e4], specular, diffuse in [0, 1] (sum <= 1) and
+                 offset_body [m] (3, norm <= 1e3: the torque arm); a key of the other model is an error.
+                 shadow = "none" | "cylindrical" | "conical" (default)
     [events]     reentry_altitude [m] >= 0: objects below it over WGS84 are removed at output times
                  (default: no re-entry check); event draws are seeded from ``seed``
     [output]     path (.h5, relative to the working directory), record_every [s], system (the output
@@ -61,11 +77,22 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  state = {...}, q = [x, y, z, w] (body -> simulation frame), omega [rad/s] (inertial,
                  body axes; or omega_deg [deg/s]),
                  suborbital = true (accept a state whose orbit meets the Earth: launch, missile, re-entry),
-                 cd [-] in [0, 100] (default 2.2) and drag_area [m^2] in [0, 1e6] (default 0: no drag)
+                 cd [-] in [0, 100] (default 2.2) and drag_area [m^2] in [0, 1e6] (default 0: no drag),
+                 cr [-] in [0, 2.5] and srp_area [m^2] in [0, 1e6] (need [srp]; default: the [srp]
+                 model's cr and area_over_mass x mass, or the plate's area; cr not with a flat plate),
+                 aero = {table = "tables/rv.csv", ref_area = 0.5, ref_length = 1.8, cop_body = [-0.14,
+                 0, 0]}: an aerodynamic coefficient table (CSV, docs/aero.md; path relative to the
+                 scenario file; one table object per distinct file), or constant coefficients instead of
+                 table: cd, cl, cy, cl_roll, cm, cn [-] each in [-1000, 1000] (default 0);
+                 ref_area [m^2] in (0, 1e6] (required), ref_length [m] in (0, 1e4] (default 1),
+                 cop_body [m] body axes (default 0, each within +-1e4). Needs [atmosphere]; replaces the
+                 cannonball drag, so drag_area > 0 with aero is an error. A missing or malformed table
+                 fails at load time, naming the scenario file, the key and the table's line
 
     [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
-                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital, cd and
-                 drag_area (as for a body: a number, or one per object),
+                 omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital, cd,
+                 drag_area, cr and srp_area (as for a body: a number, or one per object), aero (one
+                 table for every object),
                  generator = {kind = "cloud", parent = {state}, sigma_position [m], sigma_velocity [m/s]}
                            | {kind = "shell", alt_min [m], alt_max [m], ecc_max}
                            | {kind = "file", file = "x.npz" | "x.csv", system = "ECI"}
