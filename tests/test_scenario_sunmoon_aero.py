@@ -298,7 +298,8 @@ BAD_SUNMOON = [
 ]
 
 
-@pytest.mark.parametrize("overrides, key, fragment", BAD_SUNMOON, ids=[f"{i}-{b[1]}" for i, b in enumerate(BAD_SUNMOON)])
+@pytest.mark.parametrize("overrides, key, fragment", BAD_SUNMOON,
+                         ids=[f"{i}-{b[1]}" for i, b in enumerate(BAD_SUNMOON)])
 def test_bad_sun_moon_keys_name_the_file_key_and_range(tmp_path, overrides, key, fragment):
     path = write(tmp_path, SUNMOON)
     with pytest.raises(ScenarioError) as info:
