@@ -72,5 +72,37 @@ def test_bench_device_drag_times_each_model_against_gravity_only(capsys):
     assert sim.atmosphere is not None
     assert sim.population.obj_drag_area.numpy()[:4].tolist() == [bench_drag.DRAG_AREA] * 4
     assert bench_drag.parse_drag("msis,exponential") == ("none", "exponential", "msis")
-    with pytest.raises(ValueError, match=r"--drag items must be among \['none', 'exponential', 'msis'\]"):
+    allowed = r"\['none', 'exponential', 'msis', 'aero-exponential', 'aero-msis'\]"
+    with pytest.raises(ValueError, match=r"--drag items must be among " + allowed):
         main(["bench", "device", "--device", "cpu", "--n", "10", "--drag", "jacchia"])
+
+
+def test_bench_device_aero_times_the_table_against_gravity_only(capsys):
+    """--drag aero-exponential: every object flies the sphere-cone table (force and 6DOF moment), timed
+    against the gravity-only run; its error is against the coupled DOP853 reference."""
+    from avid_warp.bench import drag as bench_drag
+
+    main(["bench", "device", "--device", "cpu", "--n", "40", "--gravity", "zonal:2", "--methods", "dop853:1e-9",
+          "--span", "1800", "--drag", "aero-exponential", "--rotation", "coupled", "--sample", "4"])
+    text = capsys.readouterr().out
+    assert "rotation coupled" in text
+    rows = _table(text, 11)
+    assert [(row[3], row[4]) for row in rows] == [("yes", "none"), ("yes", "aero-exponential")]
+    assert float(rows[0][9]) < 0.1 and float(rows[1][9]) < 0.1  # metres after 30 min, same equations
+    assert rows[0][10] == "1.00" and float(rows[1][10]) > 0.0
+    # the timed aero run: the shipped table on every object, no cannonball, the CoP behind the CoM
+    r, v = bench_drag.leo_shell(3, seed=1)
+    sim = bench_drag._sim(bench_drag.GravityModel.zonal(2), r, v, "cpu", True, bench_drag.ExponentialAtmosphere(),
+                          bench_drag.Earth(), bench_drag.bench_aero(), "coupled")
+    pop = sim.population
+    assert pop.obj_aero_table.numpy()[:3].tolist() == [0, 0, 0]
+    assert pop.obj_drag_area.numpy()[:3].tolist() == [0.0] * 3
+    assert pop.obj_aero_ref_area.numpy()[:3].tolist() == [bench_drag.DRAG_AREA] * 3
+    assert pop.obj_aero_cop.numpy()[0].tolist() == list(bench_drag.AERO_COP_BODY)
+    # the table read is the CSV's: Mach 10, alpha 0 row against the file's line (modified Newtonian)
+    lines = open(bench_drag.asset_path(bench_drag.AERO_TABLE)).read().splitlines()
+    cd_file = next(float(x.split(",")[2]) for x in lines if x.startswith("10,0,"))
+    table = bench_drag.bench_aero().table
+    assert table.evaluate(mach=10.0, alpha=0.0)[0, 0] == pytest.approx(cd_file, rel=1e-12)
+    assert bench_drag.parse_drag("aero-msis,msis,aero-exponential") == ("none", "msis", "aero-exponential",
+                                                                        "aero-msis")

@@ -7,8 +7,9 @@ DOP853 at rtol 1e-13; the ``ref`` column says which), the bytes the
 kernel moves per object-step (state and model arrays read and written per launch divided by the
 steps of that launch), the achieved fraction of the measured device copy bandwidth, and the device
 memory per object. ``--cpu-ratio N`` also times the same code on Warp's CPU device at N objects
-in the same process and prints the ratio. ``--drag exponential,msis`` (and ``--attitude``) times
-the drag against the same gravity-only run instead (``avid_warp.bench.drag``).
+in the same process and prints the ratio. ``--drag exponential,msis,aero-exponential,aero-msis`` (and
+``--attitude``, ``--rotation``) times the cannonball drag or a coefficient table (force and 6DOF
+moment) against the same gravity-only run instead (``avid_warp.bench.drag``).
 """
 
 import time
@@ -149,20 +150,23 @@ def add_arguments(parser):
     parser.add_argument("--device", default=None)
     parser.add_argument("--drag", default="none",
                         help="comma-separated drag models to time against gravity only in the same process: "
-                             "exponential, msis (default none: the gravity-only table above)")
+                             "exponential, msis (cannonball), aero-exponential, aero-msis (the sphere-cone "
+                             "coefficient table: force and, in 6DOF, moment); default none: the gravity-only table")
     parser.add_argument("--attitude", choices=("both", "on", "off"), default="on",
                         help="6DOF (on, the default), 3DOF (off) or both (with --drag)")
+    parser.add_argument("--rotation", choices=("auto", "split", "coupled"), default="auto",
+                        help="Simulation(rotation=) of the timed runs with --drag (auto: split)")
     parser.add_argument("--sample", type=int, default=64, help="objects whose error is measured")
 
 
 def main(args):
-    if args.drag != "none" or args.attitude != "on":
+    if args.drag != "none" or args.attitude != "on" or args.rotation != "auto":
         drags = bench_drag.parse_drag(args.drag)
         modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.attitude]
         return bench_drag.drag_table([int(float(x)) for x in args.n.split(",")],
                                      parse_specs(args.methods, "--methods"), drags, device=args.device, span=args.span,
                                      gravity_specs=tuple(args.gravity.split(",")), attitude_modes=modes,
-                                     sample=args.sample)
+                                     sample=args.sample, rotation=args.rotation)
     run_table([int(float(x)) for x in args.n.split(",")], parse_specs(args.methods, "--methods"), device=args.device,
               span=args.span, gravity_specs=tuple(args.gravity.split(",")), sample=args.sample,
               cpu_ratio=args.cpu_ratio)
