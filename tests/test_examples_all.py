@@ -52,6 +52,7 @@ EXAMPLE_MAIN_ARGS = {
 SCENARIO_OVERRIDES = {
     "debris_field": ["duration=240.0", "output.record_every=120.0", "populations[0].count=20"],
     "launch_ecf": ["duration=20.0", "output.record_every=5.0"],
+    "reentry_capsule": ["duration=4.0", "output.record_every=2.0"],
     "tumbling_rocket_body": ["duration=120.0", "output.record_every=60.0"],
 }
 """Shipped scenario (file stem) -> ``-o`` overrides for a short run."""
