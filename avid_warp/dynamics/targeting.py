@@ -9,7 +9,7 @@ burn arcs. docs/targeting.md lists what each function solves and the accuracy it
 Local frames (rows of a 3x3 matrix M, so ``x_local = M @ x_eci`` and ``x_eci = M.T @ x_local``):
   RTN: R = r/|r| (radial), N = (r x v)/|r x v| (orbit normal), T = N x R (transverse, along-track for
        a circular orbit); the convention of ``avid_warp.collision.conjunctions.rtn_axes``.
-  VNB: V = v/|v| (velocity), N = (r x v)/|r x v| (orbit normal), B = V x N (binormal, towards the centre
+  VNB: V = v/|v| (velocity), N = (r x v)/|r x v| (orbit normal), B = V x N (binormal, radially outward
        for a circular orbit).
 """
 
