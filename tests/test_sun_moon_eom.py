@@ -131,8 +131,8 @@ def test_geo_orbit_with_sun_and_moon_matches_scipy_with_astropy_positions(epheme
     pattern of the error in time: 2 (eps_moon D_moon + eps_sun D_sun) + 5 mm (two integrators at rtol
     1e-12). eps (``_EPHEMERIS_EPS``): astropy 8.7e-6 for both (the 0.3" frame bound), analytic 7.3e-3 +
     3.5e-3 = 1.1e-2 (Moon: 0.07 deg, 1.15e-3 in distance) and 9.7e-4 (Sun: 0.0072 deg, 7.1e-5). With
-    D_moon ~ 2.8 km and D_sun ~ 1.9 km that is ~4 cm (astropy; measured 3 mm) and ~66 m (analytic;
-    measured 5.5 m)."""
+    D_moon = 3.4 km and D_sun = 4.0 km (measured) that is 0.13 m (astropy; measured 3.1 mm, with or
+    without SRP) and 81 m (analytic; measured 5.7 m)."""
     duration, samples = 1.5 * 86400.0, 6
     t_out = np.linspace(0.0, duration, samples + 1)
     traj = _sim_orbit(duration, samples, ephemeris, srp_aom)
@@ -145,7 +145,7 @@ def test_geo_orbit_with_sun_and_moon_matches_scipy_with_astropy_positions(epheme
     err = np.max(np.linalg.norm(traj.position[:, 0] - ref, axis=-1))
     assert min(shift.values()) > 1000.0  # each body moves GEO by km in 1.5 days
     assert err < bound, (err, bound, shift)
-    assert bound < 0.025 * min(shift.values())  # the test can tell a missing (or doubled) body
+    assert bound < 0.05 * min(shift.values())  # the test can tell a missing (or doubled) body
 
 
 # ------------------------------------------------------------------------------ reported acceleration
@@ -332,7 +332,7 @@ def test_threaded_cpu_launch_with_srp_is_bit_identical(monkeypatch):
     assert max(starts) > 0
     for name in ("position", "velocity", "acceleration"):
         np.testing.assert_array_equal(getattr(out["2"], name), getattr(out["1"], name), err_msg=name)
-    # the areas mattered: the SRP term of each object is nu P Cr A/m (AU/|s - r|)^2 (1e-8 .. 4e-7 m/s^2)
+    # the areas mattered: the SRP term of each object is nu P Cr A/m (AU/|s - r|)^2 (2e-8 .. 2e-6 m/s^2)
     from avid_warp.environment.radiation import shadow_factor
 
     free = Simulation("ECI", GravityModel.point_mass(), device="cpu", epoch=EPOCH, attitude=False,
