@@ -132,6 +132,18 @@ class PopulationModel(ArrayGroup):
         "obj_aero_ref_length": FieldSpec("float64", (), 1.0, "m", "", "Aerodynamic reference length L"),
         "obj_aero_cop": FieldSpec("vec3d", (3,), 0.0, "m", "body axes", "Centre of pressure relative to the "
                                   "centre of mass"),
+        "obj_dry_mass": FieldSpec("float64", (), 0.0, "kg", "", "Dry mass (mass less propellant; 0: no "
+                                  "propulsion model, the object cannot burn)"),
+        "obj_dry_inertia": FieldSpec("vec3d", (3,), 0.0, "kg m^2", "body axes", "Principal inertias without "
+                                     "propellant"),
+        "obj_inertia_per_kg": FieldSpec("vec3d", (3,), 0.0, "m^2", "body axes", "Principal inertia per kg of "
+                                        "propellant: I = dry_inertia + (mass - dry_mass) inertia_per_kg"),
+        "obj_burn_first": FieldSpec("int32", (), -1, "", "", "First burn of the object in the burn table (-1: none)"),
+        "obj_burn_count": FieldSpec("int32", (), 0, "", "", "Burns of the object in the burn table"),
+        "obj_burn_sync_t": FieldSpec("float64", (), 0.0, "s", "", "Time the mass and inertia refer to for the "
+                                     "burns (impulses at it not yet applied)"),
+        "obj_burn_seg_t": FieldSpec("float64", (), 0.0, "s", "", "Start of the current integration segment "
+                                    "(scratch of the integrators: the burn phase)"),
         "obj_user": FieldSpec("float64", (), 0.0, "", "", "Per-object parameters of user force terms"),
     }
     obj_radius = alias_attr("obj_bounding_radius")
@@ -357,7 +369,8 @@ class Population:
     @renamed_kwargs(w="omega", radius="bounding_radius", nocollide_until="no_collide_until")
     def append(self, *, r, v, q, omega, mass, inertia, shape_id, shape_params, bounding_radius, user=None,
                name="obj", group=-1, no_collide_until=-np.inf, cd=2.2, drag_area=0.0, cr=1.3, srp_area=0.0, aero_table=-1,
-               aero_ref_area=0.0, aero_ref_length=1.0, aero_cop=(0.0, 0.0, 0.0)):
+               aero_ref_area=0.0, aero_ref_length=1.0, aero_cop=(0.0, 0.0, 0.0), dry_mass=0.0,
+               dry_inertia=(0.0, 0.0, 0.0), inertia_per_kg=(0.0, 0.0, 0.0), burn_sync_t=0.0):
         """Append N objects from arrays (bulk copies, no per-object Python loop); returns their slice.
 
         r, v: (N, 3) [m, m/s] in the simulation frame; q: (N, 4) body -> frame; omega: (N, 3) [rad/s]
@@ -368,7 +381,9 @@ class Population:
         cd: (N,) drag coefficient [-] in [0, 100]; drag_area: (N,) drag reference area [m^2] >= 0 (0: no drag);
         cr: (N,) radiation-pressure coefficient [-] in [0, 2.5]; srp_area: (N,) SRP area [m^2] >= 0 (0: none);
         aero_table: (N,) index of the simulation's aerodynamic table (-1: none), with aero_ref_area [m^2],
-        aero_ref_length [m] and aero_cop (N, 3) [m, body axes] (checked by ``Aero``).
+        aero_ref_length [m] and aero_cop (N, 3) [m, body axes] (checked by ``Aero``); dry_mass (N,) [kg]
+        (0: no propulsion), dry_inertia and inertia_per_kg (N, 3) [kg m^2, m^2]: the propellant model
+        (checked by ``Simulation.add``); burn_sync_t: the time [s] the mass refers to.
         (``w=``, ``radius=``, ``nocollide_until=`` are the deprecated spellings.)
         """
         r = as_float_array(r, "r", shape=(-1, 3))
@@ -394,6 +409,10 @@ class Population:
             "obj_aero_ref_area": as_float_array(np.broadcast_to(aero_ref_area, (n,)), "aero_ref_area"),
             "obj_aero_ref_length": as_float_array(np.broadcast_to(aero_ref_length, (n,)), "aero_ref_length"),
             "obj_aero_cop": as_float_array(np.broadcast_to(aero_cop, (n, 3)), "aero_cop"),
+            "obj_dry_mass": as_float_array(np.broadcast_to(dry_mass, (n,)), "dry_mass"),
+            "obj_dry_inertia": as_float_array(np.broadcast_to(dry_inertia, (n, 3)), "dry_inertia"),
+            "obj_inertia_per_kg": as_float_array(np.broadcast_to(inertia_per_kg, (n, 3)), "inertia_per_kg"),
+            "obj_burn_sync_t": np.full(n, float(burn_sync_t)),
         }
         for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2"),
                                      ("obj_cr", "cr", 2.5, ""), ("obj_srp_area", "srp_area", 1e6, " m^2")):

@@ -24,6 +24,7 @@ from .events.lineage import Lineage
 from .frames import Earth, check_frame
 from .geometry import GeometryTable
 from .population import Population
+from .propulsion.plan import BurnPlan
 from .run_checks import RK4_MAX_TURN, RunChecks
 from .stepping import SimulationError, Stepping, cpu_threads
 from .trajectory import OUTCOME_KINDS, StepOutcome, Trajectory
@@ -108,6 +109,7 @@ class Simulation(Stepping, RunChecks):
         self.epoch = epoch if self._sun_moon is None else self._sun_moon.epoch
         self.third_body, self.srp = third_body, srp
         self.aero = AeroRows()
+        self.burns = BurnPlan()
         self.attitude = bool(attitude)
         self.terms = tuple(terms)
         for term in self.terms:
@@ -174,7 +176,7 @@ class Simulation(Stepping, RunChecks):
 
     # -- building the population -----------------------------------------------------------------
     def add(self, body, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, suborbital=False,
-            cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None):
+            cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None, propellant=0.0, dry_inertia=None):
         """Add one body with position ``r`` [m], velocity ``v`` [m/s] (simulation frame), attitude
         ``q`` (body -> frame, x, y, z, w) and body rates ``omega`` [rad/s]; returns its index.
         ``suborbital=True`` accepts a state whose orbit meets the Earth (see ``min_altitude``).
@@ -183,7 +185,9 @@ class Simulation(Stepping, RunChecks):
         pressure (needs ``srp=``; None: the model's cr and area_over_mass * mass, or a flat plate's area;
         0 without ``srp``). ``aero``: None or an ``avid_warp.environment.Aero``, its aerodynamic force and
         moment from a coefficient table (needs ``atmosphere=``; replaces the cannonball drag: leave
-        ``drag_area`` 0)."""
+        ``drag_area`` 0). ``propellant`` [kg] in [0, mass): what its burns may use (``add_burn``); the dry
+        mass is mass - propellant, with principal inertias ``dry_inertia`` [kg m^2] (None: the body's
+        scaled by dry mass / mass), the inertia linear in the propellant mass in between."""
         if not isinstance(body, Body):
             raise TypeError(f"body must be an avid_warp.Body, got {type(body).__name__}")
         r = as_float_array(r, "r", shape=(3,))
@@ -195,18 +199,21 @@ class Simulation(Stepping, RunChecks):
                            drag_area=as_float_array(drag_area, "drag_area", shape=())[None],
                            cr=None if cr is None else as_float_array(cr, "cr", shape=())[None],
                            srp_area=None if srp_area is None else as_float_array(srp_area, "srp_area", shape=())[None],
-                           aero=aero)
+                           aero=aero, propellant=propellant,
+                           dry_inertia=None if dry_inertia is None else np.asarray(dry_inertia, dtype=float)[None])
         return sl.start
 
     def add_many(self, bodies, *, r, v, q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0), user=None, name=None,
-                 suborbital=False, cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None):
+                 suborbital=False, cd=2.2, drag_area=0.0, cr=None, srp_area=None, aero=None, propellant=0.0,
+                 dry_inertia=None):
         """Add N objects from arrays (no per-object Python loop): ``bodies`` is one Body shared by all
         or a sequence of N Bodies; r, v (N, 3); q (N, 4) or (4,); omega (N, 3) or (3,); user
         (N, n_user). Returns the slice of their indices. Objects are named ``name`` (one object) or
         ``name_0 .. name_{N-1}``; a name already in use is refused. States below ``min_altitude``, and
         (unless ``suborbital``) orbits that reach below it, are refused naming the row. ``cd`` [-] and
         ``drag_area`` [m^2]: scalars or (N,), the cannonball drag; ``cr``, ``srp_area``: None, scalars or (N,),
-        the radiation pressure (see ``add``); ``aero``: None, one ``Aero`` or N (each an ``Aero`` or None)."""
+        the radiation pressure (see ``add``); ``aero``: None, one ``Aero`` or N (each an ``Aero`` or None);
+        ``propellant`` [kg]: scalar or (N,), ``dry_inertia``: None, (3,) or (N, 3) (see ``add``)."""
         r = as_float_array(r, "r", shape=(-1, 3))
         n = r.shape[0]
         drag = self._checked_drag(cd, drag_area, n)
@@ -241,10 +248,77 @@ class Simulation(Stepping, RunChecks):
             user = np.zeros((n, self.population.n_user))
         drag.update(srp_columns(self.srp, cr, srp_area, np.broadcast_to(model["mass"], (n,))))
         drag.update(aero_columns)
+        drag.update(self._propellant_columns(propellant, dry_inertia, model, n))
         sl = self.population.append(r=r, v=v_checked, q=q, omega=omega, user=user, name=label, **model, **drag)
         self.geometry.register(sl.start, bodies, n=n if isinstance(bodies, Body) else None)
         self.lineage.add_roots(sl.start, n, self.t)
         return sl
+
+    @staticmethod
+    def _propellant_columns(propellant, dry_inertia, model, n):
+        """dry_mass, dry_inertia, inertia_per_kg columns of the propellant model (see ``add``)."""
+        mass = np.broadcast_to(np.asarray(model["mass"], dtype=float), (n,))
+        inertia = np.broadcast_to(np.asarray(model["inertia"], dtype=float), (n, 3))
+        prop = as_float_array(propellant, "propellant")
+        if prop.ndim > 1 or (prop.ndim == 1 and prop.shape[0] != n):
+            raise ValueError(f"propellant must be a scalar or have shape ({n},) (one per object), got {prop.shape}")
+        prop = np.broadcast_to(prop, (n,))
+        bad = ~((prop >= 0.0) & (prop < mass))
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise ValueError(f"propellant must be in [0, mass) kg (mass {mass[k]:g} kg), got {prop[k]!r} (row {k})")
+        has = prop > 0.0
+        dry = np.where(has, mass - prop, 0.0)
+        if dry_inertia is None:
+            dry_i = inertia * (dry / mass)[:, None]
+        else:
+            dry_i = np.broadcast_to(as_float_array(dry_inertia, "dry_inertia"), (n, 3))
+            bad = np.any(~((dry_i >= 0.0) & (dry_i <= inertia * (1.0 + 1e-12))), axis=1) & has
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                raise ValueError(f"dry_inertia must be in [0, the body's inertia {inertia[k].tolist()}] kg m^2, got "
+                                 f"{dry_i[k].tolist()} (row {k})")
+        per_kg = np.where(has[:, None], (inertia - dry_i) / np.where(has, prop, 1.0)[:, None], 0.0)
+        return {"dry_mass": dry, "dry_inertia": np.where(has[:, None], dry_i, 0.0), "inertia_per_kg": per_kg}
+
+    # -- propulsion ------------------------------------------------------------------------------
+    def add_burn(self, ids, burn, *, start=None, if_short="error"):
+        """Schedule ``burn`` (an ``avid_warp.propulsion.FiniteBurn`` or ``ImpulsiveBurn``) for each object of
+        ``ids`` at its start time (or ``start`` [s]), from now or later: from the API between runs, or from
+        an event handler (a triggered burn, at the event's time). Each object needs ``add(...,
+        propellant=)``; a burn that overlaps another of the object, or that needs more propellant than the
+        planned burns leave, is refused naming both (``if_short="truncate"``: cut to the propellant left).
+        Returns the burn ids; ``burn_log()`` reports each burn once it ended."""
+        had = self.population.numpy("obj_burn_count")
+        out = self.burns.add(self, ids, burn, start=start, if_short=if_short)
+        new = [int(i) for i in np.atleast_1d(np.asarray(ids)) if had[int(i)] == 0]
+        if new:  # their mass is the one at the current time
+            self.population.update_rows("obj_burn_sync_t", new, np.full(len(new), float(self.t)))
+        self.burns.write_population(self.population)
+        return out
+
+    def masses_at(self, ids, times, *, applied=False):
+        """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
+        itself included when ``applied``); the population's mass for objects without burns."""
+        from .kernels.propulsion import masses_kernel  # lazy: Warp kernels (0.3-0.5 s)
+
+        wp = self.wp
+        ids = np.asarray(ids, dtype=np.int32)
+        times = np.broadcast_to(np.asarray(times, dtype=np.float64), ids.shape)
+        out = wp.zeros(max(len(ids), 1), dtype=wp.float64, device=self.device)
+        if len(ids):
+            pr = self.burns.device_struct(self.device, self.population)
+            wp.launch(masses_kernel, dim=len(ids), device=self.device,
+                      inputs=[pr, self.population.obj_mass, wp.array(ids, dtype=wp.int32, device=self.device),
+                              wp.array(np.ascontiguousarray(times), dtype=wp.float64, device=self.device),
+                              wp.array(np.full(len(ids), int(bool(applied)), dtype=np.int32), dtype=wp.int32,
+                                       device=self.device), out])
+        return out.numpy()[: len(ids)]
+
+    def burn_log(self):
+        """Burns that ended (or whose object was removed), as numpy arrays: see
+        ``avid_warp.propulsion.plan.LOG_FIELDS`` (propellant used [kg], delta-v delivered [m/s], ...)."""
+        return self.burns.log()
 
     def set_aero(self, ids, aero=KEEP, *, cd=None, drag_area=None):
         """Change the aerodynamics of objects ``ids`` without rebuilding the simulation: ``aero`` an
@@ -406,6 +480,9 @@ class Simulation(Stepping, RunChecks):
                 raise ValueError("backprop_check needs the adaptive integrator ('dop853')")
             if self.events.pending() or self.events.reentry_altitude is not None:
                 raise ValueError("backprop_check cannot be combined with events (they are not reversible)")
+        if self.burns.active and (duration < 0.0 or backprop_check is not None):
+            raise ValueError("burns are not reversible: a run with burns needs a positive duration and no "
+                             "backprop_check")
         if self.collider is not None and (not isinstance(integ, DOP853) or duration < 0.0):
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and a positive duration, got "
                              f"integrator {integ.name!r} and duration {duration:g} s")
@@ -526,6 +603,8 @@ class Simulation(Stepping, RunChecks):
             n_sub = abs(t - self.t) / integ.dt
             if abs(n_sub - round(n_sub)) > 1e-9 * n_sub:
                 raise ValueError(f"t - sim.t ({t - self.t:g} s) must be a whole multiple of the RK4 dt ({integ.dt} s)")
+        if self.burns.active and t < self.t:
+            raise ValueError(f"burns are not reversible: with burns t must be >= sim.t ({self.t:g} s), got {t:g}")
         if self.collider is not None and (not isinstance(integ, DOP853) or t < self.t):
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and t >= sim.t ({self.t:g} s), "
                              f"got integrator {integ.name!r} and t = {t:g} s")
@@ -585,6 +664,8 @@ class Simulation(Stepping, RunChecks):
         self.t = t_next
         with deferred_interrupt():  # events and the ground check of one instant apply together
             self._remove_below()
+            if self.burns.active:
+                self.burns.log_finished(self)
             mark = len(self.events.applied)
             self.events.apply_due(self, t_next)
             if t_next != t_target:

@@ -23,12 +23,16 @@ from .validation import positive
 _CPU_CHUNK_MIN = 4096  # below this many objects a single CPU launch beats the thread hand-off
 
 SUBSET_FIELDS = ("obj_mass", "obj_inertia", "obj_cd", "obj_drag_area", "obj_cr", "obj_srp_area",
-                 "obj_aero_table", "obj_aero_ref_area", "obj_aero_ref_length", "obj_aero_cop", "obj_active") + STATE_FIELDS + (
+                 "obj_aero_table", "obj_aero_ref_area", "obj_aero_ref_length", "obj_aero_cop", "obj_dry_mass",
+                 "obj_dry_inertia", "obj_inertia_per_kg", "obj_burn_first", "obj_burn_count", "obj_burn_sync_t",
+                 "obj_burn_seg_t", "obj_active") + STATE_FIELDS + (
     "obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
 """The per-object arrays an integration launch reads (gathered by ``advance_subset``)."""
 
-SUBSET_WRITES = STATE_FIELDS + ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time")
-"""The per-object arrays an integration launch writes (scattered back by ``advance_subset``)."""
+SUBSET_WRITES = STATE_FIELDS + ("obj_h", "obj_status", "obj_steps_accepted", "obj_steps_rejected", "obj_stop_time",
+                                 "obj_mass", "obj_inertia", "obj_burn_sync_t")
+"""The per-object arrays an integration launch writes (scattered back by ``advance_subset``; mass, inertia and
+their time change with burns)."""
 
 
 def cpu_threads():
@@ -54,10 +58,11 @@ def _params_rows(x, a, b):
     """``x``, or for a ``DynParams`` with SRP or aerodynamic tables a copy whose per-object arrays are rows
     a .. b - 1 (a CPU thread's slice of the launch: kernels index them by the launch's row, as the sliced
     arrays)."""
-    if not (getattr(x, "srp_on", 0) or getattr(x, "aero_on", 0)):
+    if not (getattr(x, "srp_on", 0) or getattr(x, "aero_on", 0) or getattr(x, "thrust_on", 0)):
         return x
     from .kernels.aero import AeroModel  # lazy: Warp (see avid_warp.sim's imports)
     from .kernels.dynamics import DynParams  # lazy: Warp
+    from .kernels.propulsion import Propulsion  # lazy: Warp
     from .kernels.third_body import Radiation  # lazy: Warp
 
     out = _struct_copy(DynParams, x)
@@ -68,6 +73,11 @@ def _params_rows(x, a, b):
         out.aero = _struct_copy(AeroModel, x.aero)
         for name in ("obj_table", "obj_ref_area", "obj_ref_length", "obj_cop_body"):
             setattr(out.aero, name, getattr(x.aero, name)[a:b])
+    if x.thrust_on:
+        out.propulsion = _struct_copy(Propulsion, x.propulsion)
+        for name in Propulsion.vars:
+            if name.startswith("obj_"):
+                setattr(out.propulsion, name, getattr(x.propulsion, name)[a:b])
     return out
 
 
@@ -122,6 +132,8 @@ class Stepping:
         src = self.population if rows is None else rows
         p.aero_on = 1 if self.aero.active else 0  # a table may be given between runs (set_aero)
         p.aero = self.aero.device_struct(self.device, src) if p.aero_on else no_aero_struct(self.device)
+        p.thrust_on = 1 if self.burns.active else 0  # burns may be added between runs and by events
+        p.propulsion = self.burns.device_struct(self.device, src if p.thrust_on else self.population)
         sm = self._sun_moon
         p.has_torque = 1 if (p.gradient_torque or self.terms or p.aero_on
                              or (p.srp_on and sm.srp.exerts_torque)) else 0
@@ -148,6 +160,7 @@ class Stepping:
         requested."""
         return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
                 and self.collider is None and self.atmosphere is None and self._sun_moon is None
+                and not self.burns.active
                 and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
 
     def propagator_name(self, integ):

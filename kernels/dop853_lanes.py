@@ -332,9 +332,11 @@ def lanes_dense_rows(y0: LaneRV, k0: LaneRV, y1: LaneRV, k1: LaneRV, hh: lanef, 
 @wp.func
 def lanes_apply(p: DynParams) -> int:
     """1 when a 3DOF launch without user terms may take the lanes path: CPU, ECI, point or zonal gravity,
-    no drag, no Sun/Moon terms (the lanes evaluate gravity alone; with drag, third bodies or radiation pressure
-    every lane takes the scalar path)."""
+    no drag, no Sun/Moon terms, no burns (the lanes evaluate gravity alone; with drag, third bodies, radiation
+    pressure or burns every lane takes the scalar path)."""
     if on_cpu() == 0 or p.frame != FRAME_ECI or p.drag_on != 0 or p.third_body_on != 0 or p.srp_on != 0:
+        return 0
+    if p.thrust_on != 0:
         return 0
     if p.gravity.kind == GRAVITY_ZONAL or p.gravity.kind == GRAVITY_POINT:
         return 1

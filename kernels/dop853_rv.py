@@ -12,7 +12,7 @@ line (kernels/step_control.py), so both give the same (r, v) to round-off; q and
 import warp as wp
 
 from . import dop853_tableau as T
-from .dynamics import DynParams, State
+from .dynamics import DynParams, State, begin_burn_segment, burn_break, end_burns, has_burns
 from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
                            STATUS_REENTRY, STATUS_STEP_UNDERFLOW, group_scale, height_over_stop,
                            hermite5_rva, hermite_crossing, step_error)
@@ -114,6 +114,9 @@ def make_rv_interval(acc):
             h = wp.float64(0.01) * wp.length(y.r) / wp.max(wp.length(y.v), wp.float64(1e-3))  # first_step_guess
         if h_max > wp.float64(0.0):
             h = wp.min(h, h_max)
+        burns = has_burns(p, i)  # forward only (the host refuses a backward run with burns)
+        if burns == 1:
+            y.v = begin_burn_segment(p, i, t_start, y.r, y.v, frozen.q)
         t = t_start
         done = wp.float64(0.0)
         k1 = rate(p, t, y, frozen, i, m, inert, cda, user)
@@ -144,6 +147,13 @@ def make_rv_interval(acc):
                 code = STATUS_MAX_STEPS
                 break
             hs = wp.min(h, span_run - done)
+            at_break = int(0)  # the step lands on a burn's breakpoint: a new segment begins there
+            t_break = t
+            if burns == 1:
+                t_break = burn_break(p, i, t)
+                if t_break - t < span_run - done and t_break - t <= hs:
+                    hs = t_break - t
+                    at_break = 1
             last = int(0)
             if hs >= span_run - done:
                 last = 1
@@ -207,6 +217,9 @@ def make_rv_interval(acc):
                 else:
                     done = done + hs
                     t = t_start + direction * done
+                if at_break == 1:
+                    t = t_break  # exactly: the next breakpoint search starts after it
+                    done = t_break - t_start
                 k_new = rate(p, t, y_new, frozen, i, m, inert, cda, user)
                 if rv_is_finite(k_new) == 0:
                     code = STATUS_NON_FINITE  # the last finite state is kept
@@ -240,12 +253,15 @@ def make_rv_interval(acc):
                     next_dense += 1
                 y = y_new
                 k1 = k_new
+                if at_break == 1:  # the next phase (and its impulses) from here: FSAL does not hold
+                    y.v = begin_burn_segment(p, i, t, y.r, y.v, frozen.q)
+                    k1 = rate(p, t, y, frozen, i, m, inert, cda, user)
                 fac = FAC_MAX
                 if err > wp.float64(0.0):
                     fac = wp.min(FAC_MAX, wp.max(FAC_MIN, SAFETY * wp.pow(err, wp.float64(-0.125))))
                 if last_rejected == 1:
                     fac = wp.min(fac, wp.float64(1.0))
-                if last == 0 or hs >= h:
+                if (last == 0 and at_break == 0) or hs >= h:
                     h = hs * fac
                 last_rejected = 0
             elif err > wp.float64(1.0):
@@ -266,6 +282,8 @@ def make_rv_interval(acc):
                 next_dense += 1
         r[i] = y.r
         v[i] = y.v
+        if burns == 1:
+            end_burns(p, i, t, m, mass, inertia)
         obj_h[i] = h
         status_out[i] = code
         steps_accepted_out[i] = accepted

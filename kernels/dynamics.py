@@ -4,7 +4,8 @@ State: position r and velocity v in the simulation frame [m, m/s], attitude q (b
 frame, unit quaternion x, y, z, w), angular velocity omega of the body relative to INERTIAL space,
 in body axes [rad/s]. In ECF the translational equations carry the Coriolis and centrifugal terms, and
 the attitude kinematics use the body's rate relative to the rotating frame, omega - R^T Omega_earth.
-Forces: gravity, the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``), the
+Forces: gravity, thrust (finite burns of kernels/propulsion.py, with ``p.thrust_on``; the mass and inertia
+of a burning object follow its propellant), the cannonball drag of the co-rotating atmosphere (``drag_acc``, with ``p.drag_on``), the
 aerodynamic force and moment of coefficient tables (kernels/aero.py ``aero_wrench``, with ``p.aero_on``), Sun
 and Moon point-mass gravity and solar radiation pressure (kernels/third_body.py ``sun_moon_load``, with
 ``p.third_body_on`` / ``p.srp_on``) and the user terms.
@@ -17,6 +18,7 @@ from .atmosphere import ATMOSPHERE_EXPONENTIAL, Atmosphere, atmosphere_density
 from .aero import AeroModel, aero_wrench
 from .attitude import rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
+from .propulsion import Propulsion, impulse_dv, inertia_at, mass_at, next_break, thrust_wrench
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
                       gravity_gradient_torque_body)
 from .third_body import Radiation, ThirdBodies, sun_moon_load
@@ -50,6 +52,8 @@ class DynParams:
     srp: Radiation  # radiation-pressure model; its per-object arrays are the rows of the launch
     aero_on: int  # 1: aerodynamic tables (force and moment) on the rows with aero.obj_table >= 0
     aero: AeroModel  # coefficient tables; its per-object arrays are the rows of the launch
+    thrust_on: int  # 1: burns (kernels/propulsion.py) on the rows with propulsion.obj_count > 0
+    propulsion: Propulsion  # burn table; its per-object arrays are the rows of the launch
 
 
 @wp.struct
@@ -160,6 +164,74 @@ def aero_load(p: DynParams, t: wp.float64, y: State, obj: int, mass: wp.float64)
 
 
 @wp.func
+def burning_mass(p: DynParams, t: wp.float64, obj: int, mass: wp.float64) -> wp.float64:
+    """The object's mass [kg] at t: ``mass`` (the population's) less the propellant its burns used since
+    the population's mass was set (kernels/propulsion.py ``mass_at``); ``mass`` without burns."""
+    if p.thrust_on != 0:
+        if p.propulsion.obj_count[obj] > 0:
+            return mass_at(p.propulsion, obj, mass, t, p.propulsion.obj_seg_t[obj], 1)
+    return mass
+
+
+@wp.func
+def burning_inertia(p: DynParams, obj: int, mass: wp.float64, m: wp.float64, inertia: wp.vec3d) -> wp.vec3d:
+    """Principal inertias [kg m^2] at mass m (dry + propellant model) when burns changed it from ``mass``."""
+    if m != mass:
+        return inertia_at(p.propulsion, obj, m)
+    return inertia
+
+
+@wp.func
+def thrust_load(p: DynParams, t: wp.float64, y: State, obj: int, mass: wp.float64) -> Loads:
+    """Acceleration [m/s^2] and body torque [N m] of the object's finite burn on at t (mass: at t)."""
+    out = Loads()
+    out.acc = wp.vec3d()
+    out.torque = wp.vec3d()
+    if p.thrust_on != 0:
+        if p.propulsion.obj_count[obj] > 0:
+            force, torque = thrust_wrench(p.propulsion, obj, p.frame, earth_angle(p, t), p.earth_omega, t, y.r, y.v,
+                                          y.q, mass)
+            out.acc = force / mass
+            out.torque = torque
+    return out
+
+
+@wp.func
+def has_burns(p: DynParams, obj: int) -> int:
+    """1 when the object has burns (the integrators then land on their breakpoints)."""
+    if p.thrust_on != 0:
+        if p.propulsion.obj_count[obj] > 0:
+            return 1
+    return 0
+
+
+@wp.func
+def begin_burn_segment(p: DynParams, obj: int, t: wp.float64, r: wp.vec3d, v: wp.vec3d, q: wp.quatd) -> wp.vec3d:
+    """Start an integration segment at t [s] (a launch's start or a breakpoint): its burn phase is the one
+    at t, and the impulses at t act now; returns the velocity after them [m/s]."""
+    p.propulsion.obj_seg_t[obj] = t
+    return v + impulse_dv(p.propulsion, obj, p.frame, earth_angle(p, t), p.earth_omega, t, r, v, q)
+
+
+@wp.func
+def burn_break(p: DynParams, obj: int, t: wp.float64) -> wp.float64:
+    """The next time after t [s] where a step must end (a burn's start, end, profile node or impulse)."""
+    return next_break(p.propulsion, obj, t)
+
+
+@wp.func
+def end_burns(p: DynParams, obj: int, t: wp.float64, m_sync: wp.float64, mass: wp.array(dtype=wp.float64),
+              inertia: wp.array(dtype=wp.vec3d)):
+    """At the end of a launch (time t [s]): the population's mass and inertia become those at t (impulses
+    at t not yet applied) and the burns' reference time t."""
+    m = mass_at(p.propulsion, obj, m_sync, t, t, 0)
+    if m != m_sync:
+        inertia[obj] = inertia_at(p.propulsion, obj, m)
+    mass[obj] = m
+    p.propulsion.obj_sync_t[obj] = t
+
+
+@wp.func
 def state_axpy(y: State, a: wp.float64, k: State) -> State:
     """y + a k, component-wise (the quaternion as a 4-vector)."""
     out = State()
@@ -233,6 +305,10 @@ def make_derivative(user_term):
             air = aero_load(p, t, y, obj, mass)
             out.acc = out.acc + air.acc
             out.torque = out.torque + air.torque
+        if p.thrust_on != 0:
+            burn = thrust_load(p, t, y, obj, mass)
+            out.acc = out.acc + burn.acc
+            out.torque = out.torque + burn.torque
         if p.third_body_on != 0 or p.srp_on != 0:
             env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj, mass)
             out.acc = out.acc + env.acc
@@ -253,14 +329,16 @@ def make_derivative(user_term):
         cda: wp.float64,
         user: wp.array2d(dtype=wp.float64),
     ) -> State:
-        f = loads(p, t, y, obj, mass, inertia, cda, user)
+        m = burning_mass(p, t, obj, mass)
+        inert = burning_inertia(p, obj, mass, m, inertia)
+        f = loads(p, t, y, obj, m, inert, cda, user)
         dy = State()
         dy.r = y.v
         dy.v = f.acc
         dy.q = wp.quatd(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
         dy.omega = wp.vec3d()
         if p.attitude != 0 and p.rotation_split == 0:
-            dy.omega = euler_rigid_body(y.omega, inertia, f.torque)
+            dy.omega = euler_rigid_body(y.omega, inert, f.torque)
             omega_rel = y.omega
             if p.frame == FRAME_ECF:
                 omega_rel = rate_relative(y.q, y.omega, omega_earth(p))
@@ -282,10 +360,12 @@ def make_derivative(user_term):
         """I^-1 tau [rad/s^2], body axes: the rate change the split scheme applies as half kicks."""
         out = wp.vec3d()
         if p.has_torque != 0:
-            f = loads(p, t, y, obj, mass, inertia, cda, user)
+            m = burning_mass(p, t, obj, mass)
+            inert = burning_inertia(p, obj, mass, m, inertia)
+            f = loads(p, t, y, obj, m, inert, cda, user)
             for k in range(3):
-                if inertia[k] > wp.float64(0.0):
-                    out[k] = f.torque[k] / inertia[k]
+                if inert[k] > wp.float64(0.0):
+                    out[k] = f.torque[k] / inert[k]
         return out
 
     derivative.user_term = user_term  # read by make_translational_acc: a run without user terms skips loads()
@@ -319,16 +399,19 @@ def gravity_only_acc(
     else:
         om = omega_earth(p)
         acc = gravity_acc_ecf(p.gravity, y.r) - wp.float64(2.0) * wp.cross(om, y.v) - wp.cross(om, wp.cross(om, y.r))
+    m = burning_mass(p, t, obj, mass)
     if p.drag_on != 0:
-        acc = acc + drag_acc(p, t, y.r, y.v, mass, cda)
+        acc = acc + drag_acc(p, t, y.r, y.v, m, cda)
     if p.aero_on != 0:
-        acc = acc + aero_load(p, t, y, obj, mass).acc  # 3DOF: q of y, the frozen attitude, orients the table
+        acc = acc + aero_load(p, t, y, obj, m).acc  # 3DOF: q of y, the frozen attitude, orients the table
+    if p.thrust_on != 0:
+        acc = acc + thrust_load(p, t, y, obj, m).acc
     if p.third_body_on != 0 or p.srp_on != 0:
         theta = wp.float64(0.0)
         if p.frame == FRAME_ECF:
             theta = earth_angle(p, t)
         acc = acc + sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj,
-                                  mass).acc
+                                  m).acc
     return acc
 
 

@@ -80,3 +80,9 @@ STAT_COUNT = 13
 # -- event kinds (avid_warp.events) -------------------------------------------------------------------
 EVENT_KINDS = ("removal", "mass_change", "reentry", "spawn", "separation", "explosion", "collision_breakup")
 SPAWNING_EVENT_KINDS = ("spawn", "separation", "explosion", "collision_breakup")
+
+# -- burns (kernels.propulsion Propulsion.burn_kind, burn_frame) ---------------------------------------
+BURN_KINDS = ("thrust", "acceleration", "impulse")
+BURN_THRUST, BURN_ACCELERATION, BURN_IMPULSE = range(3)
+BURN_FRAMES = ("body", "inertial", "RTN", "VNB")
+BURN_FRAME_BODY, BURN_FRAME_INERTIAL, BURN_FRAME_RTN, BURN_FRAME_VNB = range(4)

@@ -21,7 +21,8 @@ from . import dop853_tableau as T
 from .attitude import quat_axis
 from .dop853_lanes import CPU_COMPILER_FLAGS, LANES, lanes_apply, make_lanes_interval
 from .dop853_rv import make_rv_interval
-from .dynamics import FRAME_ECF, DynParams, State, gravity_only_acc, make_translational_acc, state_axpy
+from .dynamics import (FRAME_ECF, DynParams, State, begin_burn_segment, burn_break, end_burns, gravity_only_acc,
+                       has_burns, make_translational_acc, state_axpy)
 from .kepler import arc_passes_periapsis, kepler_propagate
 from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
     CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
@@ -231,6 +232,23 @@ def make_integrators(derivative, angular_kick):
         out = state_axpy(out, wp.float64(2.0) * sixth, k3)
         return normalise_attitude(state_axpy(out, sixth, k4))
 
+    @wp.func
+    def rk4_burning(p: DynParams, t: wp.float64, y: State, dt: wp.float64, final: int, obj: int, m: wp.float64,
+                    inert: wp.vec3d, cda: wp.float64, user: wp.array2d(dtype=wp.float64)) -> State:
+        """RK4 over [t, t + dt] in sub-steps that end on the burns' breakpoints, each beginning a segment
+        (at t + dt too unless ``final``: the next launch begins it)."""
+        t_end = t + dt
+        tc = t
+        out = y
+        while tc < t_end:
+            tb = burn_break(p, obj, tc)
+            te = wp.min(tb, t_end)
+            out = rk4_step(p, tc, out, te - tc, obj, m, inert, cda, user)
+            tc = te
+            if tb < t_end or (tb == t_end and final == 0):
+                out.v = begin_burn_segment(p, obj, tc, out.r, out.v, out.q)
+        return out
+
     # no adjoints: half the code, half the compile; CPU flags that let the lanes vectorise (kernels/dop853_lanes.py)
     @wp.kernel(module="unique", enable_backward=False, module_options={"cpu_compiler_flags": CPU_COMPILER_FLAGS})
     def dop853_interval(
@@ -309,6 +327,9 @@ def make_integrators(derivative, angular_kick):
             h = first_step_guess(y, n_dims)
         if h_max > wp.float64(0.0):
             h = wp.min(h, h_max)
+        burns = has_burns(p, i)  # forward only (the host refuses a backward run with burns)
+        if burns == 1:
+            y.v = begin_burn_segment(p, i, t_start, y.r, y.v, y.q)
         kick = wp.vec3d()
         if split == 1:
             kick = angular_kick(p, t_start, y, i, m, inert, cda, user)
@@ -342,6 +363,13 @@ def make_integrators(derivative, angular_kick):
                 code = STATUS_MAX_STEPS
                 break
             hs = wp.min(h, span_run - done)
+            at_break = int(0)  # the step lands on a burn's breakpoint: a new segment begins there
+            t_break = t
+            if burns == 1:
+                t_break = burn_break(p, i, t)
+                if t_break - t < span_run - done and t_break - t <= hs:
+                    hs = t_break - t
+                    at_break = 1
             last = int(0)
             if hs >= span_run - done:
                 last = 1
@@ -409,6 +437,9 @@ def make_integrators(derivative, angular_kick):
                 else:
                     done = done + hs
                     t = t_start + direction * done
+                if at_break == 1:
+                    t = t_break  # exactly: the next breakpoint search starts after it
+                    done = t_break - t_start
                 k_new = derivative(p, t, y_new, i, m, inert, cda, user)
                 if split == 1:
                     y_new = split_rotation(p, t - hh, hh, y, k1, y_new, k_new, kick, i, m, inert, cda, user)
@@ -451,13 +482,18 @@ def make_integrators(derivative, angular_kick):
                     next_dense += 1
                 y = y_new
                 k1 = k_new
+                if at_break == 1:  # the next phase (and its impulses) from here: FSAL does not hold
+                    y.v = begin_burn_segment(p, i, t, y.r, y.v, y.q)
+                    k1 = derivative(p, t, y, i, m, inert, cda, user)
+                    if split == 1:
+                        kick = angular_kick(p, t, y, i, m, inert, cda, user)
                 fac = FAC_MAX
                 if err > wp.float64(0.0):
                     fac = wp.min(FAC_MAX, wp.max(FAC_MIN, SAFETY * wp.pow(err, wp.float64(-0.125))))
                 if last_rejected == 1:
                     fac = wp.min(fac, wp.float64(1.0))
-                # a step cut short to land on t_end says nothing about the size the dynamics allow
-                if last == 0 or hs >= h:
+                # a step cut short to land on t_end or a breakpoint says nothing about the size the dynamics allow
+                if (last == 0 and at_break == 0) or hs >= h:
                     h = hs * fac
                 last_rejected = 0
             elif err > wp.float64(1.0):
@@ -477,6 +513,8 @@ def make_integrators(derivative, angular_kick):
                 dense_a_out[i, next_dense] = wp.vec3d()
                 next_dense += 1
         store_state(y, r, v, q, omega, i)
+        if burns == 1:
+            end_burns(p, i, t, m, mass, inertia)
         obj_h[i] = h
         status_out[i] = code
         steps_accepted_out[i] = accepted
@@ -521,22 +559,37 @@ def make_integrators(derivative, angular_kick):
         if p.stop_on != 0 and height_over_stop(p, y.r) < wp.float64(0.0):
             code = STATUS_REENTRY
             t_stop = t_start
+        burns = has_burns(p, i)
+        if burns == 1:
+            y.v = begin_burn_segment(p, i, t_start, y.r, y.v, y.q)
         for s in range(n_steps):
             if code != STATUS_OK:
                 break
             t = t_start + wp.float64(s) * dt
-            y_new = rk4_step(p, t, y, dt, i, m, inert, cda, user)
+            final = int(0)
+            if s == n_steps - 1:
+                final = 1
+            y_new = State()
+            if burns == 1:
+                y_new = rk4_burning(p, t, y, dt, final, i, m, inert, cda, user)
+            else:
+                y_new = rk4_step(p, t, y, dt, i, m, inert, cda, user)
             if p.stop_on != 0 and height_over_stop(p, y_new.r) < wp.float64(0.0):
                 a0 = derivative(p, t, y, i, m, inert, cda, user).v
                 a1 = derivative(p, t + dt, y_new, i, m, inert, cda, user).v
                 frac = hermite_crossing(p, y.r, y.v, a0, y_new.r, y_new.v, a1, dt)
-                y_new = rk4_step(p, t, y, frac * dt, i, m, inert, cda, user)
+                if burns == 1:
+                    y_new = rk4_burning(p, t, y, frac * dt, 1, i, m, inert, cda, user)
+                else:
+                    y_new = rk4_step(p, t, y, frac * dt, i, m, inert, cda, user)
                 t_stop = t + frac * dt
                 code = STATUS_REENTRY
             y = y_new
         if state_is_finite(y) == 0:
             code = STATUS_NON_FINITE
         store_state(y, r, v, q, omega, i)
+        if burns == 1:
+            end_burns(p, i, t_stop, m, mass, inertia)
         status_out[i] = code
         stop_time_out[i] = t_stop
 
@@ -562,6 +615,8 @@ def make_integrators(derivative, angular_kick):
     ):
         """Acceleration [m/s^2] (simulation frame) and angular acceleration [rad/s^2] (body axes) at t."""
         i = wp.tid()
+        if has_burns(p, i) == 1:
+            p.propulsion.obj_seg_t[i] = t  # the burn phase that starts at t
         dy = derivative(p, t, load_state(r, v, q, omega, i), i, mass[i], inertia[i], cd[i] * drag_area[i],
                         user)
         a_out[i] = dy.v

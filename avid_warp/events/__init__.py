@@ -238,6 +238,14 @@ class EventLayer:
             collider.check_overlaps(ids=outcome.spawned, where=f"after {_where(event.seq, event.kind, event.time)}")
         return outcome
 
+    def recorded(self, t, kind, ids, params=None):
+        """Log something that happened on the device without a handler (a burn that ended): numbered and
+        kept in ``applied`` with an empty outcome."""
+        event = Event(float(t), tuple(int(i) for i in ids), self._seq, kind, dict(params or {}))
+        self._seq += 1
+        self.applied.append((event, Outcome(removed=_empty(), spawned=_empty())))
+        return event
+
     def detected(self, sim, t, kind, ids, **params):
         """An event found on the device (re-entry, collision): numbered and applied now."""
         event = Event(float(t), tuple(int(i) for i in ids), self._seq, kind, dict(params))

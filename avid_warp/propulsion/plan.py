@@ -1,0 +1,287 @@
+"""The burns of one simulation: checked when they are added (time, overlaps, propellant), packed onto
+the device (kernels/propulsion.py ``Propulsion``: per object a contiguous list in time order) and
+logged when they end, with the propellant used and the delta-v delivered.
+
+Each object with burns needs a propellant model (``Simulation.add(..., propellant=kg)``): its dry mass
+is its mass less the propellant, and no burn may take it below the dry mass (``if_short="error"``
+refuses it, ``"truncate"`` shortens a finite burn to the propellant left or scales an impulse down).
+"""
+
+import math
+
+import numpy as np
+
+from ..kernels import ids
+from .burns import FiniteBurn, ImpulsiveBurn
+from .profile import G0, ThrustProfile
+
+LOG_FIELDS = ("burn", "obj", "kind", "t_start", "t_end", "propellant", "delta_v", "mass_before", "mass_after",
+              "truncated")
+"""Columns of ``Simulation.burn_log()``: burn id, object, "finite"/"impulse", start and end [s], propellant
+used [kg], delta-v delivered [m/s] (the integral of the thrust acceleration; for an object removed
+during its burn, up to its removal), mass before and after [kg], whether it was cut to the propellant."""
+
+
+class BurnPlan:
+    """Burns by object; ``version`` counts changes (the device table is repacked on the next launch)."""
+
+    def __init__(self):
+        self.burns = []  # dicts: seq, obj, burn, t0, t1, truncated, logged
+        self.version = 0
+        self._packed = {}
+        self._table = None
+        self.log_rows = []
+
+    @property
+    def active(self):
+        return bool(self.burns)
+
+    # -- adding -------------------------------------------------------------------------------------
+    def add(self, sim, ids_, burn, *, start=None, if_short="error"):
+        """Schedule ``burn`` for each object of ``ids_`` (see ``Simulation.add_burn``); returns the burn ids."""
+        if not isinstance(burn, (FiniteBurn, ImpulsiveBurn)):
+            raise TypeError(f"burn must be an avid_warp.propulsion.FiniteBurn or ImpulsiveBurn, got "
+                            f"{type(burn).__name__}")
+        if if_short not in ("error", "truncate"):
+            raise ValueError(f"if_short must be 'error' or 'truncate', got {if_short!r}")
+        t0 = burn.start if start is None else float(start)
+        if t0 is None:
+            raise ValueError("the burn has no start time: give FiniteBurn(..., start=) / ImpulsiveBurn(..., time=) "
+                             "or add_burn(..., start=)")
+        if not math.isfinite(t0) or t0 < sim.t:
+            raise ValueError(f"burn start must be >= the simulation time {sim.t:g} s (a burn cannot act in the "
+                             f"past), got {t0!r}")
+        pop = sim.population
+        objects = _checked_objects(ids_, pop)
+        active = pop.numpy("obj_active")
+        dry = pop.numpy("obj_dry_mass")
+        out = []
+        for obj in objects:
+            name = pop.name(obj)
+            if not active[obj]:
+                raise ValueError(f"object {obj} ({name!r}) is not active: it cannot burn")
+            if dry[obj] <= 0.0:
+                raise ValueError(f"object {obj} ({name!r}) has no propellant model: add it with "
+                                 "Simulation.add(..., propellant=kg)")
+            item = self._checked_item(sim, obj, name, burn, t0, if_short)
+            out.append(item["seq"])
+        return out
+
+    def _checked_item(self, sim, obj, name, burn, t0, if_short):
+        t1 = t0 + burn.duration
+        mine = [b for b in self.burns if b["obj"] == obj and b["t1"] >= sim.t]
+        for b in mine:
+            if (burn.kind == "finite" and b["burn"].kind == "finite" and t0 < b["t1"] and b["t0"] < t1) or \
+                    (burn.kind == "impulse" and b["burn"].kind == "finite" and b["t0"] <= t0 < b["t1"]) or \
+                    (burn.kind == "finite" and b["burn"].kind == "impulse" and t0 <= b["t0"] < t1):
+                raise ValueError(f"object {obj} ({name!r}): the burn over [{t0:g}, {t1:g}] s overlaps burn "
+                                 f"{b['seq']} over [{b['t0']:g}, {b['t1']:g}] s (one burn at a time)")
+        item = {"seq": len(self.burns), "obj": obj, "burn": burn, "t0": t0, "t1": t1, "truncated": False,
+                "logged": False}
+        item = self._within_propellant(sim, obj, name, item, mine, if_short)
+        self.burns.append(item)
+        self.version += 1
+        return item
+
+    def _within_propellant(self, sim, obj, name, item, mine, if_short):
+        """The item, or a copy cut to the propellant left, after every earlier planned burn of obj."""
+        t_ref = min([sim.t] + [b["t0"] for b in mine])  # a burn under way counts from its start
+        m = float(sim.masses_at([obj], [t_ref], applied=False)[0])
+        dry = float(sim.population.numpy("obj_dry_mass")[obj])
+        for b in sorted(mine + [item], key=lambda x: x["t0"]):
+            after = _mass_after(b["burn"], m)
+            if after < dry * (1.0 - 1e-12):
+                if b is not item or if_short == "error":
+                    raise ValueError(f"object {obj} ({name!r}): burn over [{item['t0']:g}, {item['t1']:g}] s would "
+                                     f"use {m - after:.6g} kg of propellant after the earlier burns, but "
+                                     f"{max(m - dry, 0.0):.6g} kg are left (dry mass {dry:g} kg); "
+                                     "if_short='truncate' cuts it to what is left")
+                item = dict(item, burn=_truncated(b["burn"], m, dry), truncated=True)
+                item["t1"] = item["t0"] + item["burn"].duration
+                after = dry
+            m = after
+        return item
+
+    # -- device table -------------------------------------------------------------------------------
+    def _host_table(self, device_key):
+        """Host arrays of the burn table (sorted by object and start) and per object (first, count)."""
+        if self._table is not None and self._table[0] == self.version:
+            return self._table[1]
+        order = sorted(range(len(self.burns)), key=lambda k: (self.burns[k]["obj"], self.burns[k]["t0"]))
+        cols = {k: [] for k in ("kind", "t0", "t1", "frame", "vector", "point", "exhaust", "first", "count")}
+        nodes = {"t": [], "value": [], "rate": [], "cum": []}
+        n_nodes = 0
+        for k in order:
+            b = self.burns[k]
+            burn = b["burn"]
+            cols["t0"].append(b["t0"])
+            cols["t1"].append(b["t1"])
+            cols["frame"].append(ids.BURN_FRAMES.index(burn.frame))
+            if burn.kind == "impulse":
+                cols["kind"].append(ids.BURN_IMPULSE)
+                cols["vector"].append(burn.delta_v)
+                cols["point"].append(np.zeros(3))
+                cols["exhaust"].append(G0 * burn.isp)
+                cols["first"].append(0)
+                cols["count"].append(0)
+                continue
+            prof = burn.profile
+            cols["kind"].append(ids.BURN_THRUST if prof.kind == "thrust" else ids.BURN_ACCELERATION)
+            cols["vector"].append(burn.direction)
+            cols["point"].append(burn.thrust_point_body)
+            cols["exhaust"].append(G0 * burn.isp if burn.isp else 0.0)
+            cols["first"].append(n_nodes)
+            cols["count"].append(len(prof.time))
+            nodes["t"].append(prof.time)
+            nodes["value"].append(prof.value)
+            nodes["rate"].append(prof.rate(burn.isp))
+            nodes["cum"].append(prof.cumulative(burn.isp))
+            n_nodes += len(prof.time)
+        objs = np.array([self.burns[k]["obj"] for k in order], dtype=np.int64)
+        table = {"order": order, "objs": objs, "cols": cols,
+                 "nodes": {k: np.concatenate(v) if v else np.zeros(1) for k, v in nodes.items()}}
+        self._table = (self.version, table)
+        return table
+
+    def write_population(self, pop):
+        """Point each object at its burns (obj_burn_first, obj_burn_count) after a change."""
+        table = self._host_table(None)
+        objs = table["objs"]
+        first = np.full(pop.obj_count, -1, dtype=np.int32)
+        count = np.zeros(pop.obj_count, dtype=np.int32)
+        if objs.size:
+            uniq, start, n = np.unique(objs, return_index=True, return_counts=True)
+            first[uniq], count[uniq] = start, n
+        changed = np.nonzero((pop.numpy("obj_burn_count") != count) | (pop.numpy("obj_burn_first") != first))[0]
+        if changed.size:
+            pop.update_rows("obj_burn_first", changed, first[changed])
+            pop.update_rows("obj_burn_count", changed, count[changed])
+
+    def device_struct(self, device, rows):
+        """The ``kernels.propulsion.Propulsion`` of a launch over ``rows`` (burn table packed once per
+        version and device; per-object arrays those of ``rows``)."""
+        import warp as wp  # lazy: Warp only when a launch needs the table
+
+        from ..kernels.propulsion import Propulsion  # lazy: Warp kernels
+
+        key = str(device)
+        cached = self._packed.get(key)
+        if cached is None or cached[0] != self.version:
+            t = self._host_table(key)
+            c, nd = t["cols"], t["nodes"]
+            s = Propulsion()
+
+            def arr(values, dtype, zero):
+                x = np.asarray(values if len(values) else [zero])
+                return wp.array(np.ascontiguousarray(x), dtype=dtype, device=device)
+
+            s.burn_kind = arr(c["kind"], wp.int32, 0)
+            s.burn_t0, s.burn_t1 = arr(c["t0"], wp.float64, 0.0), arr(c["t1"], wp.float64, 0.0)
+            s.burn_frame = arr(c["frame"], wp.int32, 0)
+            s.burn_vector = arr(c["vector"], wp.vec3d, np.zeros(3))
+            s.burn_point_body = arr(c["point"], wp.vec3d, np.zeros(3))
+            s.burn_exhaust = arr(c["exhaust"], wp.float64, 1.0)
+            s.burn_node_first, s.burn_node_count = arr(c["first"], wp.int32, 0), arr(c["count"], wp.int32, 0)
+            for name in ("t", "value", "rate", "cum"):
+                setattr(s, "node_" + name, wp.array(nd[name], dtype=wp.float64, device=device))
+            cached = (self.version, s)
+            self._packed[key] = cached
+        s = cached[1]
+        s.obj_first, s.obj_count = rows.obj_burn_first, rows.obj_burn_count
+        s.obj_sync_t, s.obj_seg_t = rows.obj_burn_sync_t, rows.obj_burn_seg_t
+        s.obj_dry_mass, s.obj_dry_inertia = rows.obj_dry_mass, rows.obj_dry_inertia
+        s.obj_inertia_per_kg = rows.obj_inertia_per_kg
+        return s
+
+    # -- log ----------------------------------------------------------------------------------------
+    def log_finished(self, sim):
+        """Log (``sim.events`` kind "burn", and ``log_rows``) every burn that ended by ``sim.t`` or whose
+        object was removed."""
+        pop = sim.population
+        active = pop.numpy("obj_active")
+        todo = [b for b in self.burns if not b["logged"] and (
+            b["t1"] < sim.t or (b["burn"].kind == "finite" and b["t1"] == sim.t) or not active[b["obj"]])]
+        if not todo:
+            return
+        ends = {int(i): t for i, t in zip(sim.ends["id"], sim.ends["time"])}
+        cut = [min(b["t1"], ends.get(b["obj"], b["t1"])) for b in todo]
+        before = sim.masses_at([b["obj"] for b in todo], [b["t0"] for b in todo], applied=False)
+        after = sim.masses_at([b["obj"] for b in todo], cut, applied=True)
+        for b, t_cut, m0, m1 in zip(todo, cut, before, after):
+            b["logged"] = True
+            burn = b["burn"]
+            dv = _delta_v(burn, m0, m1, t_cut - b["t0"])
+            row = {"burn": b["seq"], "obj": b["obj"], "kind": burn.kind, "t_start": b["t0"], "t_end": t_cut,
+                   "propellant": m0 - m1, "delta_v": dv, "mass_before": m0, "mass_after": m1,
+                   "truncated": b["truncated"]}
+            self.log_rows.append(row)
+            sim.events.recorded(t_cut, "burn", [b["obj"]], row)
+
+    def log(self):
+        """The logged burns as numpy arrays (``LOG_FIELDS``), in the order they ended."""
+        rows = self.log_rows
+        return {k: np.array([r[k] for r in rows]) for k in LOG_FIELDS}
+
+
+def _checked_objects(ids_, pop):
+    arr = np.atleast_1d(np.asarray(ids_))
+    if arr.ndim != 1 or arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+        raise ValueError(f"ids must be a non-empty 1-D sequence of object indices, got {ids_!r}")
+    if np.any((arr < 0) | (arr >= pop.obj_count)):
+        raise ValueError(f"ids must be object indices in [0, {pop.obj_count}), got {arr.tolist()}")
+    if len(set(arr.tolist())) != arr.size:
+        raise ValueError(f"ids must not repeat an object, got {arr.tolist()}")
+    return [int(i) for i in arr]
+
+
+def _mass_after(burn, m):
+    """Mass [kg] after ``burn`` from mass m (host twin of kernels/propulsion.py for the checks)."""
+    if burn.kind == "impulse":
+        return m * math.exp(-float(np.linalg.norm(burn.delta_v)) / (G0 * burn.isp))
+    used = float(burn.profile.cumulative(burn.isp)[-1])
+    return m - used if burn.profile.kind == "thrust" else m * math.exp(-used)
+
+
+def _truncated(burn, m, dry):
+    """``burn`` cut so that it ends with the mass ``dry`` [kg] from m."""
+    if burn.kind == "impulse":
+        dv = G0 * burn.isp * math.log(m / dry) if m > dry else 0.0
+        scale = dv / float(np.linalg.norm(burn.delta_v))
+        return ImpulsiveBurn(burn.delta_v * scale, burn.start, frame=burn.frame, isp=burn.isp)
+    prof = burn.profile
+    cum = prof.cumulative(burn.isp)
+    budget = (m - dry) if prof.kind == "thrust" else math.log(m / dry)
+    k = int(np.searchsorted(cum, budget, side="right"))  # cum[k - 1] <= budget < cum[k]
+    if k <= 1 and budget <= 0.0:
+        raise ValueError(f"no propellant left for the burn at {burn.start} s (mass {m:g} kg, dry {dry:g} kg)")
+    t_a, r = prof.time[k - 1], prof.rate(burn.isp)
+    # the exact end: cum[k-1] + (x - t_a) (2 r_a + s (x - t_a)) / 2 = budget, s the rate's slope
+    slope = (r[k] - r[k - 1]) / (prof.time[k] - t_a)
+    need = budget - cum[k - 1]
+    dx = 2.0 * need / (r[k - 1] + math.sqrt(r[k - 1] ** 2 + 2.0 * slope * need)) if need > 0 else 0.0
+    t_end = t_a + dx
+    f = dx / (prof.time[k] - t_a)
+    time = np.append(prof.time[:k], t_end)
+    value = np.append(prof.value[:k], prof.value[k - 1] + f * (prof.value[k] - prof.value[k - 1]))
+    flow = None if prof.mass_flow is None else np.append(prof.mass_flow[:k], r[k - 1] + f * (r[k] - r[k - 1]))
+    kwargs = {prof.kind: value}
+    cut = ThrustProfile(time, mass_flow=flow, name=f"{prof.name} (cut to the propellant)", **kwargs)
+    return FiniteBurn(cut, burn.start, direction=burn.direction, frame=burn.frame, isp=burn.isp,
+                      thrust_point_body=burn.thrust_point_body)
+
+
+def _delta_v(burn, m0, m1, length):
+    """Delta-v [m/s] the burn delivered over ``length`` [s] from its start (masses m0 -> m1)."""
+    if burn.kind == "impulse":
+        return G0 * burn.isp * math.log(m0 / m1) if m1 > 0 else math.nan
+    prof = burn.profile
+    if prof.kind == "acceleration":
+        t = np.linspace(0.0, length, 4001)
+        return float(np.trapezoid(np.interp(t, prof.time, prof.value), t))
+    if prof.mass_flow is None:
+        return G0 * burn.isp * math.log(m0 / m1)  # the rocket equation: exact for a constant Isp
+    t = np.union1d(np.linspace(0.0, length, 4001), prof.time[prof.time <= length])
+    thrust = np.interp(t, prof.time, prof.value)
+    flow = np.interp(t, prof.time, prof.mass_flow)
+    used = np.concatenate([[0.0], np.cumsum(0.5 * np.diff(t) * (flow[1:] + flow[:-1]))])
+    return float(np.trapezoid(thrust / (m0 - used), t))
