@@ -119,7 +119,7 @@ class Simulation(Stepping, RunChecks):
             raise ValueError(f"rotation must be 'auto', 'split' or 'coupled', got {rotation!r}")
         if exact not in ("auto", "off"):
             raise ValueError(f"exact must be 'auto' or 'off', got {exact!r}")
-        self.rotation = ("coupled" if self.terms else "split") if rotation == "auto" else rotation
+        self._rotation = rotation
         self.exact = exact
         self.rotation_substep = positive(rotation_substep, "rotation_substep")
         self.min_altitude = None if min_altitude is None else float(as_float_array(min_altitude, "min_altitude",
@@ -319,6 +319,16 @@ class Simulation(Stepping, RunChecks):
         """Burns that ended (or whose object was removed), as numpy arrays: see
         ``avid_warp.propulsion.plan.LOG_FIELDS`` (propellant used [kg], delta-v delivered [m/s], ...)."""
         return self.burns.log()
+
+    @property
+    def rotation(self):
+        """The rotation scheme of the adaptive integrator, "split" or "coupled": as asked, or for "auto"
+        coupled when some term depends on the attitude inside a step (user terms, aerodynamic tables)
+        or the inertia changes (burns), split otherwise. Read at every launch: a table or a burn added
+        between runs switches it."""
+        if self._rotation != "auto":
+            return self._rotation
+        return "coupled" if (self.terms or self.aero.active or self.burns.active) else "split"
 
     def set_aero(self, ids, aero=KEEP, *, cd=None, drag_area=None):
         """Change the aerodynamics of objects ``ids`` without rebuilding the simulation: ``aero`` an
