@@ -104,7 +104,8 @@ def test_centre_of_pressure_ahead_diverges_as_cosh():
 
 
 def _leo(aero=None, *, attitude=True, frame="ECI", **drag):
-    sim = Simulation(frame, GravityModel.zonal(2), device="cpu", atmosphere=ExponentialAtmosphere(), attitude=attitude)
+    sim = Simulation(frame, GravityModel.zonal(2), device="cpu", atmosphere=ExponentialAtmosphere(), attitude=attitude,
+                     rotation="coupled")  # one scheme for both (auto picks coupled with a table only)
     r = np.array([WGS84_A + 250e3, 0.0, 0.0])
     speed = math.sqrt(GravityModel.zonal(2).mu / np.linalg.norm(r))
     v = speed * np.array([0.0, math.cos(0.9), math.sin(0.9)])
