@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 import avid_warp
 from avid_warp.dynamics.integrators import DOP853
-from avid_warp.dynamics.stiff import Rosenbrock, advance_population, stiff_kernel_for
+from avid_warp.dynamics.stiff import Rosenbrock, advance_population, interval_inputs, stiff_kernel_for
 from avid_warp.dynamics.forces import kernels_for
 from avid_warp.kernels.dynamics import TermInput, Wrench, ecf_to_sim
 
@@ -26,18 +26,39 @@ def air_damping(x: TermInput) -> Wrench:
     return out
 
 
+@wp.func
+def rate_damping(x: TermInput) -> Wrench:
+    """Torque -b I omega, b = user column 1 [1/s]: for a sphere omega(t) = omega0 exp(-b t) exactly."""
+    out = Wrench()
+    out.force = wp.vec3d()
+    out.torque = -x.user[x.obj, 1] * wp.cw_mul(x.inertia, x.omega)
+    return out
+
+
 DAMP = avid_warp.ForceTerm(air_damping, name="air damping", n_user=1)
+SPIN_DAMP = avid_warp.ForceTerm(rate_damping, name="rate damping", n_user=1)  # column 1 (DAMP has 0)
 
 
-def _simulation(attitude, c, device="cpu"):
-    """One 1 kg, 0.1 m sphere on a 400 km circular orbit inclined 51.6 deg, ECI, point mass, rotating Earth."""
+def _simulation(attitude, c, device="cpu", *, b=None, omega=(0.01, -0.02, 0.03), r=None, v=None):
+    """One 1 kg, 0.1 m sphere on a 400 km circular orbit inclined 51.6 deg (or at r, v), ECI, point mass,
+    rotating Earth; c: the air damping [1/s]; b: the rate damping [1/s] (None: no such term)."""
+    terms = [DAMP] if b is None else [DAMP, SPIN_DAMP]
     sim = avid_warp.Simulation("ECI", avid_warp.GravityModel.point_mass(), device=device, attitude=attitude,
-                               terms=[DAMP], rotation="coupled")
+                               terms=terms, rotation="coupled")
     speed = np.sqrt(sim.gravity.mu / A_ORBIT)
     inc = np.radians(51.6)
-    sim.add_many(avid_warp.Body("b", 1.0, shape=avid_warp.Sphere(0.1)), r=[[A_ORBIT, 0.0, 0.0]],
-                 v=[[0.0, speed * np.cos(inc), speed * np.sin(inc)]], omega=(0.01, -0.02, 0.03), user=[[c]])
+    r = [[A_ORBIT, 0.0, 0.0]] if r is None else r
+    v = [[0.0, speed * np.cos(inc), speed * np.sin(inc)]] if v is None else v
+    user = [[c]] if b is None else [[c, b]]
+    sim.add_many(avid_warp.Body("b", 1.0, shape=avid_warp.Sphere(0.1)), r=r, v=v, omega=omega, user=user,
+                 suborbital=True)
     return sim
+
+
+def _launch(sim, kernel, integ, t_a, t_b, dense=None):
+    """One interval launch over the population (no status handling): the statuses stay in the arrays."""
+    wp.launch(kernel, dim=sim.population.obj_count, inputs=interval_inputs(sim, integ, t_a, t_b, dense),
+              device=sim.device)
 
 
 def _state(sim):
@@ -124,6 +145,59 @@ def test_stiff_damping_takes_far_fewer_steps_than_dop853():
     # the case is what it says: the air carries the body, c v_rel = gravity less the co-rotation's centripetal term
     expected = (sim.gravity.mu / A_ORBIT**2 - sim.earth.omega**2 * A_ORBIT) / DAMPING
     assert terminal == pytest.approx(expected, rel=1e-3)
+
+
+def test_stiff_rate_damping_in_6dof_against_the_closed_form():
+    """Torque -b I omega with b = 1e4 1/s on a sphere (the rotation in the implicit stages): omega decays as
+    omega0 exp(-b t) and the body turns about the fixed axis by |omega0| (1 - exp(-b t)) / b; DOP853 needs
+    its stability limit's steps for the same state (the transient over 29 e-folds takes most of RODAS4's)."""
+    span, b = 10.0, 1e4
+    w0 = np.array([3.0, -1.0, 2.0])
+    steps = {}
+    for integ in (DOP853(rtol=1e-8, atol=1e-12, max_steps=10**6), Rosenbrock(rtol=1e-8, atol=1e-12)):
+        sim = _simulation(True, 0.0, b=b, omega=w0)
+        _, accepted, rejected = advance_population(sim, integ, span)
+        steps[integ.name] = accepted[0] + rejected[0]
+        _, _, q, w = _state(sim)
+        np.testing.assert_allclose(w, w0 * np.exp(-b * span), rtol=0, atol=1e-12)
+        angle = np.linalg.norm(w0) * (1.0 - np.exp(-b * span)) / b
+        axis = w0 / np.linalg.norm(w0)
+        expected = np.concatenate([np.sin(angle / 2) * axis, [np.cos(angle / 2)]])  # q0 = identity
+        np.testing.assert_allclose(q, expected, rtol=0, atol=1e-10)
+    assert steps["dop853"] > 20 * steps["rosenbrock"]  # measured ~16000 against ~330
+
+
+def test_dense_output_and_reentry_stop_match_dop853():
+    """Dense output (quintic Hermite of the steps' ends) on a smooth orbit, and the re-entry stop of a
+    suborbital drop (a stop time on the crossing of 0 m), both against DOP853 at rtol 1e-12."""
+    ros = stiff_kernel_for([DAMP])[0]
+    dop = kernels_for([DAMP])[0]
+    m, step = 30, 100.0
+    out = {}
+    for name, kernel, integ in (("dop853", dop, DOP853(rtol=1e-12, atol=1e-12)),
+                                ("rosenbrock", ros, Rosenbrock(rtol=1e-10, atol=1e-12))):
+        sim = _simulation(False, 0.0)
+        dense = [wp.full((1, m + 1), wp.vec3d(np.nan, np.nan, np.nan), dtype=wp.vec3d, device=sim.device)
+                 for _ in range(3)]
+        _launch(sim, kernel, integ, 0.0, m * step, (step, *dense))
+        out[name] = [d.numpy()[0] for d in dense]
+        assert sim.population.numpy("obj_status")[0] == 0
+    (r0, v0, a0), (r1, v1, a1) = out["dop853"], out["rosenbrock"]
+    assert np.all(np.isfinite(r1)) and np.all(np.isfinite(v1)) and np.all(np.isfinite(a1))
+    # measured 0.9 mm, 2.5e-5 m/s, 1.5e-6 m/s^2 (rtol 1e-10 per step on 6.8e6 m, 7.7 km/s, 8.7 m/s^2)
+    assert np.linalg.norm(r1 - r0, axis=1).max() < 0.01  # [m]
+    assert np.linalg.norm(v1 - v0, axis=1).max() < 1e-4  # [m/s]
+    assert np.linalg.norm(a1 - a0, axis=1).max() < 1e-5  # [m/s^2] (of 8.7: the interpolant's, O(h^4))
+    stops = {}
+    drop_r = [[6378137.0 + 20e3, 0.0, 0.0]]  # 20 km over the equator, at rest in ECI: falls
+    for name, kernel, integ in (("dop853", dop, DOP853(rtol=1e-12, atol=1e-12)),
+                                ("rosenbrock", ros, Rosenbrock(rtol=1e-9, atol=1e-12))):
+        sim = _simulation(False, 0.0, r=drop_r, v=[[0.0, 0.0, 0.0]])
+        _launch(sim, kernel, integ, 0.0, 200.0)
+        assert sim.population.numpy("obj_status")[0] == avid_warp.kernels.ids.STATUS_REENTRY
+        stops[name] = sim.population.numpy("obj_stop_time")[0]
+    assert 60.0 < stops["dop853"] < 70.0  # sqrt(2 h / g) = 63.9 s
+    assert stops["rosenbrock"] == pytest.approx(stops["dop853"], abs=1e-6)
 
 
 def test_jacobian_matches_the_closed_form():

@@ -68,17 +68,21 @@ def stiff_kernel_for(terms):
     return _KERNEL_CACHE[key]
 
 
-def interval_inputs(sim, integ, t_a, t_b):
+def interval_inputs(sim, integ, t_a, t_b, dense=None):
     """The input list of an interval kernel (``dop853_interval`` or ``rosenbrock_interval``) over the whole
-    population of ``sim`` from t_a to t_b [s], no dense output, integrator settings from ``integ``
-    (``DOP853`` or ``Rosenbrock``); the attitude, when integrated, coupled into the stages."""
+    population of ``sim`` from t_a to t_b [s], integrator settings from ``integ`` (``DOP853`` or
+    ``Rosenbrock``); the attitude, when integrated, coupled into the stages. ``dense``: None, or
+    (collision_interval [s], dense_r, dense_v, dense_a) as ``Simulation.advance_all`` takes it."""
     pop = sim.population
     h_max = integ.h_max if integ.h_max is not None else 0.0
-    off = sim._no_dense(pop.obj_capacity)
+    if dense is None:
+        off = sim._no_dense(pop.obj_capacity)
+        dense = (0.0, off, off, off)
     return ([pop.obj_mass, pop.obj_inertia, pop.obj_cd, pop.obj_drag_area, pop.obj_user, pop.obj_active]
             + sim.state_arrays() + [pop.obj_h, sim._dyn_params(False), float(t_a), float(t_b), float(integ.rtol),
-                                    float(integ.atol), float(h_max), int(integ.max_steps), 0.0, pop.obj_status,
-                                    pop.obj_steps_accepted, pop.obj_steps_rejected, pop.obj_stop_time, off, off, off])
+                                    float(integ.atol), float(h_max), int(integ.max_steps), float(dense[0]),
+                                    pop.obj_status, pop.obj_steps_accepted, pop.obj_steps_rejected,
+                                    pop.obj_stop_time] + list(dense[1:]))
 
 
 def advance_population(sim, integ, duration):
