@@ -157,7 +157,9 @@ def aero_load(p: DynParams, t: wp.float64, y: State, obj: int, mass: wp.float64)
             ecf = 0
             if p.frame == FRAME_ECF:
                 ecf = 1
-            f, m = aero_wrench(p.aero, p.atmosphere, ecf, p.earth_omega, earth_angle(p, t), t, y.r, y.v, y.q, obj)
+            # the stage's q is off the unit sphere (the RK stages move it as a 4-vector): its direction is the attitude
+            f, m = aero_wrench(p.aero, p.atmosphere, ecf, p.earth_omega, earth_angle(p, t), t, y.r, y.v,
+                               wp.normalize(y.q), obj)
             out.acc = f / mass
             out.torque = m
     return out
@@ -190,7 +192,7 @@ def thrust_load(p: DynParams, t: wp.float64, y: State, obj: int, mass: wp.float6
     if p.thrust_on != 0:
         if p.propulsion.obj_count[obj] > 0:
             force, torque = thrust_wrench(p.propulsion, obj, p.frame, earth_angle(p, t), p.earth_omega, t, y.r, y.v,
-                                          y.q, mass)
+                                          wp.normalize(y.q), mass)  # a stage's q is off the unit sphere
             out.acc = force / mass
             out.torque = torque
     return out
@@ -310,7 +312,8 @@ def make_derivative(user_term):
             out.acc = out.acc + burn.acc
             out.torque = out.torque + burn.torque
         if p.third_body_on != 0 or p.srp_on != 0:
-            env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj, mass)
+            env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r,
+                                wp.normalize(y.q), obj, mass)  # a stage's q is off the unit sphere
             out.acc = out.acc + env.acc
             out.torque = out.torque + env.torque
         if p.attitude != 0 and p.gradient_torque != 0:
@@ -410,7 +413,8 @@ def gravity_only_acc(
         theta = wp.float64(0.0)
         if p.frame == FRAME_ECF:
             theta = earth_angle(p, t)
-        acc = acc + sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r, y.q, obj,
+        acc = acc + sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, theta, t, y.r,
+                                  wp.normalize(y.q), obj,
                                   m).acc
     return acc
 
