@@ -25,6 +25,7 @@ from .._deprecated import warn_renamed
 from ..aerodynamics import KEEP
 from ..bodies import Body
 from ..environment.aero import Aero
+from ..propulsion.burns import FiniteBurn, ImpulsiveBurn
 from ..kernels import ids
 from ..shapes import shape_from_params
 from ..validation import as_float_array, positive
@@ -88,6 +89,7 @@ class EventLayer:
             "reentry": _apply_removal,
             "mass_change": _apply_mass_change,
             "aero_change": _apply_aero_change,
+            "burn": _apply_burn,
             "spawn": _apply_spawn,
         }
         self._handlers.update(_BREAKUP_HANDLERS)
@@ -298,6 +300,15 @@ def _apply_aero_change(sim, event, _rng):
     return Outcome(removed=_empty(), spawned=_empty())
 
 
+def _apply_burn(sim, event, _rng):
+    """params: burn (a ``FiniteBurn`` or ``ImpulsiveBurn``; it starts at the event's time unless it has its
+    own), if_short ("error" or "truncate"): ``Simulation.add_burn`` at the event's time."""
+    burn = event.params["burn"]
+    sim.add_burn(list(event.ids), burn, start=event.time if burn.start is None else None,
+                 if_short=event.params.get("if_short", "error"))
+    return Outcome(removed=_empty(), spawned=_empty())
+
+
 def _apply_spawn(sim, event, _rng):
     """params: the keyword arguments of ``Population.append`` for the new objects."""
     sl = sim.population.append(**event.params)
@@ -435,9 +446,9 @@ _BREAKUP_HANDLERS = {"explosion": _apply_explosion, "collision_breakup": _apply_
                      "separation": _apply_separation}
 
 _BUILTIN_HANDLERS = {"removal": _apply_removal, "reentry": _apply_removal, "mass_change": _apply_mass_change,
-                     "aero_change": _apply_aero_change, "spawn": _apply_spawn, **_BREAKUP_HANDLERS}
+                     "aero_change": _apply_aero_change, "burn": _apply_burn, "spawn": _apply_spawn, **_BREAKUP_HANDLERS}
 
-_NEEDS_LIVE = ("mass_change", "aero_change", "separation", "explosion", "collision_breakup")
+_NEEDS_LIVE = ("mass_change", "aero_change", "burn", "separation", "explosion", "collision_breakup")
 """Kinds whose objects must not have been removed already."""
 
 
@@ -448,7 +459,8 @@ def _where(seq, kind, time, place=None):
 
 
 _ID_COUNTS = {"explosion": (1, 1), "separation": (1, 1), "collision_breakup": (2, 2), "removal": (1, None),
-              "reentry": (1, None), "mass_change": (1, None), "aero_change": (1, None)}
+              "reentry": (1, None), "mass_change": (1, None), "aero_change": (1, None),
+              "burn": (1, None)}
 """(fewest, most) ids of the built-in kinds (spawn: any number of parents, for the lineage)."""
 
 
@@ -528,6 +540,15 @@ def _check_aero_change(params, ids, where):
                 raise ValueError(f"{where}: {key} must be one value or one per id in [0, {hi:g}], got {params[key]!r}")
 
 
+def _check_burn(params, ids, where):
+    _only(params, ("burn", "if_short"), where, required=("burn",))
+    if not isinstance(params["burn"], (FiniteBurn, ImpulsiveBurn)):
+        raise TypeError(f"{where}: burn must be an avid_warp.propulsion.FiniteBurn or ImpulsiveBurn, got "
+                        f"{type(params['burn']).__name__}")
+    if params.get("if_short", "error") not in ("error", "truncate"):
+        raise ValueError(f"{where}: if_short must be 'error' or 'truncate', got {params['if_short']!r}")
+
+
 _SPAWN_REQUIRED = ("r", "v", "q", "omega", "mass", "inertia", "shape_id", "shape_params", "bounding_radius")
 
 RENAMED_SPAWN_PARAMS = {"w": "omega", "radius": "bounding_radius", "nocollide_until": "no_collide_until"}
@@ -599,7 +620,7 @@ def _check_separation(params, ids, where):
 
 
 _PARAM_CHECKS = {"removal": _check_no_params, "reentry": _check_no_params, "mass_change": _check_mass_change,
-                 "aero_change": _check_aero_change,
+                 "aero_change": _check_aero_change, "burn": _check_burn,
                  "spawn": _check_spawn, "explosion": _check_explosion,
                  "collision_breakup": _check_collision_breakup, "separation": _check_separation}
 
