@@ -118,19 +118,19 @@ def test_smooth_orbit_matches_dop853(attitude):
         np.testing.assert_array_equal(w, w0)
 
 
-def test_stiff_damping_takes_far_fewer_steps_than_dop853():
+def test_stiff_damping_takes_far_fewer_steps_than_dop853(device):
     """c/m = 1e4 1/s against the co-rotating air from orbital speed, 20 s: the body is carried by the air
     within ~1 ms (a 0.75 m transient), then sinks at g/c. DOP853 stays at its stability limit; RODAS4
     resolves the transient and then steps seconds long. Both against scipy's Radau at rtol 1e-12."""
     span = 20.0
-    sim = _simulation(False, DAMPING)
+    sim = _simulation(False, DAMPING, device)
     f, jac = _damped_rhs(sim.gravity.mu, sim.earth.omega, DAMPING)
     r0, v0, _, _ = _state(sim)
     ref = solve_ivp(f, (0.0, span), np.concatenate([r0, v0]), method="Radau", rtol=1e-12, atol=1e-12, jac=jac)
     assert ref.success
     results = {}
     for integ in (DOP853(rtol=1e-6, atol=1e-9, max_steps=10**6), Rosenbrock(rtol=1e-6, atol=1e-9)):
-        run = _simulation(False, DAMPING)
+        run = _simulation(False, DAMPING, device)
         _, accepted, rejected = advance_population(run, integ, span)
         r, v, _, _ = _state(run)
         results[integ.name] = (accepted[0] + rejected[0], np.linalg.norm(r - ref.y[:3, -1]),
@@ -147,7 +147,7 @@ def test_stiff_damping_takes_far_fewer_steps_than_dop853():
     assert terminal == pytest.approx(expected, rel=1e-3)
 
 
-def test_stiff_rate_damping_in_6dof_against_the_closed_form():
+def test_stiff_rate_damping_in_6dof_against_the_closed_form(device):
     """Torque -b I omega with b = 1e4 1/s on a sphere (the rotation in the implicit stages): omega decays as
     omega0 exp(-b t) and the body turns about the fixed axis by |omega0| (1 - exp(-b t)) / b; DOP853 needs
     its stability limit's steps for the same state (the transient over 29 e-folds takes most of RODAS4's)."""
@@ -155,7 +155,7 @@ def test_stiff_rate_damping_in_6dof_against_the_closed_form():
     w0 = np.array([3.0, -1.0, 2.0])
     steps = {}
     for integ in (DOP853(rtol=1e-8, atol=1e-12, max_steps=10**6), Rosenbrock(rtol=1e-8, atol=1e-12)):
-        sim = _simulation(True, 0.0, b=b, omega=w0)
+        sim = _simulation(True, 0.0, device, b=b, omega=w0)
         _, accepted, rejected = advance_population(sim, integ, span)
         steps[integ.name] = accepted[0] + rejected[0]
         _, _, q, w = _state(sim)
