@@ -58,13 +58,13 @@ def test_bench_device_drag_times_each_model_against_gravity_only(capsys):
 
     main(["bench", "device", "--device", "cpu", "--n", "100", "--gravity", "zonal:6", "--methods", "dop853:1e-9",
           "--span", "3600", "--drag", "exponential", "--attitude", "both", "--sample", "8"])
-    rows = _table(capsys.readouterr().out, 11)
+    rows = _table(capsys.readouterr().out, 12)
     assert [(row[3], row[4]) for row in rows] == [("no", "none"), ("no", "exponential"),
                                                   ("yes", "none"), ("yes", "exponential")]
     for row in rows:
-        assert float(row[9]) < 1.0  # metres after an hour against DOP853 rtol 1e-13 on the same equations
-        assert float(row[10]) > 0.0
-    assert {row[10] for row in rows if row[4] == "none"} == {"1.00"}  # the unit of the cost column
+        assert float(row[10]) <= float(row[9]) < 1.0  # metres after an hour against DOP853 rtol 1e-13 on the
+        assert float(row[11]) > 0.0  # same equations; the median at most the max
+    assert {row[11] for row in rows if row[4] == "none"} == {"1.00"}  # the unit of the cost column
     # the timed drag run has the drag: every object an area, the model in the simulation; the baseline none
     r, v = bench_drag.leo_shell(4, seed=1)
     sim = bench_drag._sim(bench_drag.GravityModel.zonal(2), r, v, "cpu", False, bench_drag.ExponentialAtmosphere(),
@@ -86,10 +86,10 @@ def test_bench_device_aero_times_the_table_against_gravity_only(capsys):
           "--span", "1800", "--drag", "aero-exponential", "--rotation", "coupled", "--sample", "4"])
     text = capsys.readouterr().out
     assert "rotation coupled" in text
-    rows = _table(text, 11)
+    rows = _table(text, 12)
     assert [(row[3], row[4]) for row in rows] == [("yes", "none"), ("yes", "aero-exponential")]
     assert float(rows[0][9]) < 0.1 and float(rows[1][9]) < 0.1  # metres after 30 min, same equations
-    assert rows[0][10] == "1.00" and float(rows[1][10]) > 0.0
+    assert rows[0][11] == "1.00" and float(rows[1][11]) > 0.0
     # the timed aero run: the shipped table on every object, no cannonball, the CoP behind the CoM
     r, v = bench_drag.leo_shell(3, seed=1)
     sim = bench_drag._sim(bench_drag.GravityModel.zonal(2), r, v, "cpu", True, bench_drag.ExponentialAtmosphere(),
@@ -106,3 +106,21 @@ def test_bench_device_aero_times_the_table_against_gravity_only(capsys):
     assert table.evaluate(mach=10.0, alpha=0.0)[0, 0] == pytest.approx(cd_file, rel=1e-12)
     assert bench_drag.parse_drag("aero-msis,msis,aero-exponential") == ("none", "msis", "aero-exponential",
                                                                         "aero-msis")
+
+
+def test_bench_drag_errors_leave_out_objects_that_ended():
+    """An object deactivated in the timed run or its reference keeps its last state: its distance to the
+    other run is no integrator error, so err and med leave it out and the row counts it."""
+    import numpy as np
+
+    from avid_warp.bench import drag as bench_drag
+
+    class Ran:
+        ends = {"id": np.array([2])}
+
+        def state(self):
+            return {"r": np.array([[1.0, 0, 0], [0, 3.0, 0], [0, 0, 1e6], [0, 0, 0], [5.0, 0, 0]])}
+
+    reference = (np.zeros((4, 3)), {3})
+    (err, med), ended = bench_drag._errors(Ran(), reference, 4)
+    assert (err, med, ended) == (3.0, 2.0, 2)  # objects 0, 1 kept (1 m, 3 m); 2 and 3 ended; 4 outside k

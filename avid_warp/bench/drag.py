@@ -53,6 +53,9 @@ AERO_COP_BODY = (-0.02, 0.0, 0.0)
 """Centre of pressure of the aero rows relative to the centre of mass, body axes [m] (behind it on x)."""
 REFERENCE_RTOL = 1e-13
 """Tolerance of the reference run on the sample (same equations, same atmosphere)."""
+REFERENCE_MAX_STEPS = 10**7
+"""Step limit per object of the reference run (at rtol 1e-13 a tumbling body on a table, whose
+coefficients have kinks at the nodes, can pass DOP853's default 1e5 in a day)."""
 
 
 def parse_drag(text):
@@ -100,23 +103,36 @@ def _timed(wp, sim, span, method):
 
 
 def _reference(gravity, r, v, span, device, atmosphere, earth, aero=None, attitude=False):
-    """Final positions [m] of the sample by DOP853 at ``REFERENCE_RTOL``: 3DOF for gravity only and the
-    cannonball (the attitude enters neither), else in ``attitude``'s mode with the rotation coupled
-    into the stages and their error control (the table's force depends on the attitude)."""
+    """(final positions [m] of the sample, ids of sample objects that ended in it) by DOP853 at
+    ``REFERENCE_RTOL`` with up to ``REFERENCE_MAX_STEPS`` steps: 3DOF for gravity only and the cannonball
+    (the attitude enters neither), else in ``attitude``'s mode with the rotation coupled into the stages
+    and their error control (the table's force depends on the attitude)."""
+    from ..dynamics.integrators import DOP853  # lazy: the integrator choice is only needed here
+
     attitude = attitude and aero is not None
     sim = _sim(gravity, r, v, device, attitude, atmosphere, earth, aero, "coupled" if attitude else "auto")
-    sim.run(span, rtol=REFERENCE_RTOL, atol=1e-9, store=False)
-    return sim.state()["r"]
+    sim.run(span, integrator=DOP853(rtol=REFERENCE_RTOL, atol=1e-9, max_steps=REFERENCE_MAX_STEPS), store=False)
+    return sim.state()["r"], set(np.asarray(sim.ends["id"]).tolist())
+
+
+def _errors(sim, ref, k):
+    """(max, median position error [m] over the first ``k`` objects that ended in neither run, count of
+    those that ended: a deactivated object keeps its last state, no error of the integrator)."""
+    end_r, ended = ref
+    ended = ended | set(np.asarray(sim.ends["id"]).tolist())
+    keep = np.array([i not in ended for i in range(k)], dtype=bool)
+    err = np.linalg.norm(sim.state()["r"][:k] - end_r, axis=1)[keep]
+    return (float(np.max(err)), float(np.median(err))) if err.size else (float("nan"),) * 2, int(k - keep.sum())
 
 
 HEADER = (f"{'gravity':>9} {'N':>8} {'method':>12} {'6dof':>4} {'drag':>16} {'wall s':>8} {'steps/obj':>9} "
-          f"{'obj-steps/s':>11} {'obj-s/s':>9} {'err m':>8} {'cost x':>6}")
+          f"{'obj-steps/s':>11} {'obj-s/s':>9} {'err m':>8} {'med m':>8} {'cost x':>6}")
 
 
 def _line(row):
     return (f"{row['gravity']:>9} {row['n']:>8} {row['method']:>12} {'yes' if row['attitude'] else 'no':>4} "
             f"{row['drag']:>16} {row['wall']:>8.3g} {row['steps_per_obj']:>9.0f} {row['obj_steps_per_s']:>11.3e} "
-            f"{row['obj_s_per_s']:>9.3e} {row['err_m']:>8.2e} {row['cost']:>6.2f}")
+            f"{row['obj_s_per_s']:>9.3e} {row['err_m']:>8.2e} {row['err_median_m']:>8.2e} {row['cost']:>6.2f}")
 
 
 def drag_table(sizes, methods, drags, *, device=None, span=86400.0, gravity_specs=("zonal:6",),
@@ -132,8 +148,8 @@ def drag_table(sizes, methods, drags, *, device=None, span=86400.0, gravity_spec
     if any(name.startswith("aero-") for name in drags):
         out(f"# aero rows: {AERO_TABLE} (Mach x alpha), S {DRAG_AREA:.4f} m^2, L {AERO_REF_LENGTH:g} m, CoP "
             f"{AERO_COP_BODY} m from the CoM (body), rotation {rotation}; reference: rotation coupled")
-    out(f"# err: max over {sample} objects after the span against DOP853 rtol {REFERENCE_RTOL:g} on the same "
-        "equations; cost: gravity-only object-s/s over this row's (same N, method, attitude)")
+    out(f"# err, med: max and median over {sample} objects after the span against DOP853 rtol {REFERENCE_RTOL:g} "
+        "on the same equations; cost: gravity-only object-s/s over this row's (same N, method, attitude)")
     out(HEADER)
     aero = bench_aero() if any(name.startswith("aero-") for name in drags) else None
     cases = _cases(drags, span, earth, aero, out)
@@ -156,14 +172,18 @@ def drag_table(sizes, methods, drags, *, device=None, span=86400.0, gravity_spec
                         _timed(wp, _sim(gravity, r[:16], v[:16], *args), 60.0, method)  # compile
                         sim = _sim(gravity, r, v, *args)
                         wall, steps = _timed(wp, sim, span, method)
-                        err = float(np.max(np.linalg.norm(sim.state()["r"][:k] - refs[key], axis=1)))
+                        (err, med), ended = _errors(sim, refs[key], k)
                         obj_s = n * span / wall
                         base = obj_s if base is None else base
                         row = {"gravity": spec, "n": n, "method": f"{method[0]}:{method[1]:g}", "attitude": attitude,
                                "drag": name, "wall": wall, "steps_per_obj": steps / n, "obj_steps_per_s": steps / wall,
-                               "obj_s_per_s": obj_s, "err_m": err, "cost": base / obj_s}
+                               "obj_s_per_s": obj_s, "err_m": err, "err_median_m": med,
+                               "cost": base / obj_s, "ended": ended}
                         rows.append(row)
                         out(_line(row))
+                        if ended:
+                            out(f"#   {ended} of the {k} sampled objects ended (sim.ends) in this run or its "
+                                "reference: left out of err and med")
     return rows
 
 
