@@ -155,7 +155,8 @@ def add_arguments(parser):
     parser.add_argument("--attitude", choices=("both", "on", "off"), default="on",
                         help="6DOF (on, the default), 3DOF (off) or both (with --drag)")
     parser.add_argument("--rotation", choices=("auto", "split", "coupled"), default="auto",
-                        help="Simulation(rotation=) of the timed runs with --drag (auto: split)")
+                        help="Simulation(rotation=) of the timed runs with --drag (auto: coupled with an aero "
+                             "table, split without)")
     parser.add_argument("--sample", type=int, default=64, help="objects whose error is measured")
 
 

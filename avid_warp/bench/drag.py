@@ -16,9 +16,11 @@ assets/aero/sphere_cone_newtonian.csv (CD, CL over Mach 1.5-30 x alpha -180..180
 near Mach 8-12), reference area the debris cross-section (A/m as above), reference length 0.2 m
 (its diameter), centre of pressure 0.02 m behind the centre of mass on body x. In 6DOF the force
 and its moment turn the body (weathervaning about the relative wind), with the rotation of
-``--rotation`` (default "auto": "split", torque-free flow per step with the aerodynamic torque as
-half kicks). Their reference is DOP853 at rtol 1e-13 with the attitude coupled into the stages
-(6DOF; 3DOF rows: the attitude held), since the table's force depends on the attitude.
+``--rotation`` (default "auto": coupled for the objects on a table, whose force depends on the
+attitude within a step, split for gravity only and the cannonball; "split" holds the attitude over the
+translational stages, metres of error per hour here, and applies the torque as kicks). Their
+reference is DOP853 at rtol 1e-13 with the attitude coupled into the stages (6DOF; 3DOF rows: the
+attitude held), since the table's force depends on the attitude.
 """
 
 import datetime as dt
