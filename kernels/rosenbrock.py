@@ -24,7 +24,8 @@ not exact; RODAS4 keeps its order with an O(sqrt(eps)) relative error in J at th
 The state is the 13 numbers (r, v, q as x y z w, omega) with the attitude coupled into the stages, or
 (r, v) alone in 3DOF (``p.attitude == 0``: q and omega frozen, their rates are zero). A ``DynParams``
 with ``rotation_split`` is run coupled (the split scheme's kicks are DOP853's). The quaternion is
-renormalised after each accepted step; step control (``SAFETY``, ``FAC_MIN``, ``FAC_MAX``, exponent -1/4),
+renormalised after each accepted step; the first step is also held to 1/100 of the time the rates take to
+change v (and omega) by their own size (``first_step``); step control (``SAFETY``, ``FAC_MIN``, ``FAC_MAX``, exponent -1/4),
 statuses, dense output (quintic Hermite from r, v, a at the step's ends, as DOP853's) and the re-entry
 stop (the step that ends below is taken back and the next lands on the crossing) are DOP853's.
 """
@@ -118,6 +119,22 @@ def fd_increment(y: State, j: int) -> wp.float64:
     elif j >= 10:
         size = wp.length(y.omega)
     return FD_REL * wp.max(size, wp.float64(1.0))
+
+
+@wp.func
+def first_step(y: State, f0: State, n_dims: int) -> wp.float64:
+    """First step [s]: ``first_step_guess`` (1/100 of the orbit's and the tumble's time scales), and 1/100 of
+    the time in which the rates would change the velocity (and, in 6DOF, the body rate) by its own size: a
+    stiff term's transient (7.6 km/s damped at 1e4 1/s: 1e-4 s) is then entered, not stepped over."""
+    h = first_step_guess(y, n_dims)
+    tiny = wp.float64(1e-300)
+    dv = wp.length(f0.v)
+    if dv > tiny:
+        h = wp.min(h, wp.float64(0.01) * wp.max(wp.length(y.v), wp.float64(1.0)) / dv)
+    dw = wp.length(f0.omega)
+    if n_dims == 13 and dw > tiny:
+        h = wp.min(h, wp.float64(0.01) * wp.max(wp.length(y.omega), wp.float64(1e-3)) / dw)
+    return h
 
 
 @wp.struct
@@ -309,14 +326,14 @@ def make_rosenbrock_interval(derivative):
         n_dims = 6
         if p.attitude != 0:
             n_dims = 13
-        h = wp.abs(obj_h[i])
-        if h == wp.float64(0.0):
-            h = first_step_guess(y, n_dims)
-        if h_max > wp.float64(0.0):
-            h = wp.min(h, h_max)
         t = t_start
         done = wp.float64(0.0)
         k1 = derivative(p, t, y, i, m, inert, cda, user)
+        h = wp.abs(obj_h[i])
+        if h == wp.float64(0.0):
+            h = first_step(y, k1, n_dims)
+        if h_max > wp.float64(0.0):
+            h = wp.min(h, h_max)
         n_dense = int(0)
         next_dense = int(1)
         if collision_interval > wp.float64(0.0):
