@@ -31,7 +31,6 @@ import numpy as np
 import avid_warp
 from avid_warp import asset_path, coords
 from avid_warp.attitude import matrix_to_quat
-from avid_warp.constants import WGS84_A
 from avid_warp.events import EventLayer
 from avid_warp.events.separation import ChildPose, Impulse, composite_body
 from avid_warp.propulsion import FiniteBurn, ThrustProfile
@@ -78,9 +77,11 @@ def launch_attitude(site_lla, elevation, azimuth):
 
 def run(duration=600.0, *, elevation_deg=85.0, azimuth_deg=90.0, pitch_rate_deg=0.8, t_sep=None, device=None,
         record_every=2.0, seed=5):
-    """Boost, coast, separation at ``t_sep`` [s] (default: 5 s after burnout), for ``duration`` [s].
+    """Boost, coast, separation at ``t_sep`` [s] (default: 5 s after burnout, at least the burnout), for
+    ``duration`` [s].
 
-    Returns a dict: sim, traj (ECF, every ``record_every`` s), profile, burnout (t [s], speed_eci [m/s],
+    Returns a dict: sim, traj (ECF, from max(burnout, t_sep) every ~``record_every`` s; None if ``duration``
+    ends before), profile, burnout (t [s], speed_eci [m/s],
     speed_ecf [m/s], altitude [m], flight-path angle [deg] of the inertial velocity), separation (the
     parent's mass [kg], r, v (ECF) at t_sep and the children's masses, r, v just after), apogee per part
     (altitude [m] and time [s] from the samples), burn_log, and the initial state (r0_ecf, q0, omega0)."""
@@ -88,6 +89,9 @@ def run(duration=600.0, *, elevation_deg=85.0, azimuth_deg=90.0, pitch_rate_deg=
     propellant = float(profile.cumulative(None)[-1])
     t_burnout = profile.duration
     t_sep = t_burnout + 5.0 if t_sep is None else float(t_sep)
+    if t_sep < t_burnout:
+        raise ValueError(f"t_sep must be >= the burnout time {t_burnout:g} s (the stack separates burnt out), "
+                         f"got {t_sep!r}")
     wet, dry, children = vehicle(propellant)
     site = np.array([np.radians(SITE_DEG[0]), np.radians(SITE_DEG[1]), SITE_DEG[2]])
     r0 = coords.geodetic_to_ecf(site)
@@ -102,12 +106,19 @@ def run(duration=600.0, *, elevation_deg=85.0, azimuth_deg=90.0, pitch_rate_deg=
     mid = 0.5 * (children[0].r_parent + children[1].r_parent)
     events.schedule(t_sep, "separation", [parent], children=children,
                     impulses=[Impulse(1, 0, mid, SPRING_IMPULSE * axis / np.linalg.norm(axis))])
-    while sim.propagate_until(t_burnout).kind != "time_limit":
+    out = {"sim": sim, "profile": profile, "r0_ecf": r0, "q0": q0, "omega0": omega0, "separation": None, "traj": None}
+    while sim.propagate_until(min(t_burnout, duration)).kind != "time_limit":
         pass
-    burnout = _burnout(sim, parent)
-    traj = sim.run(duration - t_burnout, record_every=record_every) if duration > t_burnout else None
-    return {"sim": sim, "traj": traj, "profile": profile, "burnout": burnout, "separation": _separation(sim, parent),
-            "apogee": _apogees(sim, traj), "burn_log": sim.burn_log(), "r0_ecf": r0, "q0": q0, "omega0": omega0}
+    out["burnout"] = _burnout(sim, parent)
+    if duration >= t_sep:
+        while sim.propagate_until(t_sep).kind != "time_limit":
+            pass  # the separation event is applied at t_sep
+        out["separation"] = _separation(sim, parent)
+    if duration > sim.t:
+        n_out = max(1, int(round((duration - sim.t) / record_every)))
+        out["traj"] = sim.run(duration - sim.t, record_every=(duration - sim.t) / n_out)
+    out.update(apogee=_apogees(sim, out["traj"]), burn_log=sim.burn_log())
+    return out
 
 
 def _burnout(sim, i):
@@ -123,14 +134,18 @@ def _burnout(sim, i):
 
 
 def _separation(sim, parent):
-    """The parent's last state (kept on the device after its removal) and its children's first."""
+    """At the separation time: the parent's last state (kept on the device after its removal) and its
+    children's first (ECF): masses [kg], r [m], v [m/s], q, omega [rad/s] inertial in body axes, inertia."""
     pop = sim.population
     if pop.obj_count < 3:
         return None
-    mass, r, v = pop.numpy("obj_mass"), pop.numpy("obj_r"), pop.numpy("obj_v")
+    cols = {k: pop.numpy("obj_" + k) for k in ("mass", "r", "v", "q", "omega", "inertia")}
     kids = [k for k in range(pop.obj_count) if k != parent][:2]
-    return {"parent_mass": float(mass[parent]), "parent_r": r[parent], "parent_v": v[parent],
-            "children": kids, "names": [pop.name(k) for k in kids]}
+    out = {"t": sim.t, "children": kids, "names": [pop.name(k) for k in kids]}
+    for k, col in cols.items():
+        out["parent_" + k] = col[parent]
+        out["children_" + k] = col[kids]
+    return out
 
 
 def _apogees(sim, traj):
@@ -165,7 +180,8 @@ def main(argv=None):
           f"inertial ({b['speed_ecf']:.1f} m/s Earth-relative), flight-path angle {b['flight_path_deg']:.1f} deg, "
           f"mass {b['mass']:.1f} kg")
     for k in range(len(log["burn"])):
-        print(f"burn {log['burn'][k]}: {log['propellant'][k]:.1f} kg of propellant, delta-v {log['delta_v'][k]:.1f} m/s "
+        print(f"burn {log['burn'][k]}: {log['propellant'][k]:.1f} kg of propellant, "
+              f"delta-v {log['delta_v'][k]:.1f} m/s "
               f"over [{log['t_start'][k]:g}, {log['t_end'][k]:g}] s")
     sep = data["separation"]
     label = dict(zip(sep["names"], ("booster", "RV"))) if sep else {}
