@@ -88,14 +88,37 @@ Layout (every table optional except ``duration`` and at least one body or popula
                  cop_body [m] body axes (default 0, each within +-1e4). Needs [atmosphere]; replaces the
                  cannonball drag, so drag_area > 0 with aero is an error. A missing or malformed table
                  fails at load time, naming the scenario file, the key and the table's line
+                 propellant [kg] in [0, mass) (default 0: no propellant model; an object with burns needs
+                 > 0; the dry mass is mass - propellant), dry_inertia [kg m^2] (3 principal moments in
+                 [0, the body's], only with propellant; default: the body's scaled by dry / wet mass)
 
     [[populations]]  name, mass, shape, inertia (one body shared by all), count, seed,
                  omega_sigma [rad/s] (normal body rates per axis), random_attitude, suborbital, cd,
-                 drag_area, cr and srp_area (as for a body: a number, or one per object), aero (one
-                 table for every object),
+                 drag_area, cr, srp_area and propellant (as for a body: a number, or one per object),
+                 dry_inertia (3 numbers, or one row of 3 per object), aero (one table for every object),
                  generator = {kind = "cloud", parent = {state}, sigma_position [m], sigma_velocity [m/s]}
                            | {kind = "shell", alt_min [m], alt_max [m], ecc_max}
                            | {kind = "file", file = "x.npz" | "x.csv", system = "ECI"}
+
+    [[manoeuvres]]  a burn (``avid_warp.propulsion``; docs/propulsion.md "Scenarios"), scheduled with
+                 ``Simulation.add_burn`` once the objects are added: target = a body or population name (all
+                 its objects), an object name (a population's are name_0 .. name_{count-1}, a population of one
+                 is its name), an object index (bodies first, then each population's objects) or an array of
+                 these (each object once; each needs propellant > 0); kind = "impulse" | "finite";
+                 time (or start) [s] >= 0; frame = "body" | "inertial" | "RTN" | "VNB" (default "VNB" for an
+                 impulse, "body" for a finite burn); isp [s] in [1, 1e5]; if_short = "error" (default) |
+                 "truncate" (cut to the propellant left).
+                 impulse: delta_v [m/s] (3, in frame, norm <= 2e4), isp required.
+                 finite: exactly one of profile = "thrust/boost.csv" (columns time [s|min], thrust [N|kN] or
+                 acceleration [m/s^2|g], optional mass_flow [kg/s|g/s]; relative to the scenario file),
+                 thrust = T [N] in (0, 1e9] with duration [s] in (0, 1e8], thrust = [[t, T], ...] or
+                 [[t, T, mass_flow], ...] rows (t from 0, increasing; linear between them), or acceleration
+                 (the same, [m/s^2] in (0, 1e4], rows of 2); direction (3, non-zero, default [1, 0, 0]);
+                 thrust_point_body [m] (3, body axes, norm <= 1e4: off the centre of mass it torques);
+                 isp required unless the profile gives mass_flow. Checked at load time by the API's burn
+                 plan: overlapping burns of an object and burns needing more propellant than is left are
+                 refused naming the manoeuvre (and a malformed profile names its CSV line); needs
+                 duration > 0 and no integrator.backprop_check (burns are not reversible)
 
 States (``state``, ``generator.parent``): ``system`` is any ``avid_warp.coords.SYSTEMS`` name with
 ``position`` and ``velocity`` (the system's coordinates and their rates, at t = 0; ``site`` or
@@ -132,15 +155,16 @@ from ..io.output_files import same_file
 from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table, _toml_text,
     apply_overrides, parse_override)
 from .environment import ATMOSPHERE_MODELS, atmosphere_section, srp_section, third_body_section
+from .manoeuvres import burn_error_text, manoeuvres_section
 from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
 # the specs live in scenario_specs (the section parsers build them); imported here, they stay public here
 from ..sim import Simulation
-from .specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec, OutputSpec,
-    PopulationSpec)
+from .specs import (OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec, IntegratorSpec,
+    ManoeuvreSpec, OutputSpec, PopulationSpec)
 
 __all__ = ["Scenario", "ScenarioError", "ScenarioKeyDeprecationWarning", "BodySpec", "PopulationSpec",
-           "IntegratorSpec", "CollisionSpec", "EventsSpec", "OutputSpec", "load_scenario", "loads_scenario",
-           "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS", "ATMOSPHERE_MODELS"]
+           "ManoeuvreSpec", "IntegratorSpec", "CollisionSpec", "EventsSpec", "OutputSpec", "load_scenario",
+           "loads_scenario", "apply_overrides", "parse_override", "SHAPE_KEYS", "OUTPUT_SYSTEMS", "ATMOSPHERE_MODELS"]
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
@@ -152,7 +176,8 @@ class Scenario:
     populations: tuples of ``BodySpec`` / ``PopulationSpec``; min_altitude [m] over WGS84 (None: no
     check); events: ``EventsSpec``; atmosphere: ``avid_warp.environment.ExponentialAtmosphere`` /
     ``MsisAtmosphere`` (with this scenario's Earth) or None (no drag); third_body: ``ThirdBodyGravity`` or
-    None; srp: ``SolarRadiationPressure`` or None (both with the epoch: ``Simulation(epoch=, third_body=, srp=)``).
+    None; srp: ``SolarRadiationPressure`` or None (both with the epoch: ``Simulation(epoch=, third_body=, srp=)``);
+    manoeuvres: a tuple of ``ManoeuvreSpec`` (``Simulation.add_burn`` once the objects are added).
     """
 
     source: str
@@ -176,6 +201,7 @@ class Scenario:
     atmosphere: object = None
     third_body: object = None
     srp: object = None
+    manoeuvres: tuple = ()
 
     @property
     def obj_count(self):
@@ -192,7 +218,8 @@ class Scenario:
 
     def build(self, device=None):
         """A ``Simulation`` holding every body and population of the scenario, on ``device``; an error of
-        ``Simulation.add`` / ``add_many`` becomes a ``ScenarioError`` naming the body or population."""
+        ``Simulation.add`` / ``add_many`` becomes a ``ScenarioError`` naming the body or population, one of
+        ``Simulation.add_burn`` a ``ScenarioError`` naming the manoeuvre."""
         kwargs = {}
         if self.collisions.enabled:
             kwargs.update(self.collisions.simulation_kwargs())
@@ -205,12 +232,19 @@ class Scenario:
         for i, spec in enumerate(self.bodies):
             with self._naming(f"bodies[{i}]", spec.body.name):
                 sim.add(spec.body, r=spec.r, v=spec.v, q=spec.q, omega=spec.omega, suborbital=spec.suborbital,
-                        cd=spec.cd, drag_area=spec.drag_area, cr=spec.cr, srp_area=spec.srp_area, aero=spec.aero)
+                        cd=spec.cd, drag_area=spec.drag_area, cr=spec.cr, srp_area=spec.srp_area, aero=spec.aero,
+                        propellant=spec.propellant, dry_inertia=spec.dry_inertia)
         for i, pop in enumerate(self.populations):
             with self._naming(f"populations[{i}]", pop.name):
                 sim.add_many(pop.body, r=pop.r, v=pop.v, q=pop.q, omega=pop.omega, name=pop.name,
                              suborbital=pop.suborbital, cd=pop.cd, drag_area=pop.drag_area, cr=pop.cr,
-                             srp_area=pop.srp_area, aero=pop.aero)
+                             srp_area=pop.srp_area, aero=pop.aero, propellant=pop.propellant,
+                             dry_inertia=pop.dry_inertia)
+        for spec in self.manoeuvres:
+            try:
+                sim.add_burn(list(spec.objects), spec.burn, if_short=spec.if_short)
+            except (ValueError, TypeError) as exc:
+                raise ScenarioError(self.source, spec.key, burn_error_text(spec, exc)) from exc
         return sim
 
     @contextlib.contextmanager
@@ -333,13 +367,15 @@ def _scenario(root, text, overrides):
         before = len(bodies) + sum(p.count for p in populations)
         populations.append(_population(table, seed, i, before))
     populations = tuple(populations)
+    manoeuvre_tables = root.tables("manoeuvres")
     root.finish()
     if not bodies and not populations:
         root.fail("", "needs at least one [[bodies]] or [[populations]] entry")
     _unique_names(root, bodies, populations)
+    manoeuvres = manoeuvres_section(manoeuvre_tables, bodies, populations, duration, integ.backprop_check)
     return Scenario(ctx.source, text, overrides, name, epoch, ctx.frame, ctx.earth, gravity, duration, attitude,
                     seed, integ, collisions, output, bodies, populations, ctx.min_altitude, events,
-                    atmosphere=ctx.atmosphere, third_body=third_body, srp=ctx.srp)
+                    atmosphere=ctx.atmosphere, third_body=third_body, srp=ctx.srp, manoeuvres=manoeuvres)
 
 
 def _unique_names(root, bodies, populations):

@@ -30,6 +30,7 @@ from ..sim import Simulation
 from ..validation import QUATERNION_UNIT_TOL
 from .aero import aero_key
 from .environment import drag_keys, srp_keys
+from .manoeuvres import propellant_keys
 from .schema import _REQUIRED, _range_text, config_from_table, warn_renamed_key
 from .specs import (COLLISION_INTERVAL, OUTPUT_SYSTEMS, SHAPE_KEYS, BodySpec, CollisionSpec, EventsSpec,
     IntegratorSpec, OutputSpec, PopulationSpec)
@@ -273,9 +274,11 @@ def _body(table):
     cd, drag_area = drag_keys(table)
     cr, srp_area = srp_keys(table)
     aero = aero_key(table, drag_area)
+    propellant, dry_inertia = propellant_keys(table, body)
     table.finish()
     _surface(table, "state", r[None], v[None], suborbital, lambda i: name)
-    return BodySpec(body, r, v, q, omega, system, suborbital, cd, drag_area, cr, srp_area, aero)
+    return BodySpec(body, r, v, q, omega, system, suborbital, cd, drag_area, cr, srp_area, aero, propellant,
+                    dry_inertia)
 
 
 def _quaternion(table, name, shape):
@@ -407,10 +410,11 @@ def _population(table, seed, index, before):
     cd, drag_area = drag_keys(table, n)
     cr, srp_area = srp_keys(table, n)
     aero = aero_key(table, drag_area)
+    propellant, dry_inertia = propellant_keys(table, body, n)
     table.finish()
     _surface(table, "generator", r, v, suborbital, lambda i: f"{name}_{i}" if n > 1 else name)
     return PopulationSpec(name, body, kind, _frozen(r), _frozen(v), _frozen(q), _frozen(omega), suborbital, cd,
-                          drag_area, cr, srp_area, aero)
+                          drag_area, cr, srp_area, aero, propellant, dry_inertia)
 
 
 def _check_memory(table, key, n_total, before):

@@ -41,8 +41,9 @@ class BodySpec:
     orbit may meet the Earth (``Simulation.add(suborbital=True)``); cd [-] and drag_area [m^2]: its cannonball
     drag (``Simulation.add(cd=, drag_area=)``); cr [-] and srp_area [m^2]: its radiation pressure (None: the
     [srp] model's defaults); aero: its ``avid_warp.environment.Aero`` coefficient table or None
-    (``Simulation.add(cr=, srp_area=, aero=)``). ``quaternion`` / ``omega_body``
-    (attributes and keywords) are the deprecated old names of ``q`` / ``omega``.
+    (``Simulation.add(cr=, srp_area=, aero=)``); propellant [kg] (0: no propellant model, no burns) and
+    dry_inertia [kg m^2] (3,) principal or None (``Simulation.add(propellant=, dry_inertia=)``).
+    ``quaternion`` / ``omega_body`` (attributes and keywords) are the deprecated old names of ``q`` / ``omega``.
     """
 
     body: object
@@ -57,6 +58,8 @@ class BodySpec:
     cr: float = None
     srp_area: float = None
     aero: object = None
+    propellant: float = 0.0
+    dry_inertia: np.ndarray = None
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
@@ -69,8 +72,9 @@ class PopulationSpec:
     meet the Earth (``Simulation.add_many(suborbital=True)``); cd [-] and drag_area [m^2]: a number or (N,),
     the cannonball drag (``Simulation.add_many(cd=, drag_area=)``); cr [-], srp_area [m^2]: None, a number or
     (N,), the radiation pressure; aero: one ``avid_warp.environment.Aero`` for all or None
-    (``Simulation.add_many(cr=, srp_area=, aero=)``). ``quaternion`` / ``omega_body`` are the deprecated old
-    names of ``q`` / ``omega``."""
+    (``Simulation.add_many(cr=, srp_area=, aero=)``); propellant [kg]: a number or (N,), dry_inertia [kg m^2]:
+    None, (3,) or (N, 3) (``Simulation.add_many(propellant=, dry_inertia=)``). ``quaternion`` / ``omega_body``
+    are the deprecated old names of ``q`` / ``omega``."""
 
     name: str
     body: object
@@ -85,6 +89,8 @@ class PopulationSpec:
     cr: object = None
     srp_area: object = None
     aero: object = None
+    propellant: object = 0.0
+    dry_inertia: object = None
 
     quaternion = alias_attr("q")
     omega_body = alias_attr("omega")
@@ -96,6 +102,19 @@ class PopulationSpec:
 
 BodySpec.__init__ = renamed_kwargs(quaternion="q", omega_body="omega")(BodySpec.__init__)
 PopulationSpec.__init__ = renamed_kwargs(quaternion="q", omega_body="omega")(PopulationSpec.__init__)
+
+
+@dataclass(frozen=True, eq=False)
+class ManoeuvreSpec:
+    """One ``[[manoeuvres]]`` entry: ``key`` (its dotted key, ``manoeuvres[2]``), ``objects`` (the target's
+    object indices, in the order the simulation adds them: bodies, then each population's objects),
+    ``burn`` (an ``avid_warp.propulsion.FiniteBurn`` or ``ImpulsiveBurn`` with its start time) and
+    ``if_short`` ("error" or "truncate"), for ``Simulation.add_burn(objects, burn, if_short=)``."""
+
+    key: str
+    objects: tuple
+    burn: object
+    if_short: str = "error"
 
 
 @dataclass(frozen=True)
