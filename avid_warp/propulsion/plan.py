@@ -27,6 +27,8 @@ class BurnPlan:
 
     def __init__(self):
         self.burns = []  # dicts: seq, obj, burn, t0, t1, truncated, logged
+        self._by_obj = {}  # obj -> its burn dicts
+        self._unlogged = []  # burns not logged yet
         self.version = 0
         self._packed = {}
         self._table = None
@@ -38,7 +40,8 @@ class BurnPlan:
 
     # -- adding -------------------------------------------------------------------------------------
     def add(self, sim, ids_, burn, *, start=None, if_short="error"):
-        """Schedule ``burn`` for each object of ``ids_`` (see ``Simulation.add_burn``); returns the burn ids."""
+        """Schedule ``burn`` for each object of ``ids_`` (see ``Simulation.add_burn``); returns the burn ids.
+        All objects are checked before any burn is added (one refused: none added)."""
         if not isinstance(burn, (FiniteBurn, ImpulsiveBurn)):
             raise TypeError(f"burn must be an avid_warp.propulsion.FiniteBurn or ImpulsiveBurn, got "
                             f"{type(burn).__name__}")
@@ -55,49 +58,47 @@ class BurnPlan:
         objects = _checked_objects(ids_, pop)
         active = pop.numpy("obj_active")
         dry = pop.numpy("obj_dry_mass")
-        out = []
         for obj in objects:
-            name = pop.name(obj)
             if not active[obj]:
-                raise ValueError(f"object {obj} ({name!r}) is not active: it cannot burn")
+                raise ValueError(f"object {obj} ({pop.name(obj)!r}) is not active: it cannot burn")
             if dry[obj] <= 0.0:
-                raise ValueError(f"object {obj} ({name!r}) has no propellant model: add it with "
+                raise ValueError(f"object {obj} ({pop.name(obj)!r}) has no propellant model: add it with "
                                  "Simulation.add(..., propellant=kg)")
-            item = self._checked_item(sim, obj, name, burn, t0, if_short)
-            out.append(item["seq"])
-        return out
+        pending = [[b for b in self._by_obj.get(obj, ()) if b["t1"] >= sim.t] for obj in objects]
+        t_ref = [min([sim.t] + [b["t0"] for b in mine]) for mine in pending]  # a burn under way: from its start
+        masses = sim.masses_at(objects, t_ref, applied=False)
+        items = [self._checked_item(obj, pop.name(obj), burn, t0, mine, float(m), float(dry[obj]), if_short)
+                 for obj, mine, m in zip(objects, pending, masses)]
+        for item in items:
+            item["seq"] = len(self.burns)
+            self.burns.append(item)
+            self._by_obj.setdefault(item["obj"], []).append(item)
+        self._unlogged.extend(items)
+        self.version += 1
+        return [item["seq"] for item in items]
 
-    def _checked_item(self, sim, obj, name, burn, t0, if_short):
+    @staticmethod
+    def _checked_item(obj, name, burn, t0, mine, m, dry, if_short):
+        """The burn of ``obj`` from t0, checked against its pending burns ``mine`` (overlap) and its mass m at
+        their start (propellant), or cut to the propellant left."""
         t1 = t0 + burn.duration
-        mine = [b for b in self.burns if b["obj"] == obj and b["t1"] >= sim.t]
         for b in mine:
             if (burn.kind == "finite" and b["burn"].kind == "finite" and t0 < b["t1"] and b["t0"] < t1) or \
                     (burn.kind == "impulse" and b["burn"].kind == "finite" and b["t0"] <= t0 < b["t1"]) or \
                     (burn.kind == "finite" and b["burn"].kind == "impulse" and t0 <= b["t0"] < t1):
                 raise ValueError(f"object {obj} ({name!r}): the burn over [{t0:g}, {t1:g}] s overlaps burn "
                                  f"{b['seq']} over [{b['t0']:g}, {b['t1']:g}] s (one burn at a time)")
-        item = {"seq": len(self.burns), "obj": obj, "burn": burn, "t0": t0, "t1": t1, "truncated": False,
-                "logged": False}
-        item = self._within_propellant(sim, obj, name, item, mine, if_short)
-        self.burns.append(item)
-        self.version += 1
-        return item
-
-    def _within_propellant(self, sim, obj, name, item, mine, if_short):
-        """The item, or a copy cut to the propellant left, after every earlier planned burn of obj."""
-        t_ref = min([sim.t] + [b["t0"] for b in mine])  # a burn under way counts from its start
-        m = float(sim.masses_at([obj], [t_ref], applied=False)[0])
-        dry = float(sim.population.numpy("obj_dry_mass")[obj])
+        item = {"seq": -1, "obj": obj, "burn": burn, "t0": t0, "t1": t1, "truncated": False, "logged": False}
         for b in sorted(mine + [item], key=lambda x: x["t0"]):
             after = _mass_after(b["burn"], m)
             if after < dry * (1.0 - 1e-12):
                 if b is not item or if_short == "error":
-                    raise ValueError(f"object {obj} ({name!r}): burn over [{item['t0']:g}, {item['t1']:g}] s would "
-                                     f"use {m - after:.6g} kg of propellant after the earlier burns, but "
+                    raise ValueError(f"object {obj} ({name!r}): burn over [{t0:g}, {t1:g}] s would use "
+                                     f"{m - after:.6g} kg of propellant after the earlier burns, but "
                                      f"{max(m - dry, 0.0):.6g} kg are left (dry mass {dry:g} kg); "
                                      "if_short='truncate' cuts it to what is left")
-                item = dict(item, burn=_truncated(b["burn"], m, dry), truncated=True)
-                item["t1"] = item["t0"] + item["burn"].duration
+                item["burn"], item["truncated"] = _truncated(b["burn"], m, dry), True
+                item["t1"] = t0 + item["burn"].duration
                 after = dry
             m = after
         return item
@@ -195,14 +196,17 @@ class BurnPlan:
 
     # -- log ----------------------------------------------------------------------------------------
     def log_finished(self, sim):
-        """Log (``sim.events`` kind "burn", and ``log_rows``) every burn that ended by ``sim.t`` or whose
+        """Log (``sim.events`` kind "burn_end", and ``log_rows``) every burn that ended by ``sim.t`` or whose
         object was removed."""
-        pop = sim.population
-        active = pop.numpy("obj_active")
-        todo = [b for b in self.burns if not b["logged"] and (
-            b["t1"] < sim.t or (b["burn"].kind == "finite" and b["t1"] == sim.t) or not active[b["obj"]])]
+        if not self._unlogged:
+            return
+        active = sim.population.numpy("obj_active")
+        done = [b["t1"] < sim.t or (b["burn"].kind == "finite" and b["t1"] == sim.t) or not active[b["obj"]]
+                for b in self._unlogged]
+        todo = [b for b, d in zip(self._unlogged, done) if d]
         if not todo:
             return
+        self._unlogged = [b for b, d in zip(self._unlogged, done) if not d]
         ends = {int(i): t for i, t in zip(sim.ends["id"], sim.ends["time"])}
         cut = [min(b["t1"], ends.get(b["obj"], b["t1"])) for b in todo]
         before = sim.masses_at([b["obj"] for b in todo], [b["t0"] for b in todo], applied=False)
@@ -215,7 +219,7 @@ class BurnPlan:
                    "propellant": m0 - m1, "delta_v": dv, "mass_before": m0, "mass_after": m1,
                    "truncated": b["truncated"]}
             self.log_rows.append(row)
-            sim.events.recorded(t_cut, "burn", [b["obj"]], row)
+            sim.events.recorded(t_cut, "burn_end", [b["obj"]], row)
 
     def log(self):
         """The logged burns as numpy arrays (``LOG_FIELDS``), in the order they ended."""

@@ -23,7 +23,7 @@ _UNITS = {
     "acceleration": {"m/s^2": 1.0, "g": G0},
     "mass_flow": {"kg/s": 1.0, "g/s": 1.0e-3},
 }
-_COLUMN = re.compile(r"^\s*([A-Za-z_]\w*)\s*\[\s*([^\]]*?)\s*\]\s*$")
+_COLUMN = re.compile(r"^\s*([A-Za-z_]\w*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 _MAX_VALUE = {"thrust": 1.0e9, "acceleration": 1.0e4, "mass_flow": 1.0e5}
 """Largest accepted values [N], [m/s^2], [kg/s] (a typo guard: a Saturn V first stage is 3.5e7 N)."""
 
@@ -123,7 +123,7 @@ def _values(values, n, field, hi):
     bad = ~((x >= 0.0) & (x <= hi))
     if np.any(bad):
         k = int(np.argmax(bad))
-        raise ValueError(f"{field} must be in [0, {hi:g}], got {x[k]!r} at node {k}")
+        raise ValueError(f"{field} must be in [0, {hi:g}], got {float(x[k])!r} at node {k}")
     return x
 
 
