@@ -27,6 +27,9 @@ EXAMPLE_TESTS = {
     "launch_ecf": "tests/test_examples.py::test_launch_without_rotation_is_the_parabola",
     "leo_debris": "tests/test_examples.py::test_leo_debris_keeps_the_zonal_invariants",
     "leo_decay": "tests/test_leo_decay.py::test_leo_decay_lifetime_matches_the_averaged_decay_equation",
+    "leo_raise_and_avoid": "tests/test_propulsion_examples.py::test_leo_avoidance_burn_reaches_the_requested_miss",
+    "missile_boost": "tests/test_propulsion_examples.py::"
+                     "test_missile_boost_burnout_matches_solve_ivp_and_the_motor_integrals",
     "missile_separation": "tests/test_fragmentation_events.py::"
                           "test_missile_separation_example_conserves_momenta_and_tumbles",
     "reentry_weathervane": "tests/test_aero_eom.py::test_reentry_weathervane_example_oscillates_and_damps_in_amplitude",
@@ -41,6 +44,8 @@ EXAMPLE_MAIN_ARGS = {
     "launch_ecf": ["--n", "3", "--duration", "10", "--device", "cpu"],
     "leo_debris": ["--n", "10", "--hours", "0.05", "--device", "cpu"],
     "leo_decay": ["--n", "5", "--days", "0.5", "--device", "cpu"],
+    "leo_raise_and_avoid": ["--n", "10", "--device", "cpu"],
+    "missile_boost": ["--duration", "80", "--device", "cpu"],
     "reentry_weathervane": ["--duration", "2", "--device", "cpu"],
     "missile_separation": ["--duration", "80", "--device", "cpu"],
     "tumbling_rocket_body": ["--duration", "120", "--device", "cpu"],
@@ -53,6 +58,8 @@ SCENARIO_OVERRIDES = {
     "debris_field": ["duration=240.0", "output.record_every=120.0", "populations[0].count=20"],
     "launch_ecf": ["duration=20.0", "output.record_every=5.0"],
     "reentry_capsule": ["duration=4.0", "output.record_every=2.0"],
+    "orbit_raise": ["duration=120.0", "output.record_every=60.0", "manoeuvres[1].time=100.0",
+                    "manoeuvres[2].time=30.0"],
     "tumbling_rocket_body": ["duration=120.0", "output.record_every=60.0"],
 }
 """Shipped scenario (file stem) -> ``-o`` overrides for a short run."""
