@@ -343,12 +343,27 @@ def _spawn(sim, event, spawn_set, name, parent, bodies=None):
     population shape, see ``_register``)."""
     cd, drag_area = _drag_columns(sim.population, spawn_set, parent)
     cr, srp_area = _drag_columns(sim.population, spawn_set, parent, fields=("obj_cr", "obj_srp_area"))
+    columns = dict(spawn_set.population_columns())
+    if getattr(sim, "frame", "ECI") == "ECF":
+        columns["v"] = _frame_rigid_velocity(sim, columns, parent)
     sim.population.deactivate(list(event.ids))
-    sl = sim.population.append(**spawn_set.population_columns(), name=name, group=event.seq,
+    sl = sim.population.append(**columns, name=name, group=event.seq,
                                no_collide_until=event.time + float(spawn_set.no_collide_s), cd=cd,
                                drag_area=drag_area, cr=cr, srp_area=srp_area)
     _register(sim, event, sl, parent, bodies)
     return Outcome(removed=np.array(event.ids, dtype=np.int64), spawned=np.arange(sl.start, sl.stop))
+
+
+def _frame_rigid_velocity(sim, columns, parent):
+    """Children's velocities in a rotating (ECF) simulation: the break-up and separation models give
+    v_parent + omega x d with omega the inertial rate, but a point of the parent moves relative to the
+    Earth with (omega - Omega_E) x d, so each child loses Omega_E x (r_child - r_parent) (momentum is
+    unchanged: the children's centre of mass is their parent's)."""
+    r = np.asarray(columns["r"], dtype=np.float64)
+    ids = np.broadcast_to(np.asarray(parent, dtype=np.int64), (len(r),))
+    r_parent = sim.population.numpy("obj_r")[ids]
+    earth = np.array([0.0, 0.0, float(sim.earth.omega)])
+    return np.asarray(columns["v"], dtype=np.float64) - np.cross(earth, r - r_parent)
 
 
 def _drag_columns(pop, spawn_set, parent, fields=("obj_cd", "obj_drag_area")):
