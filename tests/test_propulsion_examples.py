@@ -110,7 +110,9 @@ def test_missile_separation_conserves_momentum_and_pushes_the_rv_forward(device)
 
     com = s["parent_r"]
     l_parent = spin(s["parent_q"], s["parent_inertia"], s["parent_omega"])
-    l_kids = sum(np.cross(r[k] - com, m[k] * (v[k] - s["parent_v"]))
+    # ECF: a child's velocity relative to the parent's is (omega - Omega_E) x d; inertially omega x d
+    earth = np.array([0.0, 0.0, data["sim"].earth.omega])
+    l_kids = sum(np.cross(r[k] - com, m[k] * (v[k] - s["parent_v"] + np.cross(earth, r[k] - com)))
                  + spin(s["children_q"][k], s["children_inertia"][k], s["children_omega"][k]) for k in range(2))
     # rounding: the children's positions are stored at |r| ~ 6.4e6 m (eps |r| ~ 1.4e-9 m of lever arm)
     rounding = 4.0 * np.finfo(float).eps * np.linalg.norm(com) * np.sum(m * np.linalg.norm(v - s["parent_v"], axis=1))
