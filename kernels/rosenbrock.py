@@ -1,8 +1,8 @@
 """Adaptive RODAS4 (linearly implicit Rosenbrock 4(3), L-stable, stiffly accurate) per object on the device.
 
 For stiff right-hand sides (a small body under strong damping, a stiff user term) where an explicit method's
-step is held to its stability limit (about 3.5 / |lambda| for DOP853 on a real eigenvalue lambda) instead
-of its accuracy: the implicit stages damp the fast modes at any step length.
+step is held to its stability limit (measured 6.4 / |lambda| for DOP853 on a real eigenvalue lambda)
+instead of its accuracy: the implicit stages damp the fast modes at any step length.
 
 Method: RODAS4 of Hairer & Wanner, Solving Ordinary Differential Equations II, 2nd ed. (1996), VI.4
 (code RODAS), 6 stages, order 4 with an embedded order-3 solution (both stiffly accurate: the error

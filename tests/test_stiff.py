@@ -14,7 +14,7 @@ from avid_warp.dynamics.forces import kernels_for
 from avid_warp.kernels.dynamics import TermInput, Wrench, ecf_to_sim
 
 A_ORBIT = 6778137.0  # 400 km circular orbit radius [m]
-DAMPING = 1e4  # c/m of the stiff case [1/s]: DOP853's stable step is ~3.5e-4 s
+DAMPING = 1e4  # c/m of the stiff case [1/s]: DOP853's stable step is ~6.4e-4 s (measured)
 
 
 @wp.func

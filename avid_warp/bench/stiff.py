@@ -4,12 +4,14 @@ The case: N small bodies (1 kg, 0.1 m) on the LEO benchmark shell (bench/common.
 under a point mass with the Earth turning, each under a strong linear damping against the co-rotating
 air, F = -c m (v - omega_E x r) with c = 1e4 1/s (a user ``ForceTerm``). Each body is carried by the air
 within about a millisecond (a transient of ~0.75 m from orbital speed), then sinks at g / c ~ 1 mm/s:
-DOP853's step is held near its stability limit, 3.5 / c, at any tolerance, while RODAS4 (L-stable) resolves
-the transient and then steps as long as the slow motion allows.
+DOP853's step is held near its stability limit, ~6.4 / c (measured), at any tolerance, while RODAS4
+(L-stable) resolves the transient and then steps as long as the slow motion allows.
 
 Each row: method and rtol, wall time of the timed launch (the kernels compiled and warmed first), steps
 per object (accepted + rejected), and the largest position [m] and velocity [m/s] error after the span on
-the first ``sample`` objects against scipy's Radau IIA at rtol 1e-12 of the same equations (written here).
+the first ``sample`` objects against scipy's Radau IIA at rtol 1e-12 of the same equations (written here);
+that reference's own position error is a few micrometres (rtol 1e-12 of 6.8e6 m per step), the floor of
+the position column.
 """
 
 import functools

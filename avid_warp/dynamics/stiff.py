@@ -2,7 +2,7 @@
 
 Use it when a term makes the equations stiff, i.e. a time scale far shorter than the motion one wants
 to follow (strong damping of a small body, a stiff spring or controller in a user term): DOP853's step
-is then held near 3.5 / |lambda| by its stability, whatever the tolerance, while RODAS4 (L-stable)
+is then held near 6 / |lambda| by its stability, whatever the tolerance, while RODAS4 (L-stable)
 steps at the accuracy the tolerance asks for. On smooth orbits DOP853 is cheaper per digit: keep it
 there (RODAS4 is of order 4 and evaluates the right-hand side about 20 times per step in 6DOF).
 
