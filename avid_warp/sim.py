@@ -16,6 +16,7 @@ from .dynamics import surface
 from .dynamics.forces import ForceTerm, kernels_for
 from .dynamics.gravity import GravityModel
 from .dynamics.integrators import DOP853, RK4, make_integrator
+from .dynamics.stiff import Rosenbrock
 from .environment.atmosphere import ExponentialAtmosphere, MsisAtmosphere
 from .environment.radiation import srp_columns
 from .environment.third_body import SunMoon
@@ -25,6 +26,7 @@ from .frames import Earth, check_frame
 from .geometry import GeometryTable
 from .population import Population
 from .propulsion.plan import BurnPlan
+from .propulsion.simulation import Propulsion
 from .run_checks import RK4_MAX_TURN, RunChecks
 from .stepping import SimulationError, Stepping, cpu_threads
 from .trajectory import OUTCOME_KINDS, StepOutcome, Trajectory
@@ -40,7 +42,7 @@ __all__ = ["Simulation", "Trajectory", "SimulationError", "StepOutcome", "OUTCOM
 #   (16 ms of the 70 ms `import avid_warp.sim` costs beyond numpy, measured with -X importtime).
 
 
-class Simulation(Stepping, RunChecks):
+class Simulation(Propulsion, Stepping, RunChecks):
     """Many rigid bodies under gravity and user terms, integrated on one Warp device.
 
     frame:    "ECI" or "ECF": the frame of positions, velocities and attitudes.
@@ -254,72 +256,6 @@ class Simulation(Stepping, RunChecks):
         self.lineage.add_roots(sl.start, n, self.t)
         return sl
 
-    @staticmethod
-    def _propellant_columns(propellant, dry_inertia, model, n):
-        """dry_mass, dry_inertia, inertia_per_kg columns of the propellant model (see ``add``)."""
-        mass = np.broadcast_to(np.asarray(model["mass"], dtype=float), (n,))
-        inertia = np.broadcast_to(np.asarray(model["inertia"], dtype=float), (n, 3))
-        prop = as_float_array(propellant, "propellant")
-        if prop.ndim > 1 or (prop.ndim == 1 and prop.shape[0] != n):
-            raise ValueError(f"propellant must be a scalar or have shape ({n},) (one per object), got {prop.shape}")
-        prop = np.broadcast_to(prop, (n,))
-        bad = ~((prop >= 0.0) & (prop < mass))
-        if np.any(bad):
-            k = int(np.argmax(bad))
-            raise ValueError(f"propellant must be in [0, mass) kg (mass {mass[k]:g} kg), got {prop[k]!r} (row {k})")
-        has = prop > 0.0
-        dry = np.where(has, mass - prop, 0.0)
-        if dry_inertia is None:
-            dry_i = inertia * (dry / mass)[:, None]
-        else:
-            dry_i = np.broadcast_to(as_float_array(dry_inertia, "dry_inertia"), (n, 3))
-            bad = np.any(~((dry_i >= 0.0) & (dry_i <= inertia * (1.0 + 1e-12))), axis=1) & has
-            if np.any(bad):
-                k = int(np.argmax(bad))
-                raise ValueError(f"dry_inertia must be in [0, the body's inertia {inertia[k].tolist()}] kg m^2, got "
-                                 f"{dry_i[k].tolist()} (row {k})")
-        per_kg = np.where(has[:, None], (inertia - dry_i) / np.where(has, prop, 1.0)[:, None], 0.0)
-        return {"dry_mass": dry, "dry_inertia": np.where(has[:, None], dry_i, 0.0), "inertia_per_kg": per_kg}
-
-    # -- propulsion ------------------------------------------------------------------------------
-    def add_burn(self, ids, burn, *, start=None, if_short="error"):
-        """Schedule ``burn`` (an ``avid_warp.propulsion.FiniteBurn`` or ``ImpulsiveBurn``) for each object of
-        ``ids`` at its start time (or ``start`` [s]), from now or later: from the API between runs, or from
-        an event handler (a triggered burn, at the event's time). Each object needs ``add(...,
-        propellant=)``; a burn that overlaps another of the object, or that needs more propellant than the
-        planned burns leave, is refused naming both (``if_short="truncate"``: cut to the propellant left).
-        Returns the burn ids; ``burn_log()`` reports each burn once it ended."""
-        had = self.population.numpy("obj_burn_count")
-        out = self.burns.add(self, ids, burn, start=start, if_short=if_short)
-        new = [int(i) for i in np.atleast_1d(np.asarray(ids)) if had[int(i)] == 0]
-        if new:  # their mass is the one at the current time
-            self.population.update_rows("obj_burn_sync_t", new, np.full(len(new), float(self.t)))
-        self.burns.write_population(self.population)
-        return out
-
-    def masses_at(self, ids, times, *, applied=False):
-        """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
-        itself included when ``applied``); the population's mass for objects without burns."""
-        from .kernels.propulsion import masses_kernel  # lazy: Warp kernels (0.3-0.5 s)
-
-        wp = self.wp
-        ids = np.asarray(ids, dtype=np.int32)
-        times = np.broadcast_to(np.asarray(times, dtype=np.float64), ids.shape)
-        out = wp.zeros(max(len(ids), 1), dtype=wp.float64, device=self.device)
-        if len(ids):
-            pr = self.burns.device_struct(self.device, self.population)
-            wp.launch(masses_kernel, dim=len(ids), device=self.device,
-                      inputs=[pr, self.population.obj_mass, wp.array(ids, dtype=wp.int32, device=self.device),
-                              wp.array(np.ascontiguousarray(times), dtype=wp.float64, device=self.device),
-                              wp.array(np.full(len(ids), int(bool(applied)), dtype=np.int32), dtype=wp.int32,
-                                       device=self.device), out])
-        return out.numpy()[: len(ids)]
-
-    def burn_log(self):
-        """Burns that ended (or whose object was removed), as numpy arrays: see
-        ``avid_warp.propulsion.plan.LOG_FIELDS`` (propellant used [kg], delta-v delivered [m/s], ...)."""
-        return self.burns.log()
-
     @property
     def rotation(self):
         """The rotation scheme of the adaptive integrator, "split" or "coupled": as asked, or for "auto"
@@ -446,9 +382,10 @@ class Simulation(Stepping, RunChecks):
             backprop_check=None, progress=False, sinks=(), store=True, progress_every=None):
         """Propagate all objects for ``duration`` [s] (negative: backwards) and return a ``Trajectory``.
 
-        integrator:     "dop853" (adaptive; ``dt`` then caps the step) or "rk4" (fixed step ``dt``), or an
-                        ``avid_warp.dynamics.integrators.DOP853``/``RK4`` instance.
-        rtol, atol:     DOP853 tolerances (see ``DOP853``).
+        integrator:     "dop853" (adaptive; ``dt`` then caps the step), "rosenbrock" (adaptive, L-stable RODAS4
+                        for stiff terms: ``avid_warp.dynamics.stiff.Rosenbrock``) or "rk4" (fixed step ``dt``),
+                        or an ``avid_warp.dynamics.integrators.DOP853``/``RK4``/``Rosenbrock`` instance.
+        rtol, atol:     DOP853 / Rosenbrock tolerances (see ``DOP853``).
         record_every:   output interval [s] (default: only the start and the end); ``duration`` must be a
                         whole multiple of it, and, for RK4, it a whole multiple of ``dt``.
         backprop_check: None, or a position threshold [m]: each output interval is integrated back to its
@@ -493,6 +430,7 @@ class Simulation(Stepping, RunChecks):
         if self.burns.active and (duration < 0.0 or backprop_check is not None):
             raise ValueError("burns are not reversible: a run with burns needs a positive duration and no "
                              "backprop_check")
+        self._check_burn_integrator(integ)
         if self.collider is not None and (not isinstance(integ, DOP853) or duration < 0.0):
             raise ValueError(f"collisions need the adaptive integrator ('dop853') and a positive duration, got "
                              f"integrator {integ.name!r} and duration {duration:g} s")
@@ -613,6 +551,7 @@ class Simulation(Stepping, RunChecks):
             n_sub = abs(t - self.t) / integ.dt
             if abs(n_sub - round(n_sub)) > 1e-9 * n_sub:
                 raise ValueError(f"t - sim.t ({t - self.t:g} s) must be a whole multiple of the RK4 dt ({integ.dt} s)")
+        self._check_burn_integrator(integ)
         if self.burns.active and t < self.t:
             raise ValueError(f"burns are not reversible: with burns t must be >= sim.t ({self.t:g} s), got {t:g}")
         if self.collider is not None and (not isinstance(integ, DOP853) or t < self.t):
@@ -661,7 +600,7 @@ class Simulation(Stepping, RunChecks):
                 with deferred_interrupt():  # threads of one piece finish together: the state stays whole
                     self._advance(integ, c_a, c_b, self.state_arrays(), pop.obj_h)
                     self._steps = self._grown(self._steps)
-                    if isinstance(integ, DOP853):
+                    if isinstance(integ, (DOP853, Rosenbrock)):
                         self._steps = self._steps + pop.numpy("obj_steps_accepted")[: self._steps.size]
                     else:
                         self._steps = self._steps + int(round(abs(c_b - c_a) / integ.dt))

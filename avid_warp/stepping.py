@@ -12,6 +12,7 @@ from ._deprecated import renamed_kwargs
 from .constants import WGS84_A, WGS84_F
 from .dynamics.forces import kernels_for
 from .dynamics.integrators import DOP853, STATUS_MEETS_SURFACE, STATUS_TEXT
+from .dynamics.stiff import Rosenbrock, stiff_kernel_for
 from .aerodynamics import no_aero_struct
 from .environment.atmosphere import no_atmosphere_struct
 from .environment.third_body import no_third_bodies_struct
@@ -168,6 +169,8 @@ class Stepping:
         rot = "+torque_free" if self.attitude else ""
         if self._uses_exact(integ):
             return "kepler" + rot
+        if isinstance(integ, Rosenbrock):
+            return "rodas4"
         if isinstance(integ, DOP853):
             return "dop853" + (rot if self.rotation == "split" else "")
         return "rk4"
@@ -235,6 +238,19 @@ class Stepping:
             self._launch(exact, [rows.obj_inertia, rows.obj_active] + state
                          + [self._dyn_params(), float(t_a), float(t_b), rows.obj_status, rows.obj_stop_time], n)
             rows.obj_steps_accepted.fill_(1)
+        elif isinstance(integ, Rosenbrock):
+            self._check_burn_integrator(integ)  # run and propagate_until refuse it first
+            h_max = integ.h_max if integ.h_max is not None else 0.0
+            if dense is None:
+                off = self._no_dense(n)
+                dense = (0.0, off, off, off)
+            # the attitude goes through the implicit stages: never the split scheme
+            params = [self._dyn_params(False, rows), float(t_a), float(t_b), float(integ.rtol), float(integ.atol),
+                      float(h_max), int(integ.max_steps), float(dense[0])]
+            self._launch(stiff_kernel_for(self.terms)[0],
+                         model + state + [h] + params + [rows.obj_status, rows.obj_steps_accepted,
+                                                         rows.obj_steps_rejected, rows.obj_stop_time]
+                         + list(dense[1:]), n)
         elif isinstance(integ, DOP853):
             h_max = integ.h_max if integ.h_max is not None else 0.0
             if dense is None:

@@ -237,3 +237,23 @@ def test_bad_settings_are_refused_naming_the_field(kwargs, field):
 def test_defaults():
     integ = Rosenbrock()
     assert (integ.rtol, integ.atol, integ.h_max, integ.name) == (1e-6, 1e-9, None, "rosenbrock")
+
+
+def test_simulation_run_takes_rosenbrock_by_name_and_refuses_burns():
+    """``sim.run(integrator="rosenbrock")`` is the kernel of the tests above (same state as the direct
+    launch, the method reported), and a simulation with burns is refused (no breakpoints in RODAS4)."""
+    from avid_warp.propulsion import FiniteBurn, ThrustProfile
+
+    span = 2.0
+    direct = _simulation(False, DAMPING)
+    advance_population(direct, Rosenbrock(rtol=1e-6, atol=1e-9), span)
+    run = _simulation(False, DAMPING)
+    traj = run.run(span, integrator="rosenbrock", rtol=1e-6, atol=1e-9)
+    np.testing.assert_array_equal(_state(run)[1], _state(direct)[1])
+    assert traj.propagator[0] == "rodas4" and 0 < traj.steps[0] < 200
+    burning = avid_warp.Simulation("ECI", avid_warp.GravityModel.point_mass(), device="cpu", attitude=False)
+    burning.add(avid_warp.Body("b", 10.0, shape=avid_warp.Sphere(0.1)), r=[A_ORBIT, 0, 0],
+                v=[0, np.sqrt(burning.gravity.mu / A_ORBIT), 0], propellant=1.0)
+    burning.add_burn([0], FiniteBurn(ThrustProfile([0.0, 1.0], thrust=[1.0, 1.0]), 0.5, isp=300.0))
+    with pytest.raises(ValueError, match="burns need the 'dop853' or 'rk4' integrator"):
+        burning.run(span, integrator="rosenbrock")

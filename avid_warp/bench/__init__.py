@@ -17,7 +17,7 @@ from ..device import pick_device
 from ..dynamics.gravity import load_coefficients
 from ..generators import leo_shell
 from ..stepping import cpu_threads
-from . import collide as bench_collide, device as bench_device, heyoka_ref
+from . import collide as bench_collide, device as bench_device, heyoka_ref, stiff as bench_stiff
 from .common import leo_simulation, parse_specs
 
 DAY = 86400.0
@@ -215,6 +215,10 @@ def add_arguments(parser):
     prop.add_argument("--sample", type=int, default=64,
                       help="objects whose error is measured against the reference (heyoka, tolerance 1e-15)")
     prop.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
+    prop.add_argument("--stiff", action="store_true",
+                      help="instead: DOP853 vs RODAS4 work-precision on a stiff case (c/m = 1e4 1/s air damping); "
+                           "the first --n is the number of bodies")
+    prop.add_argument("--stiff-span", type=float, default=10.0, help="simulated span of --stiff [s]")
     bench_collide.add_arguments(sub.add_parser("collide", help="propagation with collision screening (LEO)"))
     bench_device.add_arguments(sub.add_parser("device", help="throughput vs the device's bandwidth (GPU tuning)"))
 
@@ -224,6 +228,9 @@ def main(args):
         return bench_collide.main(args)
     if args.bench == "device":
         return bench_device.main(args)
+    if args.stiff:
+        return bench_stiff.bench_stiff(int(float(args.n.split(",")[0])), span=args.stiff_span,
+                                       sample=min(args.sample, 8), device=args.device or "cpu")
     sizes = [int(float(x)) for x in args.n.split(",")]
     modes = {"both": (False, True), "on": (True,), "off": (False,)}[args.attitude]
     bench_propagate(sizes, parse_specs(args.integrators), device=args.device, days=args.days, degree=args.degree,

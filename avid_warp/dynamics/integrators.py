@@ -4,12 +4,14 @@
   every object landing exactly on each output time. The default for orbital work.
 - ``RK4``: classical fixed-step 4th-order Runge-Kutta, several steps per kernel launch; for short
   flights and convergence tests.
+- ``Rosenbrock`` (avid_warp.dynamics.stiff): RODAS4, L-stable, for stiff terms (strong damping).
 """
 
 from dataclasses import dataclass
 import math
 
 from ..kernels import ids
+from .stiff import Rosenbrock
 
 
 STATUS_TEXT = ids.STATUS_TEXT
@@ -66,14 +68,14 @@ def make_integrator(integrator, *, dt=None, rtol=None, atol=None):
     An instance carries its own settings: passing ``dt``, ``rtol`` or ``atol`` beside it is refused
     (they would otherwise be ignored silently); use ``dataclasses.replace(instance, ...)`` instead.
     """
-    if isinstance(integrator, (DOP853, RK4)):
+    if isinstance(integrator, (DOP853, RK4, Rosenbrock)):
         given = [name for name, value in (("dt", dt), ("rtol", rtol), ("atol", atol)) if value is not None]
         if given:
             raise ValueError(f"{', '.join(given)} cannot be combined with an integrator instance "
                              f"({integrator!r} has its own settings): set them on the instance")
         return integrator
     name = str(integrator).lower()
-    if name == "dop853":
+    if name in ("dop853", "rosenbrock"):
         kwargs = {}
         if rtol is not None:
             kwargs["rtol"] = rtol
@@ -81,11 +83,11 @@ def make_integrator(integrator, *, dt=None, rtol=None, atol=None):
             kwargs["atol"] = atol
         if dt is not None:
             kwargs["h_max"] = dt
-        return DOP853(**kwargs)
+        return DOP853(**kwargs) if name == "dop853" else Rosenbrock(**kwargs)
     if name == "rk4":
         if rtol is not None or atol is not None:
-            raise ValueError("rtol and atol apply to 'dop853' only; 'rk4' takes the fixed step dt")
+            raise ValueError("rtol and atol apply to 'dop853' and 'rosenbrock' only; 'rk4' takes the fixed step dt")
         if dt is None:
             raise ValueError("integrator 'rk4' needs dt (the fixed step, s > 0)")
         return RK4(dt=dt)
-    raise ValueError(f"integrator must be 'dop853' or 'rk4' (or an instance), got {integrator!r}")
+    raise ValueError(f"integrator must be 'dop853', 'rosenbrock' or 'rk4' (or an instance), got {integrator!r}")

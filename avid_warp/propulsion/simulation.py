@@ -1,0 +1,82 @@
+"""The propulsion half of ``Simulation`` (a mixin): the propellant model of ``add``, scheduling burns,
+the masses they make and their log. The plan itself is ``avid_warp.propulsion.plan.BurnPlan``
+(``self.burns``); the device side kernels/propulsion.py."""
+
+import numpy as np
+
+from ..dynamics.stiff import Rosenbrock
+from ..validation import as_float_array
+
+
+class Propulsion:
+    """Uses ``self.population``, ``self.burns``, ``self.wp``, ``self.device`` and ``self.t``."""
+
+    @staticmethod
+    def _propellant_columns(propellant, dry_inertia, model, n):
+        """dry_mass, dry_inertia, inertia_per_kg columns of the propellant model (see ``add``)."""
+        mass = np.broadcast_to(np.asarray(model["mass"], dtype=float), (n,))
+        inertia = np.broadcast_to(np.asarray(model["inertia"], dtype=float), (n, 3))
+        prop = as_float_array(propellant, "propellant")
+        if prop.ndim > 1 or (prop.ndim == 1 and prop.shape[0] != n):
+            raise ValueError(f"propellant must be a scalar or have shape ({n},) (one per object), got {prop.shape}")
+        prop = np.broadcast_to(prop, (n,))
+        bad = ~((prop >= 0.0) & (prop < mass))
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            raise ValueError(f"propellant must be in [0, mass) kg (mass {mass[k]:g} kg), got {prop[k]!r} (row {k})")
+        has = prop > 0.0
+        dry = np.where(has, mass - prop, 0.0)
+        if dry_inertia is None:
+            dry_i = inertia * (dry / mass)[:, None]
+        else:
+            dry_i = np.broadcast_to(as_float_array(dry_inertia, "dry_inertia"), (n, 3))
+            bad = np.any(~((dry_i >= 0.0) & (dry_i <= inertia * (1.0 + 1e-12))), axis=1) & has
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                raise ValueError(f"dry_inertia must be in [0, the body's inertia {inertia[k].tolist()}] kg m^2, got "
+                                 f"{dry_i[k].tolist()} (row {k})")
+        per_kg = np.where(has[:, None], (inertia - dry_i) / np.where(has, prop, 1.0)[:, None], 0.0)
+        return {"dry_mass": dry, "dry_inertia": np.where(has[:, None], dry_i, 0.0), "inertia_per_kg": per_kg}
+
+    def add_burn(self, ids, burn, *, start=None, if_short="error"):
+        """Schedule ``burn`` (an ``avid_warp.propulsion.FiniteBurn`` or ``ImpulsiveBurn``) for each object of
+        ``ids`` at its start time (or ``start`` [s]), from now or later: from the API between runs, or from
+        an event handler (a triggered burn, at the event's time). Each object needs ``add(...,
+        propellant=)``; a burn that overlaps another of the object, or that needs more propellant than the
+        planned burns leave, is refused naming both (``if_short="truncate"``: cut to the propellant left).
+        Returns the burn ids; ``burn_log()`` reports each burn once it ended."""
+        had = self.population.numpy("obj_burn_count")
+        out = self.burns.add(self, ids, burn, start=start, if_short=if_short)
+        new = [int(i) for i in np.atleast_1d(np.asarray(ids)) if had[int(i)] == 0]
+        if new:  # their mass is the one at the current time
+            self.population.update_rows("obj_burn_sync_t", new, np.full(len(new), float(self.t)))
+        self.burns.write_population(self.population)
+        return out
+
+    def _check_burn_integrator(self, integ):
+        if self.burns.active and isinstance(integ, Rosenbrock):
+            raise ValueError("burns need the 'dop853' or 'rk4' integrator (they land a step on every burn "
+                             "breakpoint); 'rosenbrock' does not yet")
+
+    def masses_at(self, ids, times, *, applied=False):
+        """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
+        itself included when ``applied``); the population's mass for objects without burns."""
+        from ..kernels.propulsion import masses_kernel  # lazy: Warp kernels (0.3-0.5 s)
+
+        wp = self.wp
+        ids = np.asarray(ids, dtype=np.int32)
+        times = np.broadcast_to(np.asarray(times, dtype=np.float64), ids.shape)
+        out = wp.zeros(max(len(ids), 1), dtype=wp.float64, device=self.device)
+        if len(ids):
+            pr = self.burns.device_struct(self.device, self.population)
+            wp.launch(masses_kernel, dim=len(ids), device=self.device,
+                      inputs=[pr, self.population.obj_mass, wp.array(ids, dtype=wp.int32, device=self.device),
+                              wp.array(np.ascontiguousarray(times), dtype=wp.float64, device=self.device),
+                              wp.array(np.full(len(ids), int(bool(applied)), dtype=np.int32), dtype=wp.int32,
+                                       device=self.device), out])
+        return out.numpy()[: len(ids)]
+
+    def burn_log(self):
+        """Burns that ended (or whose object was removed), as numpy arrays: see
+        ``avid_warp.propulsion.plan.LOG_FIELDS`` (propellant used [kg], delta-v delivered [m/s], ...)."""
+        return self.burns.log()
