@@ -17,7 +17,7 @@ from ..device import pick_device
 from ..dynamics.gravity import load_coefficients
 from ..generators import leo_shell
 from ..stepping import cpu_threads
-from . import collide as bench_collide, device as bench_device, heyoka_ref, stiff as bench_stiff
+from . import burns as bench_burns, collide as bench_collide, device as bench_device, heyoka_ref, stiff as bench_stiff
 from .common import leo_simulation, parse_specs
 
 DAY = 86400.0
@@ -221,6 +221,7 @@ def add_arguments(parser):
     prop.add_argument("--stiff-span", type=float, default=10.0, help="simulated span of --stiff [s]")
     bench_collide.add_arguments(sub.add_parser("collide", help="propagation with collision screening (LEO)"))
     bench_device.add_arguments(sub.add_parser("device", help="throughput vs the device's bandwidth (GPU tuning)"))
+    bench_burns.add_arguments(sub.add_parser("burns", help="a scheduled finite burn on every object vs none (LEO)"))
 
 
 def main(args):
@@ -228,6 +229,8 @@ def main(args):
         return bench_collide.main(args)
     if args.bench == "device":
         return bench_device.main(args)
+    if args.bench == "burns":
+        return bench_burns.main(args)
     if args.stiff:
         return bench_stiff.bench_stiff(int(float(args.n.split(",")[0])), span=args.stiff_span,
                                        sample=min(args.sample, 8), device=args.device or "cpu")

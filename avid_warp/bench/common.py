@@ -16,13 +16,14 @@ fastest of 1e7 turns ~0.6 rad in a 10 s RK4 step, inside the RK4 turn limit)."""
 
 
 def leo_simulation(gravity, n, device, *, attitude=True, seed=1, r=None, v=None, earth=None, atmosphere=None,
-                   cd=2.2, drag_area=0.0, aero=None, rotation="auto"):
+                   cd=2.2, drag_area=0.0, aero=None, rotation="auto", propellant=0.0):
     """A Simulation of ``n`` 1 kg, 0.1 m debris spheres in a LEO shell (ECI, ``earth`` default non-rotating),
     with seeded body rates when ``attitude``; ``r``, ``v`` (n, 3) [m, m/s] replace the shell's states. The
     first k objects of a population of n are those of any larger one (same seed). ``atmosphere``, ``cd``
     [-] and ``drag_area`` [m^2]: the drag (``Simulation(atmosphere=)``, ``add_many(cd=, drag_area=)``);
     ``aero``: None or one ``avid_warp.environment.Aero`` for every object (needs ``atmosphere`` and
-    ``drag_area`` 0); ``rotation``: ``Simulation(rotation=)`` ("auto", "split", "coupled")."""
+    ``drag_area`` 0); ``rotation``: ``Simulation(rotation=)`` ("auto", "split", "coupled"); ``propellant``
+    [kg] of each 1 kg object (what its burns may use)."""
     from ..sim import Simulation  # lazy: the simulator imports Warp, which the CLI parser does not need
 
     if r is None:
@@ -33,7 +34,7 @@ def leo_simulation(gravity, n, device, *, attitude=True, seed=1, r=None, v=None,
                      rotation=rotation)
     omega = np.random.default_rng(seed).normal(0.0, OMEGA_SIGMA, (n, 3)) if attitude else (0.0, 0.0, 0.0)
     sim.add_many(Body("debris", 1.0, shape=Sphere(0.1)), r=r, v=v, omega=omega, cd=cd, drag_area=drag_area,
-                 aero=aero)
+                 aero=aero, propellant=propellant)
     return sim
 
 

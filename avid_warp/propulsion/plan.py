@@ -47,15 +47,9 @@ class BurnPlan:
                             f"{type(burn).__name__}")
         if if_short not in ("error", "truncate"):
             raise ValueError(f"if_short must be 'error' or 'truncate', got {if_short!r}")
-        t0 = burn.start if start is None else float(start)
-        if t0 is None:
-            raise ValueError("the burn has no start time: give FiniteBurn(..., start=) / ImpulsiveBurn(..., time=) "
-                             "or add_burn(..., start=)")
-        if not math.isfinite(t0) or t0 < sim.t:
-            raise ValueError(f"burn start must be >= the simulation time {sim.t:g} s (a burn cannot act in the "
-                             f"past), got {t0!r}")
         pop = sim.population
         objects = _checked_objects(ids_, pop)
+        starts = _checked_starts(burn.start if start is None else start, len(objects), sim.t)
         active = pop.numpy("obj_active")
         dry = pop.numpy("obj_dry_mass")
         for obj in objects:
@@ -68,7 +62,7 @@ class BurnPlan:
         t_ref = [min([sim.t] + [b["t0"] for b in mine]) for mine in pending]  # a burn under way: from its start
         masses = sim.masses_at(objects, t_ref, applied=False)
         items = [self._checked_item(obj, pop.name(obj), burn, t0, mine, float(m), float(dry[obj]), if_short)
-                 for obj, mine, m in zip(objects, pending, masses)]
+                 for obj, t0, mine, m in zip(objects, starts, pending, masses)]
         for item in items:
             item["seq"] = len(self.burns)
             self.burns.append(item)
@@ -236,6 +230,22 @@ def _checked_objects(ids_, pop):
     if len(set(arr.tolist())) != arr.size:
         raise ValueError(f"ids must not repeat an object, got {arr.tolist()}")
     return [int(i) for i in arr]
+
+
+def _checked_starts(start, n, t_now):
+    """Start times [s] per object: one for all or one per object, finite and not before ``t_now``."""
+    if start is None:
+        raise ValueError("the burn has no start time: give FiniteBurn(..., start=) / ImpulsiveBurn(..., time=) "
+                         "or add_burn(..., start=)")
+    t = np.asarray(start, dtype=np.float64)
+    if t.ndim > 1 or (t.ndim == 1 and t.shape[0] != n):
+        raise ValueError(f"start must be one time or one per id ({n}), got shape {t.shape}")
+    t = np.broadcast_to(t, (n,))
+    bad = ~(np.isfinite(t) & (t >= t_now))
+    if np.any(bad):
+        raise ValueError(f"burn start must be >= the simulation time {t_now:g} s (a burn cannot act in the "
+                         f"past), got {float(t[bad][0])!r}")
+    return [float(x) for x in t]
 
 
 def _mass_after(burn, m):

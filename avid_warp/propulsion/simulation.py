@@ -40,7 +40,7 @@ class Propulsion:
 
     def add_burn(self, ids, burn, *, start=None, if_short="error"):
         """Schedule ``burn`` (an ``avid_warp.propulsion.FiniteBurn`` or ``ImpulsiveBurn``) for each object of
-        ``ids`` at its start time (or ``start`` [s]), from now or later: from the API between runs, or from
+        ``ids`` at its start time (or ``start`` [s]: one time, or one per id), from now or later: from the API between runs, or from
         an event handler (a triggered burn, at the event's time). Each object needs ``add(...,
         propellant=)``; a burn that overlaps another of the object, or that needs more propellant than the
         planned burns leave, is refused naming both (``if_short="truncate"``: cut to the propellant left).
