@@ -91,12 +91,18 @@ class Simulation(Propulsion, Stepping, RunChecks):
               underflow, too many steps) is deactivated at its last finite state, listed in ``sim.ends``
               with the reason and time, and the run goes on (unless every active object failed: then
               SimulationError); "raise": SimulationError at the first failure.
+    attitude_coordinates: "quaternion" (default) or "euler321": the 6DOF integrators carry the attitude
+              as a unit quaternion, or as 3-2-1 Euler angles (roll, pitch, yaw: R = Rz(yaw) Ry(pitch)
+              Rx(roll)) with their kinematic equations (the rotation coupled into the stages). Euler angles
+              are singular at pitch +-90 deg: an object whose |pitch| passes 89.43 deg stops there with
+              the status "gimbal_lock" (``on_failure``). Outputs are the same in both.
     """
 
     def __init__(self, frame="ECI", gravity=None, *, earth=None, device=None, attitude=True, terms=(),
                  capacity=1024, rotation="auto", exact="auto", rotation_substep=0.05, events=None, collisions=None,
                  energy_loss=None, cascade=None, min_altitude=0.0,
-                 on_failure="deactivate", atmosphere=None, epoch=None, third_body=None, srp=None):
+                 on_failure="deactivate", atmosphere=None, epoch=None, third_body=None, srp=None,
+                 attitude_coordinates="quaternion"):
         self.wp = init_warp()
         self.frame = check_frame(frame)
         self.gravity = gravity if gravity is not None else GravityModel.point_mass()
@@ -122,6 +128,12 @@ class Simulation(Propulsion, Stepping, RunChecks):
         if exact not in ("auto", "off"):
             raise ValueError(f"exact must be 'auto' or 'off', got {exact!r}")
         self._rotation = rotation
+        if attitude_coordinates not in ("quaternion", "euler321"):
+            raise ValueError(f"attitude_coordinates must be 'quaternion' or 'euler321', got {attitude_coordinates!r}")
+        if attitude_coordinates == "euler321" and rotation == "split":
+            raise ValueError("attitude_coordinates='euler321' integrates the angles in the RK stages: rotation must "
+                             "be 'auto' or 'coupled', not 'split'")
+        self.attitude_coordinates = attitude_coordinates
         self.exact = exact
         self.rotation_substep = positive(rotation_substep, "rotation_substep")
         self.min_altitude = None if min_altitude is None else float(as_float_array(min_altitude, "min_altitude",
@@ -264,7 +276,8 @@ class Simulation(Propulsion, Stepping, RunChecks):
         between runs switches it."""
         if self._rotation != "auto":
             return self._rotation
-        return "coupled" if (self.terms or self.aero.active or self.burns.active) else "split"
+        euler = self.attitude_coordinates == "euler321"
+        return "coupled" if (self.terms or self.aero.active or self.burns.active or euler) else "split"
 
     def set_aero(self, ids, aero=KEEP, *, cd=None, drag_area=None):
         """Change the aerodynamics of objects ``ids`` without rebuilding the simulation: ``aero`` an

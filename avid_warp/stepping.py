@@ -133,6 +133,7 @@ class Stepping:
         src = self.population if rows is None else rows
         p.aero_on = 1 if self.aero.active else 0  # a table may be given between runs (set_aero)
         p.aero = self.aero.device_struct(self.device, src) if p.aero_on else no_aero_struct(self.device)
+        p.attitude_euler = 1 if (self.attitude and self.attitude_coordinates == "euler321") else 0
         p.thrust_on = 1 if self.burns.active else 0  # burns may be added between runs and by events
         p.propulsion = self.burns.device_struct(self.device, src if p.thrust_on else self.population)
         sm = self._sun_moon
@@ -161,7 +162,7 @@ class Stepping:
         requested."""
         return (self.exact == "auto" and isinstance(integ, DOP853) and self.frame == "ECI" and not self.terms
                 and self.collider is None and self.atmosphere is None and self._sun_moon is None
-                and not self.burns.active
+                and not self.burns.active and self.attitude_coordinates == "quaternion"
                 and self.gravity.kind == "point" and not getattr(self.gravity, "gradient_torque", False))
 
     def propagator_name(self, integ):
@@ -172,8 +173,9 @@ class Stepping:
         if isinstance(integ, Rosenbrock):
             return "rodas4"
         if isinstance(integ, DOP853):
-            return "dop853" + (rot if self.rotation == "split" else "")
-        return "rk4"
+            chart = "+euler321" if self.attitude and self.attitude_coordinates == "euler321" else ""
+            return "dop853" + (rot if self.rotation == "split" else "") + chart
+        return "rk4" + ("+euler321" if self.attitude and self.attitude_coordinates == "euler321" else "")
 
     # -- launches ---------------------------------------------------------------------------------
     def _launch(self, kernel, inputs, n=None):

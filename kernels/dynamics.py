@@ -16,7 +16,7 @@ import warp as wp
 from . import ids
 from .atmosphere import ATMOSPHERE_EXPONENTIAL, Atmosphere, atmosphere_density
 from .aero import AeroModel, aero_wrench
-from .attitude import rate_relative
+from .attitude import euler321_rates, quat_from_euler321, rate_relative
 from .frames import rotate_z  # re-exported: rotate_z lives in kernels.frames
 from .propulsion import Propulsion, impulse_dv, inertia_at, mass_at, next_break, thrust_wrench
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
@@ -52,6 +52,7 @@ class DynParams:
     srp: Radiation  # radiation-pressure model; its per-object arrays are the rows of the launch
     aero_on: int  # 1: aerodynamic tables (force and moment) on the rows with aero.obj_table >= 0
     aero: AeroModel  # coefficient tables; its per-object arrays are the rows of the launch
+    attitude_euler: int  # 1: the integrators carry (roll, pitch, yaw) 3-2-1 Euler angles in q.x, q.y, q.z (q.w 0)
     thrust_on: int  # 1: burns (kernels/propulsion.py) on the rows with propulsion.obj_count > 0
     propulsion: Propulsion  # burn table; its per-object arrays are the rows of the launch
 
@@ -334,7 +335,10 @@ def make_derivative(user_term):
     ) -> State:
         m = burning_mass(p, t, obj, mass)
         inert = burning_inertia(p, obj, mass, m, inertia)
-        f = loads(p, t, y, obj, m, inert, cda, user)
+        y_att = y  # the state with its attitude as a quaternion (Euler-angle charts: converted)
+        if p.attitude_euler != 0:
+            y_att.q = quat_from_euler321(wp.vec3d(y.q[0], y.q[1], y.q[2]))
+        f = loads(p, t, y_att, obj, m, inert, cda, user)
         dy = State()
         dy.r = y.v
         dy.v = f.acc
@@ -344,9 +348,13 @@ def make_derivative(user_term):
             dy.omega = euler_rigid_body(y.omega, inert, f.torque)
             omega_rel = y.omega
             if p.frame == FRAME_ECF:
-                omega_rel = rate_relative(y.q, y.omega, omega_earth(p))
-            # dq/dt = 1/2 q (x) (omega_rel, 0): body rates act on the right
-            dy.q = wp.float64(0.5) * (y.q * wp.quatd(omega_rel[0], omega_rel[1], omega_rel[2], wp.float64(0.0)))
+                omega_rel = rate_relative(y_att.q, y.omega, omega_earth(p))
+            if p.attitude_euler != 0:
+                e_dot = euler321_rates(wp.vec3d(y.q[0], y.q[1], y.q[2]), omega_rel)
+                dy.q = wp.quatd(e_dot[0], e_dot[1], e_dot[2], wp.float64(0.0))
+            else:
+                # dq/dt = 1/2 q (x) (omega_rel, 0): body rates act on the right
+                dy.q = wp.float64(0.5) * (y.q * wp.quatd(omega_rel[0], omega_rel[1], omega_rel[2], wp.float64(0.0)))
         return dy
 
     @wp.func

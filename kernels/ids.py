@@ -34,6 +34,7 @@ SHAPE_SPHERE, SHAPE_ELLIPSOID, SHAPE_CYLINDER, SHAPE_CONE, SHAPE_BOX, SHAPE_MESH
 
 # -- integrator status per object (obj_status) --------------------------------------------------------
 STATUS_OK, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_STEP_UNDERFLOW, STATUS_MEETS_SURFACE, STATUS_REENTRY = range(6)
+STATUS_GIMBAL_LOCK = 6
 STATUS_TEXT = {
     STATUS_OK: "ok",
     STATUS_MAX_STEPS: "maximum number of steps reached in one output interval (raise max_steps or record more "
@@ -44,6 +45,8 @@ STATUS_TEXT = {
     STATUS_MEETS_SURFACE: "the exact two-body arc went below min_altitude (it meets the Earth; set a re-entry "
                           "altitude on the event layer to remove such objects instead)",
     STATUS_REENTRY: "re-entry: the object went below the re-entry altitude and stopped at the crossing time",
+    STATUS_GIMBAL_LOCK: "Euler-angle attitude at gimbal lock (|pitch| reached 89.43 deg, where the 3-2-1 angle "
+                        "rates diverge): the object stopped there; use attitude_coordinates='quaternion'",
 }
 STATUS_REASONS = {
     STATUS_MAX_STEPS: "max_steps",
@@ -51,6 +54,7 @@ STATUS_REASONS = {
     STATUS_STEP_UNDERFLOW: "step_underflow",
     STATUS_MEETS_SURFACE: "reentry",
     STATUS_REENTRY: "reentry",
+    STATUS_GIMBAL_LOCK: "gimbal_lock",
 }
 """Short reason per non-zero status, as ``Simulation.ends`` reports it."""
 

@@ -18,15 +18,15 @@ as well as the orbit. Only a state whose own rates are non-finite ends the run (
 import warp as wp
 
 from . import dop853_tableau as T
-from .attitude import quat_axis
+from .attitude import euler321_from_quat, quat_axis, quat_from_euler321
 from .dop853_lanes import CPU_COMPILER_FLAGS, LANES, lanes_apply, make_lanes_interval
 from .dop853_rv import make_rv_interval
 from .dynamics import (FRAME_ECF, DynParams, State, begin_burn_segment, burn_break, end_burns, gravity_only_acc,
                        has_burns, make_translational_acc, state_axpy)
 from .kepler import arc_passes_periapsis, kepler_propagate
 from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
-    CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
-    STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, group_scale, height_over_stop, hermite5,
+    CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_GIMBAL_LOCK, STATUS_MAX_STEPS, STATUS_NON_FINITE,
+    STATUS_OK, STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, group_scale, height_over_stop, hermite5,
     hermite5_rva, hermite_crossing, step_error)
 from .torque_free import torque_free_step
 
@@ -62,6 +62,49 @@ def normalise_attitude(y: State) -> State:
     out = y
     out.q = wp.normalize(y.q)
     return out
+
+
+GIMBAL_PITCH_STOP = wp.constant(wp.float64(1.5607961601207294))
+"""Euler-angle charts stop where |pitch| reaches 89.43 deg (|cos(pitch)| 0.01): STATUS_GIMBAL_LOCK."""
+GIMBAL_PITCH_MAX = wp.constant(wp.float64(1.5690509975429023))
+"""A DOP853 step of an Euler-angle chart that ends beyond |pitch| 89.9 deg is retaken shorter, so the
+object stops inside [89.43, 89.9] deg, not past the singularity."""
+
+
+@wp.func
+def chart_normalise(p: DynParams, y: State) -> State:
+    """The accepted state's attitude back on its manifold: the unit quaternion (Euler angles: as they are)."""
+    if p.attitude_euler != 0:
+        return y
+    return normalise_attitude(y)
+
+
+@wp.func
+def attitude_to_chart(p: DynParams, q: wp.quatd) -> wp.quatd:
+    """The integrators' attitude variables: q itself, or (roll, pitch, yaw, 0) with Euler-angle charts."""
+    if p.attitude_euler != 0:
+        e = euler321_from_quat(q)
+        return wp.quatd(e[0], e[1], e[2], wp.float64(0.0))
+    return q
+
+
+@wp.func
+def attitude_from_chart(p: DynParams, q: wp.quatd) -> wp.quatd:
+    if p.attitude_euler != 0:
+        return quat_from_euler321(wp.vec3d(q[0], q[1], q[2]))
+    return q
+
+
+@wp.func
+def near_gimbal_lock(p: DynParams, y: State) -> int:
+    """1 when an Euler-angle chart's pitch reached GIMBAL_PITCH_STOP, 2 when it passed GIMBAL_PITCH_MAX."""
+    if p.attitude_euler != 0:
+        pitch = wp.abs(y.q[1])
+        if pitch > GIMBAL_PITCH_MAX:
+            return 2
+        if pitch >= GIMBAL_PITCH_STOP:
+            return 1
+    return 0
 
 
 @wp.func
@@ -230,7 +273,7 @@ def make_integrators(derivative, angular_kick):
         out = state_axpy(y, sixth, k1)
         out = state_axpy(out, wp.float64(2.0) * sixth, k2)
         out = state_axpy(out, wp.float64(2.0) * sixth, k3)
-        return normalise_attitude(state_axpy(out, sixth, k4))
+        return chart_normalise(p, state_axpy(out, sixth, k4))
 
     @wp.func
     def rk4_burning(p: DynParams, t: wp.float64, y: State, dt: wp.float64, final: int, obj: int, m: wp.float64,
@@ -311,6 +354,7 @@ def make_integrators(derivative, angular_kick):
         inert = inertia[i]
         cda = cd[i] * drag_area[i]  # Cd A [m^2]
         y = load_state(r, v, q, omega, i)
+        y.q = attitude_to_chart(p, y.q)
         direction = wp.float64(1.0)
         if t_end < t_start:
             direction = wp.float64(-1.0)
@@ -422,14 +466,15 @@ def make_integrators(derivative, angular_kick):
             s5 = weighted_sq(e5, y, y_new, rtol, atol, p.attitude * (1 - split))
             s3 = weighted_sq(e3, y, y_new, rtol, atol, p.attitude * (1 - split))
             err = step_error(hs, s5, s3, n_dims)
-            if state_is_finite(y_new) == 0:
-                # the stages overflowed (the step is far too long for the dynamics), not the state:
-                # shrink and retry; a state whose own rates are non-finite is caught below (k_new)
+            if state_is_finite(y_new) == 0 or near_gimbal_lock(p, y_new) == 2:
+                # the stages overflowed (the step is far too long for the dynamics), not the state, or an
+                # Euler chart stepped past its singular pitch: shrink and retry; a state whose own rates
+                # are non-finite is caught below (k_new)
                 err = ERR_REJECT
 
             retract = int(0)
             if err <= wp.float64(1.0):
-                y_new = normalise_attitude(y_new)
+                y_new = chart_normalise(p, y_new)
                 accepted += 1
                 if last == 1:
                     done = span_run
@@ -451,6 +496,10 @@ def make_integrators(derivative, angular_kick):
                     # an accepted state (or its rates) that is not finite: no step size can help; the
                     # last finite state is kept
                     code = STATUS_NON_FINITE
+                    break
+                if near_gimbal_lock(p, y_new) == 1:
+                    y = y_new  # the chart's rates diverge beyond: the object stops here
+                    code = STATUS_GIMBAL_LOCK
                     break
                 if p.stop_on != 0 and stopping == 0 and height_over_stop(p, y_new.r) < wp.float64(0.0):
                     # the step ends below the re-entry altitude: take it back, land the next on the crossing
@@ -512,6 +561,7 @@ def make_integrators(derivative, angular_kick):
                 dense_v_out[i, next_dense] = wp.vec3d()
                 dense_a_out[i, next_dense] = wp.vec3d()
                 next_dense += 1
+        y.q = attitude_from_chart(p, y.q)
         store_state(y, r, v, q, omega, i)
         if burns == 1:
             end_burns(p, i, t, m, mass, inertia)
@@ -562,6 +612,7 @@ def make_integrators(derivative, angular_kick):
         burns = has_burns(p, i)
         if burns == 1:
             y.v = begin_burn_segment(p, i, t_start, y.r, y.v, y.q)
+        y.q = attitude_to_chart(p, y.q)
         for s in range(n_steps):
             if code != STATUS_OK:
                 break
@@ -584,9 +635,14 @@ def make_integrators(derivative, angular_kick):
                     y_new = rk4_step(p, t, y, frac * dt, i, m, inert, cda, user)
                 t_stop = t + frac * dt
                 code = STATUS_REENTRY
+            if near_gimbal_lock(p, y_new) != 0:
+                code = STATUS_GIMBAL_LOCK  # the chart's rates diverge: stop at the last state before it
+                t_stop = t
+                break
             y = y_new
         if state_is_finite(y) == 0:
             code = STATUS_NON_FINITE
+        y.q = attitude_from_chart(p, y.q)
         store_state(y, r, v, q, omega, i)
         if burns == 1:
             end_burns(p, i, t_stop, m, mass, inertia)
@@ -617,8 +673,9 @@ def make_integrators(derivative, angular_kick):
         i = wp.tid()
         if has_burns(p, i) == 1:
             p.propulsion.obj_seg_t[i] = t  # the burn phase that starts at t
-        dy = derivative(p, t, load_state(r, v, q, omega, i), i, mass[i], inertia[i], cd[i] * drag_area[i],
-                        user)
+        y = load_state(r, v, q, omega, i)
+        y.q = attitude_to_chart(p, y.q)
+        dy = derivative(p, t, y, i, mass[i], inertia[i], cd[i] * drag_area[i], user)
         a_out[i] = dy.v
         omega_dot_out[i] = dy.omega
 

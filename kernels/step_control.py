@@ -14,6 +14,7 @@ STATUS_MAX_STEPS = wp.constant(ids.STATUS_MAX_STEPS)
 STATUS_NON_FINITE = wp.constant(ids.STATUS_NON_FINITE)
 STATUS_STEP_UNDERFLOW = wp.constant(ids.STATUS_STEP_UNDERFLOW)
 STATUS_REENTRY = wp.constant(ids.STATUS_REENTRY)
+STATUS_GIMBAL_LOCK = wp.constant(ids.STATUS_GIMBAL_LOCK)
 
 SAFETY = wp.constant(wp.float64(0.9))
 FAC_MIN = wp.constant(wp.float64(0.333))

@@ -57,6 +57,9 @@ class Propulsion:
         if self.burns.active and isinstance(integ, Rosenbrock):
             raise ValueError("burns need the 'dop853' or 'rk4' integrator (they land a step on every burn "
                              "breakpoint); 'rosenbrock' does not yet")
+        if self.attitude_coordinates != "quaternion" and isinstance(integ, Rosenbrock):
+            raise ValueError("attitude_coordinates='euler321' needs the 'dop853' or 'rk4' integrator; 'rosenbrock' "
+                             "carries the quaternion")
 
     def masses_at(self, ids, times, *, applied=False):
         """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
