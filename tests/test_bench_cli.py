@@ -124,3 +124,16 @@ def test_bench_drag_errors_leave_out_objects_that_ended():
     reference = (np.zeros((4, 3)), {3})
     (err, med), ended = bench_drag._errors(Ran(), reference, 4)
     assert (err, med, ended) == (3.0, 2.0, 2)  # objects 0, 1 kept (1 m, 3 m); 2 and 3 ended; 4 outside k
+
+
+def test_bench_burns_rows_and_accuracy():
+    """bench burns: the three rows (no / late / yes), the burns' own error against the rtol 1e-13
+    reference within a metre after 20 min, and the burning rows taking more steps (breakpoints)."""
+    from avid_warp.bench.burns import bench_burns
+
+    lines = []
+    rows = bench_burns([64], device="cpu", span=1200.0, length=100.0, sample=8, out=lines.append)
+    assert [r["burns"] for r in rows] == ["no", "late", "yes"]
+    assert all(r["err_m"] < 1.0 for r in rows)
+    assert rows[2]["steps_per_obj"] > rows[0]["steps_per_obj"]
+    assert rows[0]["cost"] == 1.0 and len(lines) == 2 + 3

@@ -6,8 +6,10 @@ with 0.2 kg of propellant and one finite burn: ``--thrust`` [N] along the veloci
 ``--burn`` seconds from a seeded start spread uniformly over the span (so every object lands its own
 steps on its own burn start and end). Each row: object-steps/s, simulated object-s per wall second, the
 position error after the span on a sample against DOP853 at rtol 1e-13 on the same equations, and the
-cost = the baseline's object-s/s over this row's. On the CPU the baseline takes the 3DOF lanes path
-(gravity alone, 4 objects per thread) and the burning run the scalar path: the ratio includes that.
+cost = the baseline's object-s/s over this row's. Rows: "no" (no burns), "late" (every burn after the
+span: the bookkeeping of a simulation with burns, no thrust), "yes". On the CPU the "no" row takes the 3DOF
+lanes path (gravity alone, 4 objects per thread) and the others the scalar path: "yes" over "late" is
+the cost of the burns themselves there.
 """
 
 import time
@@ -55,8 +57,9 @@ def bench_burns(sizes, *, device=None, span=21600.0, rtol=1e-9, thrust=0.01, len
         base = None
         r, v = leo_shell(n, seed=1)
         k = min(sample, n)
-        for burns in (False, True):
-            starts = np.random.default_rng(2).uniform(0.0, span - length, n) if burns else None
+        for burns in ("no", "late", "yes"):
+            starts = {"no": None, "late": np.full(n, span + 1.0),
+                      "yes": np.random.default_rng(2).uniform(0.0, span - length, n)}[burns]
             warm = None if starts is None else np.full(16, 10.0)
             _timed(wp, _population(gravity, r[:16], v[:16], dev, attitude, warm, thrust, 60.0), 120.0, method)
             t_add = time.perf_counter()
@@ -72,7 +75,7 @@ def bench_burns(sizes, *, device=None, span=21600.0, rtol=1e-9, thrust=0.01, len
             row = {"n": n, "burns": burns, "add_s": t_add, "wall": wall, "steps_per_obj": steps / n,
                    "obj_steps_per_s": steps / wall, "obj_s_per_s": rate, "err_m": err, "cost": base / rate}
             rows.append(row)
-            out(f"{n:>8} {'yes' if burns else 'no':>5} {t_add:>6.2f} {wall:>8.3g} {steps / n:>9.0f} "
+            out(f"{n:>8} {burns:>5} {t_add:>6.2f} {wall:>8.3g} {steps / n:>9.0f} "
                 f"{steps / wall:>11.3e} {rate:>9.3e} {err:>8.1e} {base / rate:>6.2f}")
     return rows
 
