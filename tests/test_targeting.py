@@ -181,6 +181,25 @@ def test_hohmann_by_numerical_propagation(device):
     assert abs(np.linalg.norm(end["r"][0]) / r2 - 1.0) < 1e-8
 
 
+def test_planned_impulses_flown_as_burns_circularise_at_r2(device):
+    """hohmann_burns' impulses through ``PlannedImpulse.burn`` and ``sim.add_burn``: the simulation's own
+    impulsive burns (inertial axes) put the satellite on the circular orbit at r2, with the propellant of
+    the rocket equation."""
+    r1, r2, isp = 7000e3, 9000e3, 320.0
+    r, v = elements_to_state(r1, 0.0, 0.6, 0.2, 0.0, 0.4)
+    planned = hohmann_burns(r, v, r2, mu=MU)
+    sim = Simulation("ECI", GravityModel.point_mass(mu=MU), device=device, attitude=False, exact="off")
+    sim.add(Body("sat", 100.0, shape=Sphere(1.0)), r=r, v=v, propellant=40.0)
+    for p in planned:
+        sim.add_burn([0], p.burn(0.0, isp))  # planned from the state at t = 0
+    sim.run(planned[1].t_offset + 3000.0, rtol=1e-12, atol=1e-6)
+    end = sim.state()
+    assert _ecc(end["r"][0], end["v"][0]) < 1e-8
+    assert abs(np.linalg.norm(end["r"][0]) / r2 - 1.0) < 1e-8
+    dv = sum(np.linalg.norm(p.dv_eci) for p in planned)
+    assert sim.population.numpy("obj_mass")[0] == pytest.approx(100.0 * np.exp(-dv / (9.80665 * isp)), rel=1e-12)
+
+
 def test_iadc_graveyard_rule_and_raise():
     assert iadc_graveyard_delta_altitude(1.5, 0.02) == pytest.approx(235e3 + 1000e3 * 0.03, rel=1e-15)
     assert iadc_graveyard_delta_altitude(0.0, 0.0) == 235e3

@@ -59,12 +59,19 @@ class Intercept(NamedTuple):
     v_arrive_eci: np.ndarray  #: transfer-orbit velocity at r2 [m/s]
 
 
-class ImpulsiveBurn(NamedTuple):
-    """One impulsive burn: ``t_offset`` [s] after the epoch of the state it was planned from, delta-v
-    ``dv_eci`` [m/s] (3,) in the inertial frame of that state."""
+class PlannedImpulse(NamedTuple):
+    """One planned impulse: ``t_offset`` [s] after the epoch of the state it was planned from, delta-v
+    ``dv_eci`` [m/s] (3,) in the inertial frame of that state. ``burn(t0, isp)`` makes it the
+    ``avid_warp.propulsion.ImpulsiveBurn`` a simulation flies (``sim.add_burn``)."""
 
     t_offset: float
     dv_eci: np.ndarray
+
+    def burn(self, t0, isp):
+        """The ``ImpulsiveBurn`` at simulation time t0 + t_offset [s], inertial axes, Isp ``isp`` [s]."""
+        from ..propulsion.burns import ImpulsiveBurn  # lazy: dynamics sits below propulsion in the layers
+
+        return ImpulsiveBurn(self.dv_eci, float(t0) + float(self.t_offset), frame="inertial", isp=isp)
 
 
 class AvoidanceBurn(NamedTuple):
@@ -246,7 +253,7 @@ def hohmann_burns(r_eci, v_eci, r_target, *, mu=EGM2008_GM, circular_tol=HOHMANN
     """The two burns of a Hohmann transfer from the circular state (r_eci [m], v_eci [m/s]), shape (3,),
     to the coplanar circular orbit of radius ``r_target`` [m] > 0.
 
-    Returns (burn1, burn2), ``ImpulsiveBurn(t_offset [s], dv_eci [m/s])``, delta-v IN ECI (the frame of
+    Returns (burn1, burn2), ``PlannedImpulse(t_offset [s], dv_eci [m/s])``, delta-v IN ECI (the frame of
     the input): burn1 at t_offset 0 along v_eci; burn2 at the half period of the transfer ellipse, from
     the Kepler-propagated transfer state, equal to the circular velocity there (magnitude sqrt(mu/|r|),
     perpendicular to r in the orbit plane) minus the transfer velocity: along-track to rounding.
@@ -267,7 +274,7 @@ def hohmann_burns(r_eci, v_eci, r_target, *, mu=EGM2008_GM, circular_tol=HOHMANN
     h = np.cross(r_a, v_a)
     along = np.cross(h, r_a)
     v_circ = np.sqrt(mu / np.linalg.norm(r_a)) * along / np.linalg.norm(along)
-    return ImpulsiveBurn(0.0, dv1_eci), ImpulsiveBurn(tof, v_circ - v_a)
+    return PlannedImpulse(0.0, dv1_eci), PlannedImpulse(tof, v_circ - v_a)
 
 
 def iadc_graveyard_delta_altitude(cr, area_over_mass):
