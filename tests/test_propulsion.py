@@ -320,3 +320,26 @@ def test_bad_plans_are_refused_naming_the_object():
         sim.add_burn([0], burn)
     with pytest.raises(TypeError, match="burn must be"):
         sim.events.schedule(50.0, "burn", [0], burn="fire")
+
+
+def test_trigger_ignites_a_separated_stage_at_the_separation_time():
+    """add_burn_trigger("separation", ..., objects="spawned", propellant=): both parts get 50 kg of
+    propellant and fire at the separation time (60 s); their velocities change by the rocket equation."""
+    from avid_warp.events.separation import ChildPose, composite_body
+
+    half = Body("half", 400.0, shape=Sphere(0.5), inertia=(40.0, 40.0, 40.0))
+    parent, children = composite_body("stack", [ChildPose(half, [0.0, 0.0, 1.0]), ChildPose(half, [0.0, 0.0, -1.0])])
+    sim = _free("coupled")
+    sim.add(parent, r=FAR, v=(0.0, 0.0, 0.0))
+    sim.events.schedule(60.0, "separation", [0], children=children)
+    burn = FiniteBurn(ThrustProfile([0.0, 10.0], thrust=[200.0, 200.0]), direction=(0.0, 0.0, 1.0), frame="inertial",
+                      isp=ISP)
+    sim.add_burn_trigger("separation", burn, objects="spawned", propellant=50.0)
+    with pytest.raises(ValueError, match="without a start time"):
+        sim.add_burn_trigger("separation", burn.at(5.0))
+    sim.run(100.0, rtol=1e-12, atol=1e-9)
+    log = sim.burn_log()
+    assert sorted(log["obj"]) == [1, 2] and np.all(log["t_start"] == 60.0)
+    dv = C * math.log(400.0 / (400.0 - 2000.0 / C))
+    np.testing.assert_allclose(sim.population.numpy("obj_v")[1:, 2], dv, rtol=1e-12)
+    np.testing.assert_allclose(sim.population.numpy("obj_mass")[1:], 400.0 - 2000.0 / C, rtol=1e-12)

@@ -83,6 +83,7 @@ class EventLayer:
         self._queue = []
         self._seq = 0
         self.applied = []  # (event, Outcome)
+        self._listeners = []  # callback(sim, event, outcome) after each applied event (burn triggers)
         self.lineage = {"child": [], "event": [], "parents": []}
         self._handlers = {
             "removal": _apply_removal,
@@ -95,6 +96,12 @@ class EventLayer:
         self._handlers.update(_BREAKUP_HANDLERS)
 
     # -- scheduling --------------------------------------------------------------------------------
+    def listen(self, callback):
+        """Call ``callback(sim, event, outcome)`` after every applied event (e.g. a burn trigger)."""
+        if not callable(callback):
+            raise TypeError(f"callback must be callable as callback(sim, event, outcome), got {callback!r}")
+        self._listeners.append(callback)
+
     def register(self, kind, handler):
         """Handle events of ``kind`` (a name) with ``handler(sim, event, rng) -> Outcome``."""
         if not isinstance(kind, str) or not kind:
@@ -235,6 +242,8 @@ class EventLayer:
             self.lineage["event"].append(event.seq)
             self.lineage["parents"].append(event.ids)
         self.applied.append((event, outcome))
+        for listener in self._listeners:
+            listener(sim, event, outcome)
         collider = getattr(sim, "collider", None)
         if collider is not None and len(outcome.spawned):
             collider.check_overlaps(ids=outcome.spawned, where=f"after {_where(event.seq, event.kind, event.time)}")

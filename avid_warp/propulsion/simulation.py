@@ -61,6 +61,46 @@ class Propulsion:
             raise ValueError("attitude_coordinates='euler321' needs the 'dop853' or 'rk4' integrator; 'rosenbrock' "
                              "carries the quaternion")
 
+    def set_propellant(self, ids, propellant, *, dry_inertia=None):
+        """Give objects ``ids`` (added without it, e.g. separated parts) a propellant model: ``propellant`` [kg]
+        in [0, mass) of their current mass (one value or one per id), ``dry_inertia`` as in ``add``."""
+        pop = self.population
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        if ids.ndim != 1 or ids.size == 0 or np.any((ids < 0) | (ids >= pop.obj_count)):
+            raise ValueError(f"ids must be object indices in [0, {pop.obj_count}), got {ids.tolist()}")
+        model = {"mass": pop.numpy("obj_mass")[ids], "inertia": pop.numpy("obj_inertia")[ids]}
+        cols = self._propellant_columns(propellant, dry_inertia, model, ids.size)
+        for name, values in cols.items():
+            pop.update_rows("obj_" + name, ids, values)
+
+    def add_burn_trigger(self, kind, burn, *, objects="event", propellant=None, if_short="error"):
+        """Fly ``burn`` (without its own start time) whenever an event of ``kind`` is applied (a built-in kind
+        such as "separation", a detected "collision_breakup", or a kind of your own), at the event's time:
+        on the event's objects still alive (``objects="event"``) or on the objects it spawned
+        (``"spawned"``: a separated stage that ignites). ``propellant`` [kg]: a propellant model given to
+        targets that have none first (``set_propellant``)."""
+        if objects not in ("event", "spawned"):
+            raise ValueError(f"objects must be 'event' or 'spawned', got {objects!r}")
+        if burn.start is not None:
+            raise ValueError(f"a triggered burn takes the event's time: build it without a start time, got {burn!r}")
+        if if_short not in ("error", "truncate"):
+            raise ValueError(f"if_short must be 'error' or 'truncate', got {if_short!r}")
+
+        def fire(sim, event, outcome):
+            if event.kind != kind:
+                return
+            ids = np.asarray(outcome.spawned if objects == "spawned" else event.ids, dtype=np.int64)
+            ids = ids[sim.population.numpy("obj_active")[ids] != 0] if ids.size else ids
+            if not ids.size:
+                return
+            if propellant is not None:
+                bare = ids[sim.population.numpy("obj_dry_mass")[ids] <= 0.0]
+                if bare.size:
+                    sim.set_propellant(bare, propellant)
+            sim.add_burn(ids, burn, start=event.time, if_short=if_short)
+
+        self.events.listen(fire)
+
     def masses_at(self, ids, times, *, applied=False):
         """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
         itself included when ``applied``); the population's mass for objects without burns."""
