@@ -432,6 +432,14 @@ def test_integrator_spec_builds_the_api_integrator():
     assert loads_scenario(text).integrator.integrator == DOP853(h_max=30.0, max_steps=500)
     text = BASE.replace('method = "dop853"\nrtol = 1e-10\natol = 1e-6\n', 'method = "rk4"\ndt = 10\n')
     assert loads_scenario(text).integrator.integrator == RK4(10.0)
+    from avid_warp.dynamics.stiff import Rosenbrock
+
+    text = BASE.replace('method = "dop853"\nrtol = 1e-10\n', 'method = "rosenbrock"\nrtol = 1e-6\n')
+    scenario = loads_scenario(text, overrides={"integrator.attitude_coordinates": "euler321"})
+    assert scenario.integrator.integrator == Rosenbrock(rtol=1e-6, atol=1e-6)
+    assert scenario.build(device="cpu").attitude_coordinates == "euler321"
+    with pytest.raises(ScenarioError, match="attitude_coordinates"):
+        loads_scenario(BASE, overrides={"integrator.attitude_coordinates": "euler123"})
 
 
 def test_every_recorder_system_is_an_output_system(tmp_path):

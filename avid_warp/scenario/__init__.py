@@ -28,9 +28,10 @@ Layout (every table optional except ``duration`` and at least one body or popula
     [forces]     reserved for user force terms (none can be named yet: any entry is an error; drag is
                  [atmosphere] with the objects' cd and drag_area or aero, the Sun and the Moon [third_body]
                  and [srp] with the objects' cr and srp_area)
-    [integrator] method = "dop853" | "rk4", rtol, atol, dt [s] (rk4 step / dop853 largest step),
-                 max_steps (defaults and ranges: ``avid_warp.dynamics.integrators.DOP853`` / ``RK4``),
-                 backprop_check [m], rotation ("auto", "split", "coupled"), exact ("auto", "off")
+    [integrator] method = "dop853" | "rk4" | "rosenbrock", rtol, atol, dt [s] (rk4 step / largest step of the
+                 adaptive ones), max_steps (defaults and ranges: ``avid_warp.dynamics.integrators.DOP853`` /
+                 ``RK4`` / ``avid_warp.dynamics.stiff.Rosenbrock``), backprop_check [m], rotation ("auto",
+                 "split", "coupled"), exact ("auto", "off"), attitude_coordinates ("quaternion", "euler321")
     [collisions] enabled, and the ``avid_warp.collision.screen.CollisionConfig`` fields under their own names:
                  interval [s] (default 10 s), margin [m] (default 1 m), mode ("collide",
                  "conjunction"), conjunction_threshold [m] (required in mode "conjunction"), samples,
@@ -227,6 +228,7 @@ class Scenario:
         sim = Simulation(self.frame, self.gravity, earth=self.earth, device=device, attitude=self.attitude,
                          capacity=max(self.obj_count, 1), rotation=integ.rotation, exact=integ.exact,
                          rotation_substep=integ.rotation_substep, min_altitude=self.min_altitude,
+                         attitude_coordinates=integ.attitude_coordinates,
                          events=self.events.event_layer(self.seed), atmosphere=self.atmosphere, epoch=self.epoch,
                          third_body=self.third_body, srp=self.srp, **kwargs)
         for i, spec in enumerate(self.bodies):

@@ -22,6 +22,7 @@ from ..coords import convert, SYSTEMS
 from ..device import pick_device
 from ..dynamics.gravity import GravityModel, MAX_DEGREE
 from ..dynamics.integrators import DOP853, RK4
+from ..dynamics.stiff import Rosenbrock
 from ..dynamics.surface import check_states
 from ..frames import Earth, earth_rotation_angle
 from ..generators import elements_to_cartesian, leo_shell
@@ -151,11 +152,12 @@ The choices of rotation / exact are restated here until sim.py exposes them as c
 
 
 def _integrator(table):
-    method = table.string("method", "dop853", choices=("dop853", "rk4"))
+    method = table.string("method", "dop853", choices=("dop853", "rk4", "rosenbrock"))
     if method == "rk4":
         integ = config_from_table(table, RK4, keys=("dt",))
     else:  # dt is the largest step, as make_integrator maps it
-        integ = config_from_table(table, DOP853, keys=("rtol", "atol", "dt", "max_steps"), rename={"dt": "h_max"})
+        integ = config_from_table(table, DOP853 if method == "dop853" else Rosenbrock,
+                                  keys=("rtol", "atol", "dt", "max_steps"), rename={"dt": "h_max"})
     backprop = table.number("backprop_check", None, lo=0.0, lo_open=True, unit="m")
     if backprop is not None and method != "dop853":
         table.fail("backprop_check", "needs method = 'dop853'")
@@ -163,7 +165,9 @@ def _integrator(table):
                           table.string("rotation", _SIM_DEFAULTS["rotation"], choices=("auto", "split", "coupled")),
                           table.string("exact", _SIM_DEFAULTS["exact"], choices=("auto", "off")),
                           table.number("rotation_substep", _SIM_DEFAULTS["rotation_substep"], lo=0.0, lo_open=True,
-                                       unit="rad"))
+                                       unit="rad"),
+                          table.string("attitude_coordinates", _SIM_DEFAULTS["attitude_coordinates"],
+                                       choices=("quaternion", "euler321")))
     table.finish()
     return spec
 

@@ -127,6 +127,7 @@ class IntegratorSpec:
     rotation: str = "auto"
     exact: str = "auto"
     rotation_substep: float = 0.05
+    attitude_coordinates: str = "quaternion"
 
 
 @dataclass(frozen=True)
