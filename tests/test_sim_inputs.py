@@ -68,7 +68,7 @@ def test_api_gaps_give_named_errors(device):
         Simulation(device=device, capacity=2.5)
     with pytest.raises(ValueError, match="rtol cannot be combined with an integrator instance"):
         sim.run(60.0, integrator=DOP853(rtol=1e-9), rtol=1e-6)
-    with pytest.raises(ValueError, match="rtol and atol apply to 'dop853' only"):
+    with pytest.raises(ValueError, match="rtol and atol apply to 'dop853' and 'rosenbrock' only"):
         sim.run(60.0, integrator="rk4", dt=10.0, rtol=1e-6)
     with pytest.raises(ValueError, match=r"interval must be in \[0.001, 86400\] s, got 1e-12"):
         CollisionConfig(interval=1e-12)
