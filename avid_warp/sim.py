@@ -392,7 +392,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
 
     # -- the run loop ----------------------------------------------------------------------------
     def run(self, duration, *, dt=None, integrator="dop853", rtol=None, atol=None, record_every=None,
-            backprop_check=None, progress=False, sinks=(), store=True, progress_every=None):
+            backprop_check=None, progress=False, sinks=(), store=True, progress_every=None, record_times=None):
         """Propagate all objects for ``duration`` [s] (negative: backwards) and return a ``Trajectory``.
 
         integrator:     "dop853" (adaptive; ``dt`` then caps the step), "rosenbrock" (adaptive, L-stable RODAS4
@@ -401,6 +401,11 @@ class Simulation(Propulsion, Stepping, RunChecks):
         rtol, atol:     DOP853 / Rosenbrock tolerances (see ``DOP853``).
         record_every:   output interval [s] (default: only the start and the end); ``duration`` must be a
                         whole multiple of it, and, for RK4, it a whole multiple of ``dt``.
+        record_times:   instead of ``record_every``: simulation times [s] (increasing, inside the run's span)
+                        at which the outputs are written, e.g. a radar's measurement times; every object's
+                        step lands on each of them, so the values are the integrator's own (no
+                        interpolation of a recorded grid). The run's end is recorded too. Adaptive
+                        integrators only.
         backprop_check: None, or a position threshold [m]: each output interval is integrated back to its
                         start and the recovered state compared with the initial one (DOP853 only).
         progress:       print progress (simulated time, objects) to stderr.
@@ -425,10 +430,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
         if duration == 0.0:
             raise ValueError("duration must be non-zero (seconds; negative integrates backwards)")
         integ = make_integrator(integrator, dt=dt, rtol=rtol, atol=atol)
-        interval = abs(duration) if record_every is None else positive(record_every, "record_every")
-        n_intervals = int(round(abs(duration) / interval))
-        if n_intervals < 1 or abs(n_intervals * interval - abs(duration)) > 1e-9 * abs(duration):
-            raise ValueError(f"duration ({duration} s) must be a whole multiple of record_every ({interval} s)")
+        edges, interval = self._output_times(duration, record_every, record_times, integ)
         if isinstance(integ, RK4):
             n_sub = interval / integ.dt
             if abs(n_sub - round(n_sub)) > 1e-9 * n_sub:
@@ -454,6 +456,8 @@ class Simulation(Propulsion, Stepping, RunChecks):
         traj = Trajectory(self.frame, [pop.name(i) for i in range(min(pop.obj_count, 100_000))])
         meta = {"frame": self.frame, "duration": duration, "record_every": interval, "integrator": integ,
                 "t_start": self.t, "progress_every": piece}
+        if record_times is not None:
+            meta["record_times"] = np.asarray(edges[1:])
         self._sinks = tuple(sinks)
         self._piece = piece
         self._progress = progress
@@ -465,7 +469,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
                 sink.open(self, meta)
                 opened.append(sink)
             try:
-                self._run_intervals(integ, traj, store, sinks, sign, interval, n_intervals, backprop_check, progress)
+                self._run_intervals(integ, traj, store, sinks, edges, backprop_check, progress)
             except KeyboardInterrupt:
                 self._record_partial(traj if store else None, sinks)
                 raise
@@ -500,18 +504,51 @@ class Simulation(Propulsion, Stepping, RunChecks):
         if error is not None and raise_errors:
             raise error
 
-    def _run_intervals(self, integ, report, store, sinks, sign, interval, n_intervals, backprop_check, progress):
+    def _output_times(self, duration, record_every, record_times, integ):
+        """(output times [s], from the start to the end, and the output interval [s] or NaN for
+        ``record_times``) of a run (see ``run``)."""
+        t0 = self.t
+        sign = math.copysign(1.0, duration)
+        if record_times is None:
+            interval = abs(duration) if record_every is None else positive(record_every, "record_every")
+            n = int(round(abs(duration) / interval))
+            if n < 1 or abs(n * interval - abs(duration)) > 1e-9 * abs(duration):
+                raise ValueError(f"duration ({duration} s) must be a whole multiple of record_every ({interval} s)")
+            return [t0 + sign * k * interval for k in range(n + 1)], interval
+        if record_every is not None:
+            raise ValueError("give record_every or record_times, not both")
+        if isinstance(integ, RK4):
+            raise ValueError("record_times needs an adaptive integrator ('dop853', 'rosenbrock'): RK4 steps are fixed")
+        times = as_float_array(record_times, "record_times")
+        if times.ndim != 1 or times.size == 0:
+            raise ValueError(f"record_times must be a non-empty 1-D array of times [s], got shape {times.shape}")
+        t_end = t0 + duration
+        lo, hi = min(t0, t_end), max(t0, t_end)
+        bad = ~((times > lo) & (times <= hi)) if sign > 0 else ~((times >= lo) & (times < hi))
+        if np.any(bad):
+            raise ValueError(f"record_times must lie in the run's span ({t0:g} s to {t_end:g} s, start excluded), got "
+                             f"{float(times[bad][0])!r}")
+        step = np.diff(times) * sign
+        if np.any(step <= 0.0):
+            k = int(np.argmax(step <= 0.0))
+            raise ValueError(f"record_times must be strictly {'increasing' if sign > 0 else 'decreasing'} (the run's "
+                             f"direction): {times[k + 1]!r} follows {times[k]!r}")
+        edges = [t0] + [float(x) for x in times]
+        if edges[-1] != t_end:
+            edges.append(t_end)
+        return edges, math.nan
+
+    def _run_intervals(self, integ, report, store, sinks, edges, backprop_check, progress):
         pop = self.population
         traj = report if store else None
         self.events.apply_due(self, self.t)
         self._record(traj, sinks)
-        t0 = self.t
         self._steps = np.zeros(pop.obj_count, dtype=np.int64)
         worst = np.zeros((pop.obj_count, 2)) if backprop_check is not None else None
         wall = time.perf_counter()
+        n_intervals = len(edges) - 1
         for k in range(n_intervals):
-            t_a = t0 + sign * k * interval
-            t_b = t0 + sign * (k + 1) * interval
+            t_a, t_b = edges[k], edges[k + 1]
             start = [self.wp.clone(a) for a in self.state_arrays()] if worst is not None else None
             while self._propagate_until(integ, t_b, report).kind != "time_limit":
                 pass  # run records at its cadence; what happened in between is in the logs and sim.ends
