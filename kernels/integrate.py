@@ -26,8 +26,8 @@ from .dynamics import (FRAME_ECF, DynParams, State, begin_burn_segment, burn_bre
 from .kepler import arc_passes_periapsis, kepler_propagate
 from .step_control import (  # noqa: F401 (hermite5, height_over_stop: read here by other modules' docs and tests)
     CROSSING_ITERATIONS, ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_GIMBAL_LOCK, STATUS_MAX_STEPS, STATUS_NON_FINITE,
-    STATUS_OK, STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, group_scale, height_over_stop, hermite5,
-    hermite5_rva, hermite_crossing, step_error)
+    STATUS_OK, STATUS_REENTRY, STATUS_STEP_UNDERFLOW, dense_rest, dense_rows, first_step_guess, group_scale,
+    height_over_stop, hermite5, hermite5_rva, hermite_crossing, step_error)
 from .torque_free import torque_free_step
 
 
@@ -515,20 +515,8 @@ def make_integrators(derivative, angular_kick):
                     t_run_end = t_start + direction * span_run
                     h = span_run - done
             if err <= wp.float64(1.0) and retract == 0:
-                step_end = done
-                while next_dense <= n_dense and wp.float64(next_dense) * collision_interval <= step_end * (
-                        wp.float64(1.0) + wp.float64(1e-14)):
-                    if next_dense == n_dense and last == 1:
-                        dense_r_out[i, next_dense] = y_new.r
-                        dense_v_out[i, next_dense] = y_new.v
-                        dense_a_out[i, next_dense] = k_new.v
-                    else:
-                        frac = (wp.float64(next_dense) * collision_interval - (step_end - hs)) / hs
-                        node = hermite5_rva(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac)
-                        dense_r_out[i, next_dense] = node.r
-                        dense_v_out[i, next_dense] = node.v
-                        dense_a_out[i, next_dense] = node.a
-                    next_dense += 1
+                next_dense = dense_rows(i, next_dense, n_dense, collision_interval, done, hs, hh, last, y.r, y.v, k1.v,
+                                        y_new.r, y_new.v, k_new.v, dense_r_out, dense_v_out, dense_a_out)
                 y = y_new
                 k1 = k_new
                 if at_break == 1:  # the next phase (and its impulses) from here: FSAL does not hold
@@ -556,11 +544,7 @@ def make_integrators(derivative, angular_kick):
                 h = wp.min(h, h_max)
         if stopping == 1 and code == STATUS_OK:
             code = STATUS_REENTRY
-            while next_dense <= n_dense:  # after its crossing the object is at rest where it stopped
-                dense_r_out[i, next_dense] = y.r
-                dense_v_out[i, next_dense] = wp.vec3d()
-                dense_a_out[i, next_dense] = wp.vec3d()
-                next_dense += 1
+            dense_rest(i, next_dense, n_dense, y.r, dense_r_out, dense_v_out, dense_a_out)
         y.q = attitude_from_chart(p, y.q)
         store_state(y, r, v, q, omega, i)
         if burns == 1:

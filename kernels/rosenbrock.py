@@ -35,8 +35,8 @@ import warp as wp
 from .dynamics import DynParams, State
 from .integrate import load_state, normalise_attitude, state_is_finite, store_state, weighted_sq
 from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
-                           STATUS_REENTRY, STATUS_STEP_UNDERFLOW, first_step_guess, height_over_stop, hermite5_rva,
-                           hermite_crossing)
+                           STATUS_REENTRY, STATUS_STEP_UNDERFLOW, dense_rest, dense_rows, first_step_guess,
+                           height_over_stop, hermite_crossing)
 
 vec13 = wp.types.vector(length=13, dtype=wp.float64)
 """A state as 13 numbers: r (0-2) [m], v (3-5) [m/s], q x y z w (6-9) [-], omega (10-12) [rad/s]."""
@@ -399,20 +399,8 @@ def make_rosenbrock_interval(derivative):
                     t_run_end = t_start + direction * span_run
                     h = span_run - done
             if err <= wp.float64(1.0) and retract == 0:
-                step_end = done
-                while next_dense <= n_dense and wp.float64(next_dense) * collision_interval <= step_end * (
-                        wp.float64(1.0) + wp.float64(1e-14)):
-                    if next_dense == n_dense and last == 1:
-                        dense_r_out[i, next_dense] = y_new.r
-                        dense_v_out[i, next_dense] = y_new.v
-                        dense_a_out[i, next_dense] = k_new.v
-                    else:
-                        frac = (wp.float64(next_dense) * collision_interval - (step_end - hs)) / hs
-                        node = hermite5_rva(y.r, y.v, k1.v, y_new.r, y_new.v, k_new.v, hh, frac)
-                        dense_r_out[i, next_dense] = node.r
-                        dense_v_out[i, next_dense] = node.v
-                        dense_a_out[i, next_dense] = node.a
-                    next_dense += 1
+                next_dense = dense_rows(i, next_dense, n_dense, collision_interval, done, hs, hh, last, y.r, y.v, k1.v,
+                                        y_new.r, y_new.v, k_new.v, dense_r_out, dense_v_out, dense_a_out)
                 y = y_new
                 k1 = k_new
                 fac = FAC_MAX
@@ -434,11 +422,7 @@ def make_rosenbrock_interval(derivative):
                 h = wp.min(h, h_max)
         if stopping == 1 and code == STATUS_OK:
             code = STATUS_REENTRY
-            while next_dense <= n_dense:  # after its crossing the object is at rest where it stopped
-                dense_r_out[i, next_dense] = y.r
-                dense_v_out[i, next_dense] = wp.vec3d()
-                dense_a_out[i, next_dense] = wp.vec3d()
-                next_dense += 1
+            dense_rest(i, next_dense, n_dense, y.r, dense_r_out, dense_v_out, dense_a_out)
         store_state(y, r, v, q, omega, i)
         obj_h[i] = h
         status_out[i] = code

@@ -147,6 +147,39 @@ def hermite5_rva(p0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, p1: wp.vec3d, v1: wp.
 
 
 @wp.func
+def dense_rows(i: int, next_dense: int, n_dense: int, collision_interval: wp.float64, step_end: wp.float64,
+               hs: wp.float64, hh: wp.float64, last: int, r0: wp.vec3d, v0: wp.vec3d, a0: wp.vec3d, r1: wp.vec3d,
+               v1: wp.vec3d, a1: wp.vec3d, dense_r_out: wp.array2d(dtype=wp.vec3d),
+               dense_v_out: wp.array2d(dtype=wp.vec3d), dense_a_out: wp.array2d(dtype=wp.vec3d)) -> int:
+    """Write the dense rows j >= next_dense of row i that fall in the accepted step ending at ``step_end``
+    [s from the launch's start] (|step| hs, signed hh) from its quintic Hermite interpolant (the interval's
+    last row from the end state itself); returns the next row to write."""
+    j = next_dense
+    while j <= n_dense and wp.float64(j) * collision_interval <= step_end * (wp.float64(1.0) + wp.float64(1e-14)):
+        if j == n_dense and last == 1:
+            dense_r_out[i, j] = r1
+            dense_v_out[i, j] = v1
+            dense_a_out[i, j] = a1
+        else:
+            node = hermite5_rva(r0, v0, a0, r1, v1, a1, hh, (wp.float64(j) * collision_interval - (step_end - hs)) / hs)
+            dense_r_out[i, j] = node.r
+            dense_v_out[i, j] = node.v
+            dense_a_out[i, j] = node.a
+        j += 1
+    return j
+
+
+@wp.func
+def dense_rest(i: int, next_dense: int, n_dense: int, r: wp.vec3d, dense_r_out: wp.array2d(dtype=wp.vec3d),
+               dense_v_out: wp.array2d(dtype=wp.vec3d), dense_a_out: wp.array2d(dtype=wp.vec3d)):
+    """The rows j >= next_dense of row i after a re-entry stop: at rest at r."""
+    for j in range(next_dense, n_dense + 1):
+        dense_r_out[i, j] = r
+        dense_v_out[i, j] = wp.vec3d()
+        dense_a_out[i, j] = wp.vec3d()
+
+
+@wp.func
 def height_over_stop(p: DynParams, x: wp.vec3d) -> wp.float64:
     """Height [m] of x over the spheroid along its radius (kernels.population.ellipsoid_radius: the
     geodetic height h within 5.6e-6 |h|) less the re-entry altitude: negative below it."""
