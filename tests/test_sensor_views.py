@@ -183,3 +183,30 @@ def test_bad_site_inputs_name_the_field():
         SensorSite(0.1, 0.2, face=(1.0, 2.0, 3.0))
     with pytest.raises(ValueError, match="shadow"):
         sensor_view(SITE, np.ones(3) * 7e6, np.zeros(3), sun_ecf=np.ones(3), shadow="umbra")
+
+
+def test_trajectory_views_of_a_simulated_pass_match_pymap3d():
+    """A real ECI run (J2, 10 min, record_times) seen from a site under its track: RAE against
+    pymap3d.ecef2aer of the states turned to ECF here, and the range rate against the differences of
+    the range at close measurement times."""
+    import pymap3d
+
+    from avid_warp import Body, GravityModel, Simulation, Sphere
+
+    lat, lon = np.radians(10.0), np.radians(35.0)
+    site = SensorSite(lat, lon, 100.0, elevation_mask=np.radians(5.0))
+    sim = Simulation("ECI", GravityModel.zonal(2), device="cpu", attitude=False)
+    r, v = elements_to_state(6.9e6, 0.001, np.radians(51.6), np.radians(30.0), 0.0, 0.0)
+    sim.add(Body("sat", 10.0, shape=Sphere(0.2)), r=r, v=v)
+    times = np.concatenate([np.arange(30.0, 600.0, 30.0), [299.95, 300.05]])
+    traj = sim.run(600.0, record_times=np.sort(times), rtol=1e-12, atol=1e-6)
+    views = trajectory_views(traj, site, earth=sim.earth)
+    r_ecf = np.array([ecf_from_eci(sim.earth, tk, traj.position[k], traj.velocity[k])[0]
+                      for k, tk in enumerate(traj.t)])
+    az, el, rng = pymap3d.ecef2aer(r_ecf[..., 0], r_ecf[..., 1], r_ecf[..., 2], 10.0, 35.0, 100.0)
+    np.testing.assert_allclose(views["range"], rng, rtol=0.0, atol=1e-6)
+    np.testing.assert_allclose(views["elevation"], np.radians(el), rtol=0.0, atol=1e-9)
+    k = int(np.argmin(np.abs(traj.t - 300.0)))  # 299.95, 300, 300.05 s: central difference of the range
+    rate = (views["range"][k + 1, 0] - views["range"][k - 1, 0]) / 0.1
+    assert views["range_rate"][k, 0] == pytest.approx(rate, abs=2e-3)
+    assert np.array_equal(views["visible_horizon"], views["elevation"] >= np.radians(5.0))
