@@ -137,3 +137,11 @@ def test_bench_burns_rows_and_accuracy():
     assert all(r["err_m"] < 1.0 for r in rows)
     assert rows[2]["steps_per_obj"] > rows[0]["steps_per_obj"]
     assert rows[0]["cost"] == 1.0 and len(lines) == 2 + 3
+
+
+def test_bench_bad_device_is_one_line_and_exit_2(capsys):
+    from avid_warp.cli import main
+
+    assert main(["bench", "device", "--device", "cuda:97", "--n", "10"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("avid-warp bench: error: device must be") and "Traceback" not in "\n".join(err)

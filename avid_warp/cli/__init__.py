@@ -5,6 +5,7 @@ Exit codes are those of the sub-command: 0 done, 1 run failed, 2 bad input, 3 ou
 130 interrupted (``avid-warp run --help`` lists what each means)."""
 
 import argparse
+import sys
 
 from .. import __version__, bench
 from ..device import available_devices, init_warp
@@ -27,7 +28,11 @@ def build_parser():
 def main(argv=None):
     args = build_parser().parse_args(argv)
     if args.command == "bench":
-        bench.main(args)
+        try:
+            bench.main(args)
+        except (ValueError, TypeError) as exc:  # bad options (a device that is not there, a bad list): one line
+            print(f"avid-warp bench: error: {exc}", file=sys.stderr)
+            return 2
     elif args.command == "run":
         return run_main(args)
     elif args.command == "usd":
