@@ -26,6 +26,7 @@ from .frames import Earth, check_frame
 from .geometry import GeometryTable
 from .population import Population
 from .propulsion.plan import BurnPlan
+from .propulsion import triggers
 from .propulsion.simulation import Propulsion
 from .run_checks import RK4_MAX_TURN, RunChecks
 from .stepping import SimulationError, Stepping, cpu_threads
@@ -118,6 +119,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
         self.third_body, self.srp = third_body, srp
         self.aero = AeroRows()
         self.burns = BurnPlan()
+        self._altitude_triggers = []
         self.attitude = bool(attitude)
         self.terms = tuple(terms)
         for term in self.terms:
@@ -646,6 +648,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
                 self._settled_t = self.t
                 return []
         else:
+            snap = triggers.snapshot(self, self._altitude_triggers) if self._altitude_triggers else None
             for c_a, c_b in self._pieces(integ, t, t_next):
                 with deferred_interrupt():  # threads of one piece finish together: the state stays whole
                     self._advance(integ, c_a, c_b, self.state_arrays(), pop.obj_h)
@@ -660,6 +663,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
                         self._remove_below()
                         self._settled_t = c_b  # a whole state: a Ctrl-C may write it as the last row
                 self.report_progress(c_b != t_target)
+            triggers.fire(self, integ, self._altitude_triggers, snap)
         self.t = t_next
         with deferred_interrupt():  # events and the ground check of one instant apply together
             self._remove_below()

@@ -343,3 +343,41 @@ def test_trigger_ignites_a_separated_stage_at_the_separation_time():
     dv = C * math.log(400.0 / (400.0 - 2000.0 / C))
     np.testing.assert_allclose(sim.population.numpy("obj_v")[1:, 2], dv, rtol=1e-12)
     np.testing.assert_allclose(sim.population.numpy("obj_mass")[1:], 400.0 - 2000.0 / C, rtol=1e-12)
+
+
+def test_altitude_trigger_fires_at_the_crossing():
+    """An impulse triggered at 500 km going down on an elliptic orbit (point mass): the final state is
+    Kepler's from the crossing (found here by bisection on the closed form) with the delta-v there."""
+    from avid_warp.coords import ecf_to_geodetic
+    from avid_warp.dynamics.kepler import propagate
+    from avid_warp.frames import ecf_from_eci
+
+    gravity = GravityModel.point_mass()
+    mu = gravity.mu
+    r0, v0 = np.array([7.6e6, 0.0, 0.0]), np.array([0.0, 6.9e3, 1.2e3])  # near apogee, descending
+    sim = Simulation("ECI", gravity, device="cpu", attitude=False, exact="off")
+    _ball(sim, r=r0, v=v0)
+    burn = ImpulsiveBurn((0.0, 0.0, 20.0), frame="inertial", isp=ISP)
+    sim.add_altitude_trigger([0], 500e3, burn, crossing="down")
+    traj = sim.run(3000.0, rtol=1e-12, atol=1e-6, record_every=600.0)
+
+    def height(t):
+        r, _ = propagate(r0, v0, t, mu=mu)
+        return ecf_to_geodetic(ecf_from_eci(sim.earth, t, r)[0])[2]
+
+    lo, hi = 0.0, 3000.0
+    assert height(lo) > 500e3 > height(hi)
+    while hi - lo > 1e-7:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if height(mid) > 500e3 else (lo, mid)
+    log = sim.burn_log()
+    assert log["t_start"][0] == pytest.approx(hi, abs=2e-6)
+    r_c, v_c = propagate(r0, v0, hi, mu=mu)
+    r_end, v_end = propagate(r_c, v_c + np.array([0.0, 0.0, 20.0]), 3000.0 - hi, mu=mu)
+    assert np.linalg.norm(traj.position[-1, 0] - r_end) < 0.05  # 1e-6 s of 7 km/s, plus the integration
+    assert np.linalg.norm(traj.velocity[-1, 0] - v_end) < 1e-4
+    with pytest.raises(ValueError, match="dop853"):
+        sim2 = Simulation("ECI", gravity, device="cpu", attitude=False)
+        _ball(sim2, r=r0, v=v0)
+        sim2.add_altitude_trigger([0], 500e3, burn)
+        sim2.run(60.0, integrator="rk4", dt=10.0)

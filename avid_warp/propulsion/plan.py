@@ -39,9 +39,11 @@ class BurnPlan:
         return bool(self.burns)
 
     # -- adding -------------------------------------------------------------------------------------
-    def add(self, sim, ids_, burn, *, start=None, if_short="error"):
+    def add(self, sim, ids_, burn, *, start=None, if_short="error", now=None):
         """Schedule ``burn`` for each object of ``ids_`` (see ``Simulation.add_burn``); returns the burn ids.
-        All objects are checked before any burn is added (one refused: none added)."""
+        All objects are checked before any burn is added (one refused: none added). ``now`` [s]: the time
+        the objects' states refer to (default ``sim.t``; an altitude trigger sets it to its crossing)."""
+        now = sim.t if now is None else float(now)
         if not isinstance(burn, (FiniteBurn, ImpulsiveBurn)):
             raise TypeError(f"burn must be an avid_warp.propulsion.FiniteBurn or ImpulsiveBurn, got "
                             f"{type(burn).__name__}")
@@ -49,7 +51,7 @@ class BurnPlan:
             raise ValueError(f"if_short must be 'error' or 'truncate', got {if_short!r}")
         pop = sim.population
         objects = _checked_objects(ids_, pop)
-        starts = _checked_starts(burn.start if start is None else start, len(objects), sim.t)
+        starts = _checked_starts(burn.start if start is None else start, len(objects), now)
         active = pop.numpy("obj_active")
         dry = pop.numpy("obj_dry_mass")
         for obj in objects:
@@ -58,8 +60,8 @@ class BurnPlan:
             if dry[obj] <= 0.0:
                 raise ValueError(f"object {obj} ({pop.name(obj)!r}) has no propellant model: add it with "
                                  "Simulation.add(..., propellant=kg)")
-        pending = [[b for b in self._by_obj.get(obj, ()) if b["t1"] >= sim.t] for obj in objects]
-        t_ref = [min([sim.t] + [b["t0"] for b in mine]) for mine in pending]  # a burn under way: from its start
+        pending = [[b for b in self._by_obj.get(obj, ()) if b["t1"] >= now] for obj in objects]
+        t_ref = [min([now] + [b["t0"] for b in mine]) for mine in pending]  # a burn under way: from its start
         masses = sim.masses_at(objects, t_ref, applied=False)
         items = [self._checked_item(obj, pop.name(obj), burn, t0, mine, float(m), float(dry[obj]), if_short)
                  for obj, t0, mine, m in zip(objects, starts, pending, masses)]

@@ -4,8 +4,10 @@ the masses they make and their log. The plan itself is ``avid_warp.propulsion.pl
 
 import numpy as np
 
+from ..dynamics.integrators import DOP853
 from ..dynamics.stiff import Rosenbrock
 from ..validation import as_float_array
+from .triggers import AltitudeTrigger
 
 
 class Propulsion:
@@ -54,6 +56,7 @@ class Propulsion:
         return out
 
     def _check_burn_integrator(self, integ):
+        self._check_triggers(integ)
         if self.burns.active and isinstance(integ, Rosenbrock):
             raise ValueError("burns need the 'dop853' or 'rk4' integrator (they land a step on every burn "
                              "breakpoint); 'rosenbrock' does not yet")
@@ -100,6 +103,29 @@ class Propulsion:
             sim.add_burn(ids, burn, start=event.time, if_short=if_short)
 
         self.events.listen(fire)
+
+    def add_altitude_trigger(self, ids, altitude, burn, *, crossing="down", propellant=None, if_short="error"):
+        """Fly ``burn`` (without its own start time) on each object of ``ids`` when its geodetic altitude
+        [m, WGS84] crosses ``altitude`` going ``crossing`` ("down" or "up"), once, at the crossing (found to
+        1 microsecond: avid_warp/propulsion/triggers.py says how and what it cannot see). ``propellant``:
+        as for ``add_burn_trigger``. DOP853 runs without collision screening."""
+        if crossing not in ("down", "up"):
+            raise ValueError(f"crossing must be 'down' or 'up', got {crossing!r}")
+        if burn.start is not None:
+            raise ValueError(f"a triggered burn takes the crossing's time: build it without a start time, got {burn!r}")
+        h = float(as_float_array(altitude, "altitude", shape=()))
+        if not -1.0e5 <= h <= 1.0e9:
+            raise ValueError(f"altitude must be in [-1e5, 1e9] m, got {altitude!r}")
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        if ids.ndim != 1 or ids.size == 0 or np.any((ids < 0) | (ids >= self.population.obj_count)):
+            raise ValueError(f"ids must be object indices in [0, {self.population.obj_count}), got {ids.tolist()}")
+        if if_short not in ("error", "truncate"):
+            raise ValueError(f"if_short must be 'error' or 'truncate', got {if_short!r}")
+        self._altitude_triggers.append(AltitudeTrigger(ids, h, burn, crossing, propellant, if_short))
+
+    def _check_triggers(self, integ):
+        if getattr(self, "_altitude_triggers", None) and (self.collider is not None or type(integ) is not DOP853):
+            raise ValueError("altitude triggers need the 'dop853' integrator and no collision screening")
 
     def masses_at(self, ids, times, *, applied=False):
         """Masses [kg] of objects ``ids`` at ``times`` [s] as their burns make them (impulses at the time
