@@ -10,11 +10,11 @@ interpolation (multilinear, clamped at each axis' ends). ``AeroTable.evaluate`` 
 the device interpolation.
 """
 
-import csv
 import math
-import re
 
 import numpy as np
+
+from ..io.unit_csv import COLUMN as _COLUMN, numbers, read_rows
 
 AERO_AXES = ("mach", "alpha", "beta", "altitude", "knudsen")
 """Axes of a table, in the device's storage order (mach varies slowest)."""
@@ -47,7 +47,6 @@ COP_RANGE = 1.0e4
 AXIS_MAX_NODES = 100000
 """Most nodes on one axis."""
 
-_COLUMN = re.compile(r"^\s*([A-Za-z_]\w*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
 
 def _range_text(name):
@@ -238,21 +237,7 @@ def _cop(value, name):
 
 
 def _read_csv(cls, path, name):
-    comments, rows = [], []
-    with open(path, newline="", encoding="utf-8") as f:
-        header, header_line = None, 0
-        for line, row in enumerate(csv.reader(f), start=1):
-            if not row or not "".join(row).strip():
-                continue
-            if row[0].lstrip().startswith("#"):
-                comments.append(",".join(row).lstrip()[1:].strip())
-                continue
-            if header is None:
-                header, header_line = row, line
-            else:
-                rows.append((line, row))
-    if header is None:
-        raise ValueError(f"{path}: no header line (columns with units, e.g. 'mach [-], alpha [deg], CD [-]')")
+    header, header_line, rows, comments = read_rows(path, "mach [-], alpha [deg], CD [-]")
     axes, coefs = [], []  # (column index, name, factor)
     for k, cell in enumerate(header):
         m = _COLUMN.match(cell)
@@ -279,21 +264,7 @@ def _read_csv(cls, path, name):
         raise ValueError(f"{path}:{header_line}: column(s) {', '.join(dup)} appear more than once")
     if not coefs:
         raise ValueError(f"{path}:{header_line}: no coefficient column; give some of {', '.join(AERO_COEFFICIENTS)}")
-    if not rows:
-        raise ValueError(f"{path}: no data rows after the header (line {header_line})")
-    data = np.empty((len(rows), len(header)))
-    for r, (line, row) in enumerate(rows):
-        if len(row) != len(header):
-            raise ValueError(f"{path}:{line}: {len(row)} values, the header has {len(header)} columns")
-        for k, cell in enumerate(row):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise ValueError(f"{path}:{line}: column {k + 1} '{header[k].strip()}' must be a number, got "
-                                 f"{cell.strip()!r}") from None
-            if not math.isfinite(v):
-                raise ValueError(f"{path}:{line}: column {k + 1} '{header[k].strip()}' must be finite, got {cell.strip()!r}")
-            data[r, k] = v
+    data = numbers(path, header, header_line, rows)
     for k, col, factor in axes:
         lo, hi = AXIS_RANGES[col]
         for r, (line, _) in enumerate(rows):

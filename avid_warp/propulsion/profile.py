@@ -5,11 +5,9 @@ Between nodes the thrust and the mass flow are linear (the integrators land a st
 the kinks cost no accuracy); before the first node (t = 0) and after the last the burn is off.
 """
 
-import csv
-import math
-import re
-
 import numpy as np
+
+from ..io.unit_csv import COLUMN as _COLUMN, numbers, read_rows
 
 G0 = 9.80665
 """Standard gravity [m/s^2] of the specific impulse (Isp [s] * G0 = effective exhaust speed [m/s])."""
@@ -23,7 +21,6 @@ _UNITS = {
     "acceleration": {"m/s^2": 1.0, "g": G0},
     "mass_flow": {"kg/s": 1.0, "g/s": 1.0e-3},
 }
-_COLUMN = re.compile(r"^\s*([A-Za-z_]\w*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 _MAX_VALUE = {"thrust": 1.0e9, "acceleration": 1.0e4, "mass_flow": 1.0e5}
 """Largest accepted values [N], [m/s^2], [kg/s] (a typo guard: a Saturn V first stage is 3.5e7 N)."""
 
@@ -128,23 +125,7 @@ def _values(values, n, field, hi):
 
 
 def _read_rows(path):
-    comments, rows, header, header_line = [], [], None, 0
-    try:
-        f = open(path, newline="", encoding="utf-8")
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read the thrust profile ({e.strerror})") from None
-    with f:
-        for line, row in enumerate(csv.reader(f), start=1):
-            if not row or not "".join(row).strip():
-                continue
-            if row[0].lstrip().startswith("#"):
-                comments.append(",".join(row).lstrip()[1:].strip())
-            elif header is None:
-                header, header_line = row, line
-            else:
-                rows.append((line, row))
-    if header is None:
-        raise ValueError(f"{path}: no header line (e.g. 'time [s], thrust [N], mass_flow [kg/s]')")
+    header, header_line, rows, comments = read_rows(path, "time [s], thrust [N], mass_flow [kg/s]")
     columns = {}
     for k, cell in enumerate(header):
         m = _COLUMN.match(cell)
@@ -162,23 +143,8 @@ def _read_rows(path):
     if "time" not in columns or ("thrust" in columns) == ("acceleration" in columns):
         raise ValueError(f"{path}:{header_line}: the columns must be time and thrust (or acceleration), "
                          f"optionally mass_flow; got {', '.join(c.strip() for c in header)}")
-    if not rows:
-        raise ValueError(f"{path}: no data rows after the header (line {header_line})")
-    parsed = []
-    for line, row in rows:
-        if len(row) != len(header):
-            raise ValueError(f"{path}:{line}: {len(row)} values, the header has {len(header)} columns")
-        values = []
-        for k, cell in enumerate(row):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise ValueError(f"{path}:{line}: column {k + 1} '{header[k].strip()}' must be a number, got "
-                                 f"{cell.strip()!r}") from None
-            if not math.isfinite(v):
-                raise ValueError(f"{path}:{line}: column {k + 1} '{header[k].strip()}' must be finite")
-            values.append(v)
-        parsed.append((line, values))
+    data = numbers(path, header, header_line, rows)
+    parsed = [(line, values.tolist()) for (line, _), values in zip(rows, data)]
     times = [values[columns["time"][0]] for _, values in parsed]
     for (line, _), a, b in zip(parsed[1:], times[:-1], times[1:]):
         if b <= a:
