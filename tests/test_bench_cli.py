@@ -46,11 +46,11 @@ def test_bench_device_defaults_run_small_on_the_cpu(capsys):
     assert {row[8] for row in rows} == {expected}
 
 
-def test_bench_method_lists_are_checked():
-    with pytest.raises(ValueError, match="--methods items must be dop853:RTOL or rk4:DT"):
-        main(["bench", "device", "--device", "cpu", "--n", "10", "--methods", "euler:1"])
-    with pytest.raises(ValueError, match="--integrators items need a value > 0"):
-        main(["bench", "propagate", "--n", "10", "--integrators", "rk4:-10"])
+def test_bench_method_lists_are_checked(capsys):
+    assert main(["bench", "device", "--device", "cpu", "--n", "10", "--methods", "euler:1"]) == 2
+    assert "--methods items must be dop853:RTOL or rk4:DT" in capsys.readouterr().err
+    assert main(["bench", "propagate", "--n", "10", "--integrators", "rk4:-10"]) == 2
+    assert "--integrators items need a value > 0" in capsys.readouterr().err
 
 
 def test_bench_device_drag_times_each_model_against_gravity_only(capsys):
@@ -72,9 +72,10 @@ def test_bench_device_drag_times_each_model_against_gravity_only(capsys):
     assert sim.atmosphere is not None
     assert sim.population.obj_drag_area.numpy()[:4].tolist() == [bench_drag.DRAG_AREA] * 4
     assert bench_drag.parse_drag("msis,exponential") == ("none", "exponential", "msis")
-    allowed = r"\['none', 'exponential', 'msis', 'aero-exponential', 'aero-msis'\]"
-    with pytest.raises(ValueError, match=r"--drag items must be among " + allowed):
-        main(["bench", "device", "--device", "cpu", "--n", "10", "--drag", "jacchia"])
+    capsys.readouterr()
+    assert main(["bench", "device", "--device", "cpu", "--n", "10", "--drag", "jacchia"]) == 2
+    assert ("--drag items must be among ['none', 'exponential', 'msis', 'aero-exponential', 'aero-msis']"
+            in capsys.readouterr().err)
 
 
 def test_bench_device_aero_times_the_table_against_gravity_only(capsys):
