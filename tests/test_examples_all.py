@@ -32,6 +32,7 @@ EXAMPLE_TESTS = {
                      "test_missile_boost_burnout_matches_solve_ivp_and_the_motor_integrals",
     "missile_separation": "tests/test_fragmentation_events.py::"
                           "test_missile_separation_example_conserves_momenta_and_tumbles",
+    "radar_truth": "tests/test_radar_truth.py::test_predicted_sigmas_match_a_monte_carlo_of_the_simulation",
     "reentry_weathervane": "tests/test_aero_eom.py::test_reentry_weathervane_example_oscillates_and_damps_in_amplitude",
     "tumbling_rocket_body": "tests/test_examples.py::test_rocket_body_momentum_changes_by_the_torque_integral",
     "user_force": "tests/test_forces.py::test_drag_example_decays_at_the_analytic_rate",
@@ -46,6 +47,7 @@ EXAMPLE_MAIN_ARGS = {
     "leo_decay": ["--n", "5", "--days", "0.5", "--device", "cpu"],
     "leo_raise_and_avoid": ["--n", "10", "--device", "cpu"],
     "missile_boost": ["--duration", "80", "--device", "cpu"],
+    "radar_truth": ["--hours", "2", "--every", "60", "--device", "cpu"],
     "reentry_weathervane": ["--duration", "2", "--device", "cpu"],
     "missile_separation": ["--duration", "80", "--device", "cpu"],
     "tumbling_rocket_body": ["--duration", "120", "--device", "cpu"],
