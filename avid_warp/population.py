@@ -61,9 +61,13 @@ class ArrayGroup:
         spec = self.FIELDS[field]
         if field == "obj_user":
             return wp.zeros((capacity, max(self.n_user, 1)), dtype=wp.float64, device=self.device)
-        host = np.empty((capacity,) + spec.trailing, dtype=np.int32 if spec.dtype == "int32" else np.float64)
-        host[...] = spec.fill
-        return wp.array(host, dtype=getattr(wp, spec.dtype), device=self.device)
+        dtype = getattr(wp, spec.dtype)
+        fill = spec.fill
+        if np.all(np.asarray(fill) == 0):
+            return wp.zeros(capacity, dtype=dtype, device=self.device)
+        value = dtype(*fill) if isinstance(fill, tuple) else fill  # a scalar fills every component
+        # filled on the device: no host staging array and no host -> device copy of the whole capacity
+        return wp.full(capacity, value, dtype=dtype, device=self.device)
 
     def _allocate(self, capacity):
         """(Re)allocate every array of the group at ``capacity`` slots, keeping the live ones."""

@@ -24,6 +24,9 @@ from ..frames import Earth, inertial_velocity
 
 _WGS84 = Ellipsoid()
 _CIRCULAR_E = 1e-10  # below this eccentricity the periapsis direction is undefined: use the equator
+SCREEN_MARGIN = 1.0
+"""[m] rows whose bound |r| - a clears the floor by this much skip the exact geodetic inverse (its error
+is below 1e-6 m): same decisions, same messages, without the Newton iterations for every row."""
 
 
 def geodetic_altitude(r):
@@ -35,6 +38,27 @@ def periapsis_altitude(r, v_inertial, mu):
     """Geodetic altitude [m] of the lowest point each osculating orbit (N, 3 position [m] and inertial
     velocity [m/s] in one frame) still has ahead of it: its periapsis, or the current position for an
     orbit leaving on an escape path (non-negative energy, past periapsis)."""
+    return _periapsis_altitude(r, v_inertial, mu, None)
+
+
+def _screened_altitude(r, floor):
+    """Geodetic altitude [m] of positions ``r`` (N, 3) [m] where it may be below ``floor`` [m]; elsewhere
+    (|r| - a >= floor + SCREEN_MARGIN) the lower bound |r| - a >= floor. The ellipsoid lies inside the
+    sphere of radius a, so the signed distance to it is >= |r| - a: the bound only skips the exact inverse
+    for rows that certainly pass. ``floor`` None: exact everywhere (``geodetic_altitude``)."""
+    r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
+    if floor is None:
+        return geodetic_altitude(r)
+    bound = np.sqrt(np.einsum("ij,ij->i", r, r)) - WGS84_A
+    near = ~(bound >= floor + SCREEN_MARGIN)  # NaN rows take the exact path too
+    if np.any(near):
+        bound[near] = geodetic_altitude(r[near])
+    return bound
+
+
+def _periapsis_altitude(r, v_inertial, mu, floor):
+    """``periapsis_altitude``, exact where the altitude may be below ``floor`` [m] (``_screened_altitude``;
+    None: exact everywhere)."""
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(v_inertial, dtype=np.float64).reshape(-1, 3)
     rn = np.linalg.norm(r, axis=1)
@@ -43,32 +67,50 @@ def periapsis_altitude(r, v_inertial, mu):
     e = np.linalg.norm(e_vec, axis=1)
     h2 = np.einsum("ij,ij->i", *(2 * [np.cross(r, v)]))
     r_p = h2 / (mu * (1.0 + e))
-    direction = np.where((e > _CIRCULAR_E)[:, None], e_vec / np.maximum(e, _CIRCULAR_E)[:, None], 0.0)
-    altitude = geodetic_altitude(r_p[:, None] * direction)
-    altitude = np.where(e > _CIRCULAR_E, altitude, r_p - WGS84_A)
+    elliptic = e > _CIRCULAR_E
+    direction = np.where(elliptic[:, None], e_vec / np.maximum(e, _CIRCULAR_E)[:, None], 0.0)
+    altitude = r_p - WGS84_A  # circular: the equator, where an orbit of constant radius is lowest
+    if np.any(elliptic):
+        altitude[elliptic] = _screened_altitude(r_p[elliptic, None] * direction[elliptic], floor)
     # escape is decided by the energy, not by e >= 1: a bound radial climb (e = 1 exactly, or rounded
     # above it) falls back into the Earth
     unbound = 0.5 * np.einsum("ij,ij->i", v, v) - mu / rn >= 0.0
     escaping = unbound & (rv >= 0.0)
-    return np.where(escaping, geodetic_altitude(r), altitude)
+    if np.any(escaping):
+        altitude[escaping] = _screened_altitude(r[escaping], floor)
+    return altitude
 
 
 def check_states(r, v, *, frame, earth_omega, mu, min_altitude, suborbital, names):
     """ValueError naming the first offending row (and how many there are) of states ``r`` [m], ``v``
     [m/s] (N, 3) in ``frame`` ("ECI"/"ECF"); ``names(i)`` gives row i's name. ``mu`` None skips the
-    orbit test (a uniform field has no orbit); ``min_altitude`` None skips both tests."""
+    orbit test (a uniform field has no orbit); ``min_altitude`` None skips both tests. The positions
+    are tested first (``check_positions``), then the orbits (``check_orbits``)."""
+    check_positions(r, min_altitude=min_altitude, names=names)
+    if not suborbital:
+        check_orbits(r, v, frame=frame, earth_omega=earth_omega, mu=mu, min_altitude=min_altitude, names=names)
+
+
+def check_positions(r, *, min_altitude, names):
+    """ValueError naming the first row (and how many there are) of positions ``r`` (N, 3) [m] in ECI or
+    ECF below ``min_altitude`` [m] (None: no test); ``names(i)`` gives row i's name."""
     if min_altitude is None:
         return
-    altitude = geodetic_altitude(r)
+    altitude = _screened_altitude(r, min_altitude)
     _refuse(altitude < min_altitude, altitude, names, min_altitude,
             "is at a geodetic altitude of {:.6g} m, below min_altitude = {:g} m (inside the Earth?); check "
             "the unit (m) and frame of r, or lower Simulation(min_altitude=...)")
-    if suborbital or mu is None:
+
+
+def check_orbits(r, v, *, frame, earth_omega, mu, min_altitude, names):
+    """ValueError naming the first row (and how many there are) of states ``r`` [m], ``v`` [m/s] (N, 3)
+    in ``frame`` whose orbit reaches below ``min_altitude`` [m] (None, or ``mu`` None: no test)."""
+    if min_altitude is None or mu is None:
         return
     v_in = np.asarray(v, dtype=np.float64).reshape(-1, 3)
     if frame == "ECF":
         v_in = inertial_velocity(Earth(omega=float(earth_omega)), r, v_in)
-    low = periapsis_altitude(r, v_in, mu)
+    low = _periapsis_altitude(r, v_in, mu, min_altitude)
     _refuse(low < min_altitude, low, names, min_altitude,
             "has an orbit whose periapsis is at a geodetic altitude of {:.6g} m, below min_altitude = {:g} m: "
             "it meets the Earth; pass suborbital=True for a sub-orbital start (launch, missile, re-entry)")

@@ -23,7 +23,7 @@ from ..device import pick_device
 from ..dynamics.gravity import GravityModel, MAX_DEGREE
 from ..dynamics.integrators import DOP853, RK4
 from ..dynamics.stiff import Rosenbrock
-from ..dynamics.surface import check_states
+from ..dynamics.surface import check_orbits, check_positions
 from ..frames import Earth, earth_rotation_angle
 from ..generators import elements_to_cartesian, leo_shell
 from ..population import check_memory
@@ -60,14 +60,15 @@ def _surface(table, key, r, v, suborbital, names):
     """ScenarioError at ``key`` when a state is below the minimum altitude or (unless ``suborbital``) on an
     orbit that reaches below it: the test ``Simulation.add`` applies, run here so the run never starts."""
     ctx = table.ctx
-    options = {"frame": ctx.frame, "earth_omega": float(ctx.earth.omega), "mu": ctx.orbit_mu,
-               "min_altitude": ctx.min_altitude, "names": names}
     try:  # positions first (no opt-in helps there), then the orbits, each with its own scenario hint
-        check_states(r, v, suborbital=True, **options)
+        check_positions(r, min_altitude=ctx.min_altitude, names=names)
     except ValueError as exc:
         table.fail(key, f"{exc} (in the scenario: the top-level min_altitude [m], false for no check)")
+    if suborbital:
+        return
     try:
-        check_states(r, v, suborbital=suborbital, **options)
+        check_orbits(r, v, frame=ctx.frame, earth_omega=float(ctx.earth.omega), mu=ctx.orbit_mu,
+                     min_altitude=ctx.min_altitude, names=names)
     except ValueError as exc:
         table.fail(key, f"{exc} (in the scenario: suborbital = true in {table.path})")
 
