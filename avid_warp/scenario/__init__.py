@@ -315,10 +315,7 @@ def recorder_sinks(scenario, out, *, overwrite=False):
 def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, device=None):
     """Validate scenario ``text`` (TOML); file paths in it are relative to ``base_dir``; ``device`` as in
     ``load_scenario``."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(source, "", f"not valid TOML: {exc}") from exc
+    data = _parsed(text, source)
     items = ()
     if overrides:
         items = tuple(f"{k}={_toml_text(v)}" for k, v in overrides.items()) if isinstance(overrides, dict) \
@@ -331,6 +328,35 @@ def loads_scenario(text, *, source="<string>", base_dir=".", overrides=None, dev
             raise ScenarioError(source, "", str(exc)) from exc
     ctx = _Context(source, base_dir, device=device)
     return _scenario(_Table(data, "", ctx), text, items)
+
+
+_PARSED = {}
+"""TOML text -> its parsed tables, for the last ``_PARSED_TEXTS`` texts: the members of a campaign load one
+base text many times (each load gets its own copy, which the overrides then change)."""
+_PARSED_TEXTS = 8
+
+
+def _parsed(text, source):
+    """A fresh copy of the parsed TOML ``text`` (ScenarioError naming ``source`` for bad TOML)."""
+    data = _PARSED.get(text) if isinstance(text, str) else None
+    if data is None:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(source, "", f"not valid TOML: {exc}") from exc
+        while len(_PARSED) >= _PARSED_TEXTS:
+            _PARSED.pop(next(iter(_PARSED)), None)
+        _PARSED[text] = data
+    return _copy_tables(data)
+
+
+def _copy_tables(value):
+    """A copy of parsed TOML: new tables and arrays; the leaves (str, numbers, bool, date-times) are immutable."""
+    if isinstance(value, dict):
+        return {k: _copy_tables(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy_tables(v) for v in value]
+    return value
 
 
 def _scenario(root, text, overrides):
