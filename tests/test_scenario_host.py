@@ -115,3 +115,17 @@ def test_population_arrays_hold_their_fill_values_after_growth():
     np.testing.assert_array_equal(pop.numpy("obj_mass"), [2.0] * 3)
     np.testing.assert_array_equal(pop.numpy("obj_inertia"), [[1.0, 2.0, 3.0]] * 3)
     assert pop.numpy("obj_shape_id").dtype == np.int32 and np.all(pop.numpy("obj_active") == 1)
+
+
+def test_population_names_in_bulk_are_those_of_name():
+    from avid_warp.population import Population
+
+    pop = Population("cpu", capacity=4)
+    for n, name in ((1, "sat"), (7, "debris"), (1, "probe"), (5, "m1_debris")):
+        pop.append(r=np.full((n, 3), 7e6), v=np.zeros((n, 3)), q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0),
+                   mass=1.0, inertia=(1.0, 1.0, 1.0), shape_id=0, shape_params=(0.1, 0.0, 0.0), bounding_radius=0.1,
+                   name=name)
+    for stop in (0, 1, 2, 8, 9, 10, 14, None, 100):
+        want = [pop.name(i) for i in range(pop.obj_count if stop is None else min(stop, pop.obj_count))]
+        assert pop.names(stop) == want
+    assert pop.names()[:3] == ["sat", "debris_0", "debris_1"] and pop.names()[-1] == "m1_debris_4"
