@@ -438,9 +438,7 @@ class Population:
         self.reserve(start + n)
         wp = self.wp
         for field, values in columns.items():
-            dtype_name = _FIELDS[field][0]
-            src = wp.array(np.ascontiguousarray(values), dtype=getattr(wp, dtype_name), device=self.device)
-            wp.copy(getattr(self, field), src, dest_offset=start, count=n)
+            self._put_rows(field, values, start, n)
         if user is not None:
             user = as_float_array(user, "user", shape=(n, self.n_user))
             full = self.obj_user.numpy()
@@ -453,6 +451,21 @@ class Population:
             self._single_names[name] = start
         self.obj_count = start + n
         return slice(start, start + n)
+
+    def _put_rows(self, field, values, start, n):
+        """Write host ``values`` (n rows) into slots [start, start + n) of ``field``: one value broadcast to
+        every row (a zero stride) is filled on the device, other rows are copied once from a host view."""
+        wp = self.wp
+        dtype = getattr(wp, _FIELDS[field][0])
+        if n == 0:
+            return
+        if values.strides[0] == 0:
+            row = values[0]
+            getattr(self, field)[start:start + n].fill_(dtype(*row.tolist()) if row.ndim else row.item())
+            return
+        host = np.ascontiguousarray(values, dtype=np.int32 if _FIELDS[field][0] == "int32" else np.float64)
+        src = wp.array(host, dtype=dtype, device="cpu", copy=False)
+        wp.copy(getattr(self, field), src, dest_offset=start, count=n)
 
     def _check_new_name(self, name, n):
         """ValueError if ``name`` (one object) or the block ``name_0 .. name_{n-1}`` repeats a name in use:

@@ -129,3 +129,27 @@ def test_population_names_in_bulk_are_those_of_name():
         want = [pop.name(i) for i in range(pop.obj_count if stop is None else min(stop, pop.obj_count))]
         assert pop.names(stop) == want
     assert pop.names()[:3] == ["sat", "debris_0", "debris_1"] and pop.names()[-1] == "m1_debris_4"
+
+
+def test_population_append_fills_broadcast_columns_and_copies_the_others():
+    from avid_warp.population import Population
+
+    rng = np.random.default_rng(3)
+    pop = Population("cpu", capacity=2)
+    r = 7e6 + rng.uniform(-1e5, 1e5, (6, 3))
+    q = rng.standard_normal((6, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    pop.append(r=r[:2], v=np.ones((2, 3)), q=q[:2], omega=(0.0, 0.0, 0.0), mass=3.0, inertia=(1.0, 2.0, 3.0),
+               shape_id=2, shape_params=(0.5, 0.25, 0.125), bounding_radius=0.6, name="a", member=4)
+    pop.append(r=r[2:], v=-np.ones((4, 3)), q=(0.0, 0.0, 0.0, 1.0), omega=rng.standard_normal((4, 3)),
+               mass=np.arange(1.0, 5.0), inertia=(4.0, 5.0, 6.0), shape_id=np.array([0, 1, 2, 3]),
+               shape_params=(1.0, 0.0, 0.0), bounding_radius=1.0, name="b", no_collide_until=12.5)
+    np.testing.assert_array_equal(pop.numpy("obj_r"), r)
+    np.testing.assert_array_equal(pop.numpy("obj_q"), np.vstack([q[:2], np.tile([0.0, 0.0, 0.0, 1.0], (4, 1))]))
+    np.testing.assert_array_equal(pop.numpy("obj_mass"), [3.0, 3.0, 1.0, 2.0, 3.0, 4.0])
+    np.testing.assert_array_equal(pop.numpy("obj_inertia"), [[1.0, 2.0, 3.0]] * 2 + [[4.0, 5.0, 6.0]] * 4)
+    np.testing.assert_array_equal(pop.numpy("obj_shape_id"), [2, 2, 0, 1, 2, 3])
+    np.testing.assert_array_equal(pop.numpy("obj_member"), [4, 4, -1, -1, -1, -1])
+    np.testing.assert_array_equal(pop.numpy("obj_no_collide_until"), [-np.inf] * 2 + [12.5] * 4)
+    np.testing.assert_array_equal(pop.numpy("obj_v")[2:], -np.ones((4, 3)))
+    assert pop.obj_capacity == 8 and pop.obj_active.numpy()[6:].tolist() == [0, 0]
