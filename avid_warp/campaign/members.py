@@ -4,7 +4,7 @@ API (stable; the campaign engine, ``avid_warp.campaign.engine``, calls it once p
 
     OUTCOMES: dict  name -> (dtype, unit, meaning) of every outcome run_members can report
     run_members(base, members, *, outcomes=None, asset=None, device=None, batch=True, base_dir=None,
-                max_batch=64, miss_threshold=1000.0) -> list[dict]
+                max_batch=64, miss_threshold=1000.0, prefetch=False) -> list[dict]
 
 base:      a scenario file path (str or os.PathLike ending in ".toml") or the TOML text itself (paths in
            it relative to ``base_dir``, default the working directory).
@@ -25,6 +25,10 @@ batch:     True: members whose scenarios differ only in per-object things (state
            outcomes (tests/test_ensemble.py).
 miss_threshold: [m] distance to the asset within which the closest approach is root-refined for
            ``min_miss`` (beyond it: the smallest distance at the collision-interval nodes).
+prefetch:  True: the next launch's members are loaded (``loads_scenario``) in a worker thread while a
+           launch runs, so their host work overlaps the device's (the thread makes no Warp array or
+           launch); False: in turn. Members load launch by launch either way (two launches' scenarios
+           in memory at most). Same outcomes.
 
 Returns one dict per member, in the order given: {"index", "seed", "status": "ok" | "failed",
 "error": "" or the message, then each requested outcome}. A member that fails (a bad parameter: its
@@ -40,6 +44,7 @@ comes from the dense output whatever the threshold (``CollisionStepper.watch``).
 debris_field.toml-like members (1 satellite + debris).
 """
 
+from concurrent.futures import ThreadPoolExecutor
 import math
 import os
 import time
@@ -125,8 +130,10 @@ def _checked_outcomes(outcomes):
 
 
 def run_members(base, members, *, outcomes=None, asset=None, device=None, batch=True, base_dir=None,
-                max_batch=64, miss_threshold=1000.0):
-    """Run ``members`` of the scenario ``base`` and return one outcome dict per member (module docstring)."""
+                max_batch=64, miss_threshold=1000.0, prefetch=False):
+    """Run ``members`` of the scenario ``base`` and return one outcome dict per member (module docstring).
+    ``prefetch``: load the next launch's member scenarios in a thread while a launch runs (host work that
+    overlaps the device's; the thread touches no Warp array). Same outcomes either way."""
     names = _checked_outcomes(outcomes)
     if isinstance(max_batch, bool) or not isinstance(max_batch, int) or max_batch < 1:
         raise ValueError(f"max_batch must be an integer >= 1, got {max_batch!r}")
@@ -146,23 +153,64 @@ def run_members(base, members, *, outcomes=None, asset=None, device=None, batch=
         parsed = tomllib.loads(text)  # once: each member's launch key starts from a copy
     except tomllib.TOMLDecodeError:
         parsed = text  # each member's load reports the error
-    launches = {}  # launch key -> [(position, scenario)]
+    groups = {}  # launch key -> [(position, overrides, error of the key)]: the launches, before any load
     for pos, (_index, seed, overrides) in enumerate(checked):
         full = {**screening, "seed": seed, **overrides}
         try:
-            scen = loads_scenario(text, source=source, base_dir=base_dir, overrides=full, device=device)
-            name = asset if asset is not None else _first_body(scen)
-            local_index(scen, name)
-            key = launch_key(parsed, full, source)
-        except (ScenarioError, ValueError, TypeError) as exc:
+            key, error = launch_key(parsed, full, source), None
+        except Exception as exc:  # reported if the member's own load passes (it names the bad key first)
+            key, error = ("unkeyed", pos), exc
+        groups.setdefault(key, []).append((pos, full, error))
+
+    def load(item):
+        pos, full, error = item
+        scen = loads_scenario(text, source=source, base_dir=base_dir, overrides=full, device=device)
+        name = asset if asset is not None else _first_body(scen)
+        local_index(scen, name)
+        if error is not None:
+            raise error
+        return pos, scen, name
+
+    chunks = _loaded_chunks(groups.values(), load, max_batch if batch else 1)
+    for chunk, failed in _prefetched(chunks) if prefetch else chunks:
+        for pos, exc in failed:
             _fail(results[pos], exc)
-            continue
-        launches.setdefault(key, []).append((pos, scen, name))
-    size = max_batch if batch else 1
-    for group in launches.values():
-        for lo in range(0, len(group), size):
-            _run_chunk(group[lo:lo + size], results, names, device, miss_threshold)
+        if chunk:
+            _run_chunk(chunk, results, names, device, miss_threshold)
     return results
+
+
+def _loaded_chunks(groups, load, size):
+    """(chunk, failed) per launch, in order: up to ``size`` loaded members (position, scenario, asset) of
+    one group, and the (position, error) of the members of the group that failed to load on the way.
+    Members load chunk by chunk, so a campaign holds two launches' scenarios at most, not all of them."""
+    for group in groups:
+        items = iter(group)
+        while True:
+            chunk, failed = [], []
+            for item in items:
+                try:
+                    chunk.append(load(item))
+                except (ScenarioError, ValueError, TypeError) as exc:
+                    failed.append((item[0], exc))
+                if len(chunk) == size:
+                    break
+            yield chunk, failed
+            if len(chunk) < size:  # the group is exhausted
+                break
+
+
+def _prefetched(chunks):
+    """The items of the iterator ``chunks``, the next one computed in a worker thread while the caller
+    uses the current one (the first in the caller's thread: nothing runs before it)."""
+    item = next(chunks, None)
+    if item is None:
+        return
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="avid-warp-member-load") as pool:
+        while item is not None:
+            ahead = pool.submit(next, chunks, None)
+            yield item
+            item = ahead.result()
 
 
 def _first_body(scen):
