@@ -312,6 +312,11 @@ def _columns(specs, counts):
             return None
         if any(v is None for v in values):
             raise _Mixed(name)
+        first = np.asarray(values[0], dtype=np.float64)
+        if first.shape == trailing and all(np.array_equal(np.asarray(v, dtype=np.float64), first) for v in values[1:]):
+            # one value for every row (a shared cd, the same initial state): a zero-stride view, which
+            # Population.append fills on the device instead of copying N equal rows
+            return np.broadcast_to(first, (sum(counts),) + trailing)
         return np.concatenate([np.broadcast_to(np.asarray(v, dtype=np.float64), (c,) + trailing)
                                for v, c in zip(values, counts)])
 
