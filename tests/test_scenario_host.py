@@ -20,6 +20,9 @@ def _states(rng, n, floor):
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     speed = np.sqrt(EGM2008_GM / np.linalg.norm(r, axis=1)) * rng.uniform(0.9, 1.45, n)
     v = t * speed[:, None] + u * rng.uniform(-300.0, 300.0, n)[:, None]
+    v[4:8] = t[4:8] * np.sqrt(EGM2008_GM / np.linalg.norm(r[4:8], axis=1))[:, None]  # circular: e ~ 1e-16
+    v[8:10] = u[8:10] * 11e3 + t[8:10] * 1e-3  # nearly radial, escaping (outward) ...
+    v[10:12] = -u[10:12] * 11e3 + t[10:12] * 30.0  # ... and falling in
     return r, v
 
 
@@ -60,6 +63,30 @@ def test_screened_surface_checks_refuse_as_the_exact_ones(floor, suborbital):
         kwargs = {"frame": "ECI", "earth_omega": 7.292115e-5, "mu": EGM2008_GM, "min_altitude": floor,
                   "suborbital": suborbital, "names": lambda i: f"x_{i}"}
         assert _message(surface.check_states, r, v, **kwargs) == _exact_message(r, v, floor, suborbital)
+
+
+@pytest.mark.parametrize("floor", [0.0, 150e3])
+def test_screened_orbit_checks_refuse_as_the_exact_ones(floor):
+    """States above the floor on orbits whose periapses straddle it (apoapsis states, vis-viva)."""
+    rng = np.random.default_rng(11)
+    kinds = {"none": 0, "orbit": 0}
+    for trial in range(30):
+        n = 30
+        u = rng.standard_normal((n, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        t = np.cross(u, rng.standard_normal((n, 3)))
+        t /= np.linalg.norm(t, axis=1, keepdims=True)
+        ra = WGS84_A + floor + rng.uniform(100e3, 900e3, n)
+        rp = WGS84_A + floor + rng.uniform(-30e3, 30e3, n) + (trial % 3) * 25e3  # the flattening: 21 km
+        speed = np.sqrt(2.0 * EGM2008_GM * rp / (ra * (ra + rp)))  # vis-viva at the apoapsis
+        r, v = u * ra[:, None], t * speed[:, None]
+        kwargs = {"frame": "ECI", "earth_omega": 7.292115e-5, "mu": EGM2008_GM, "min_altitude": floor,
+                  "suborbital": False, "names": lambda i: f"x_{i}"}
+        got = _message(surface.check_states, r, v, **kwargs)
+        assert got == _exact_message(r, v, floor, False)
+        kinds["none" if got is None else "orbit"] += 1
+        assert got is None or "has an orbit whose periapsis" in got
+    assert min(kinds.values()) >= 5  # both outcomes were tested
 
 
 def test_screened_altitude_is_exact_near_the_floor_and_a_lower_bound_elsewhere():

@@ -57,10 +57,37 @@ def _screened_altitude(r, floor):
 
 
 def _periapsis_altitude(r, v_inertial, mu, floor):
-    """``periapsis_altitude``, exact where the altitude may be below ``floor`` [m] (``_screened_altitude``;
-    None: exact everywhere)."""
+    """``periapsis_altitude``, exact where the altitude may be below ``floor`` [m]; elsewhere the bound
+    r_p - a >= floor + SCREEN_MARGIN (``_orbit_bound``; floor None: exact everywhere)."""
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
     v = np.asarray(v_inertial, dtype=np.float64).reshape(-1, 3)
+    if floor is None:
+        return _exact_periapsis_altitude(r, v, mu, None)
+    bound = _orbit_bound(r, v, mu)
+    near = ~(bound >= floor + SCREEN_MARGIN)  # NaN rows take the exact path too
+    if np.any(near):
+        bound[near] = _exact_periapsis_altitude(r[near], v[near], mu, floor)
+    return bound
+
+
+def _orbit_bound(r, v, mu):
+    """r_p - a [m] per row: the periapsis radius of the osculating conic less the equatorial radius, from
+    the energy and |h|^2 = |r|^2 |v|^2 - (r . v)^2 (no cross product, no eccentricity vector). A lower
+    bound of the altitude ``periapsis_altitude`` tests (the periapsis point, or for an escaping orbit the
+    current position, both at radii >= r_p, lie outside the sphere r_p - a above the ellipsoid's
+    circumscribed sphere) to within the rounding of the near-circular e (cm), far inside SCREEN_MARGIN."""
+    rr = np.einsum("ij,ij->i", r, r)
+    vv = np.einsum("ij,ij->i", v, v)
+    rv = np.einsum("ij,ij->i", r, v)
+    h2 = np.maximum(rr * vv - rv * rv, 0.0)
+    energy = 0.5 * vv - mu / np.sqrt(rr)
+    e = np.sqrt(np.maximum(1.0 + 2.0 * energy * h2 / (mu * mu), 0.0))
+    return h2 / (mu * (1.0 + e)) - WGS84_A
+
+
+def _exact_periapsis_altitude(r, v, mu, floor):
+    """``periapsis_altitude`` of rows (N, 3) ``r`` [m], ``v`` [m/s]; its geodetic inverses exact where the
+    altitude may be below ``floor`` [m] (``_screened_altitude``; None: exact everywhere)."""
     rn = np.linalg.norm(r, axis=1)
     rv = np.einsum("ij,ij->i", r, v)
     e_vec = ((np.einsum("ij,ij->i", v, v) - mu / rn)[:, None] * r - rv[:, None] * v) / mu
