@@ -25,7 +25,6 @@ Known difference from separate runs: a random ``collisions.energy_loss`` draw is
 indices, which the merge shifts (a fixed fraction, the default, is the same).
 """
 
-import copy
 import dataclasses
 import json
 import math
@@ -34,6 +33,7 @@ import tomllib
 import numpy as np
 
 from ..scenario import ScenarioError, apply_overrides
+from ..scenario.schema import copy_tables
 
 PER_OBJECT_KEYS = ("bodies", "populations", "manoeuvres", "seed", "name", "description")
 """Top-level scenario keys members of one launch may differ in (every other key is a global setting)."""
@@ -57,7 +57,7 @@ def launch_key(text, overrides=None, source="<string>"):
     """The global settings of a scenario (TOML ``text``, or its parsed dict, with ``overrides`` applied) as
     one canonical string: equal keys may share a launch. ScenarioError for bad TOML or overrides."""
     if isinstance(text, dict):
-        data = copy.deepcopy(text)
+        data = copy_tables(text)  # the tables copied (overrides and pops change them), the leaves shared
     else:
         try:
             data = tomllib.loads(text)

@@ -155,7 +155,7 @@ from ..frames import FRAMES, Earth
 from ..io.output_files import same_file
 # the error types and the override helpers live in scenario_schema; imported here, they stay public here
 from .schema import (ScenarioError, ScenarioKeyDeprecationWarning, ScenarioTypeError, _Context, _Table, _toml_text,
-    apply_overrides, parse_override)
+    apply_overrides, copy_tables, parse_override)
 from .environment import ATMOSPHERE_MODELS, atmosphere_section, srp_section, third_body_section
 from .manoeuvres import burn_error_text, manoeuvres_section
 from .sections import _body, _collisions, _earth, _events, _gravity, _integrator, _min_altitude, _output, _population
@@ -347,16 +347,7 @@ def _parsed(text, source):
         while len(_PARSED) >= _PARSED_TEXTS:
             _PARSED.pop(next(iter(_PARSED)), None)
         _PARSED[text] = data
-    return _copy_tables(data)
-
-
-def _copy_tables(value):
-    """A copy of parsed TOML: new tables and arrays; the leaves (str, numbers, bool, date-times) are immutable."""
-    if isinstance(value, dict):
-        return {k: _copy_tables(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_copy_tables(v) for v in value]
-    return value
+    return copy_tables(data)
 
 
 def _scenario(root, text, overrides):

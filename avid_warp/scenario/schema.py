@@ -353,6 +353,16 @@ def _split_key(key, source):
     return steps
 
 
+def copy_tables(value):
+    """A copy of parsed TOML (or any nest of dicts and lists): new tables and arrays, the leaves shared
+    (str, numbers, bools and date-times are immutable); what ``apply_overrides`` may change in place."""
+    if isinstance(value, dict):
+        return {k: copy_tables(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [copy_tables(v) for v in value]
+    return value
+
+
 def apply_overrides(data, overrides, source="<overrides>"):
     """Set dotted keys of the parsed TOML ``data`` (in place): ``overrides`` is a dict {key: value} or a
     sequence of "key=value" strings. Missing tables are created; indices must exist."""
