@@ -362,11 +362,13 @@ class Population:
         for group in self.groups.values():
             group._allocate(capacity)
 
-    def reserve(self, capacity):
-        """Make room for at least ``capacity`` objects (doubling, so appends stay amortised O(1));
-        ValueError with the numbers, before anything is allocated, when that will not fit in memory."""
+    def reserve(self, capacity, *, exact=False):
+        """Make room for at least ``capacity`` objects (doubling, so appends stay amortised O(1); ``exact``:
+        exactly ``capacity`` slots, for a build that knows its count: no unused half of every array and of
+        the buffers sized by ``obj_capacity``); ValueError with the numbers, before anything is allocated,
+        when that will not fit in memory."""
         if capacity > self.obj_capacity:
-            new = self.obj_capacity
+            new = int(capacity) if exact else self.obj_capacity
             while new < capacity:
                 new *= 2
             check_memory(new, n_user=self.n_user, device=self.device, what="population")

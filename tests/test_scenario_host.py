@@ -180,3 +180,18 @@ def test_population_append_fills_broadcast_columns_and_copies_the_others():
     np.testing.assert_array_equal(pop.numpy("obj_no_collide_until"), [-np.inf] * 2 + [12.5] * 4)
     np.testing.assert_array_equal(pop.numpy("obj_v")[2:], -np.ones((4, 3)))
     assert pop.obj_capacity == 8 and pop.obj_active.numpy()[6:].tolist() == [0, 0]
+
+
+def test_exact_reserve_allocates_the_count_and_later_growth_doubles():
+    from avid_warp.population import Population
+
+    pop = Population("cpu", capacity=4)
+    pop.reserve(13, exact=True)
+    assert pop.obj_capacity == 13 and pop.obj_r.shape == (13,) and pop.obj_user.shape == (13, 1)
+    pop.reserve(10, exact=True)  # already room: nothing changes
+    assert pop.obj_capacity == 13
+    pop.append(r=np.full((14, 3), 7e6), v=np.zeros((14, 3)), q=(0.0, 0.0, 0.0, 1.0), omega=(0.0, 0.0, 0.0),
+               mass=1.0, inertia=(1.0, 1.0, 1.0), shape_id=0, shape_params=(0.1, 0.0, 0.0), bounding_radius=0.1,
+               name="d")
+    assert pop.obj_capacity == 26 and pop.obj_count == 14
+    np.testing.assert_array_equal(pop.numpy("obj_r"), np.full((14, 3), 7e6))

@@ -158,7 +158,7 @@ class Launch:
     def _empty(self, first):
         """The launch's Simulation (the first member's global settings) with room for every member."""
         sim = dataclasses.replace(first, bodies=(), populations=(), manoeuvres=()).build(self.device)
-        sim.population.reserve(max(sum(s.obj_count for s in self.scenarios), 1))
+        sim.population.reserve(max(sum(s.obj_count for s in self.scenarios), 1), exact=True)
         return sim
 
     def _merged(self, first):
