@@ -483,7 +483,13 @@ def _cloud(gen, n, rng):
     r0, v0, _ = _state(gen.table("parent"))
     s_r = gen.number("sigma_position", lo=0.0, unit="m")
     s_v = gen.number("sigma_velocity", lo=0.0, unit="m/s")
-    return r0 + s_r * rng.standard_normal((n, 3)), v0 + s_v * rng.standard_normal((n, 3))
+    r = rng.standard_normal((n, 3))  # positions first, then velocities: the draws' order is the seed's
+    r *= s_r
+    r += r0  # in place: the same products and sums as r0 + s_r * draws, without two temporaries
+    v = rng.standard_normal((n, 3))
+    v *= s_v
+    v += v0
+    return r, v
 
 
 def _shell(gen, n, entropy):
@@ -591,5 +597,6 @@ def _population_attitudes(table, n, extra, rng):
             table.fail("omega_sigma", "conflicts with the file's omega array")
         omega = extra["omega"]
     else:
-        omega = (0.0 if sigma is None else sigma) * rng.standard_normal((n, 3))
+        omega = rng.standard_normal((n, 3))
+        omega *= 0.0 if sigma is None else sigma
     return q, omega
