@@ -307,6 +307,25 @@ def check_memory(n_objects, *, n_user=0, device=None, what="population"):
     return need
 
 
+def _head(rows):
+    """``rows`` (N, ...), or its first row only when every row is that one (a zero-stride broadcast): a
+    check of it finds what the check of all rows would (the first bad row is row 0 either way)."""
+    return rows[:1] if rows.ndim and rows.shape[0] > 1 and rows.strides[0] == 0 else rows
+
+
+def _checked_rows(check, value, field, shape):
+    """``check(rows, field)`` of ``value`` broadcast to ``shape`` (N, ...); a value that is the same for every
+    row is checked once and broadcast (no N-row pass for a scalar mass or a shared inertia). A refusal
+    comes from the check of all rows, so its message is the one it always was."""
+    rows = np.broadcast_to(value, shape)
+    if rows.ndim and rows.shape[0] > 1 and rows.strides[0] == 0:
+        try:
+            return np.broadcast_to(check(rows[:1], field), shape)
+        except (TypeError, ValueError):
+            pass  # refused: the full check below raises with the message of all rows
+    return check(rows, field)
+
+
 class Population:
     """The container of every object's device arrays, in four groups that own them (``GROUP_CLASSES``):
     ``model`` (PopulationModel), ``state`` (PopulationState), ``scratch`` (IntegratorScratch) and
@@ -401,38 +420,40 @@ class Population:
         columns = {
             "obj_r": r,
             "obj_v": as_float_array(v, "v", shape=(n, 3)),
-            "obj_q": unit_quaternions(np.broadcast_to(q, (n, 4)), "q"),
-            "obj_omega": as_float_array(np.broadcast_to(omega, (n, 3)), "omega"),
-            "obj_mass": as_float_array(np.broadcast_to(mass, (n,)), "mass"),
-            "obj_inertia": as_float_array(np.broadcast_to(inertia, (n, 3)), "inertia"),
+            "obj_q": _checked_rows(unit_quaternions, q, "q", (n, 4)),
+            "obj_omega": _checked_rows(as_float_array, omega, "omega", (n, 3)),
+            "obj_mass": _checked_rows(as_float_array, mass, "mass", (n,)),
+            "obj_inertia": _checked_rows(as_float_array, inertia, "inertia", (n, 3)),
             "obj_shape_id": np.broadcast_to(np.asarray(shape_id, dtype=np.int32), (n,)),
-            "obj_shape_params": as_float_array(np.broadcast_to(shape_params, (n, 3)), "shape_params"),
-            "obj_bounding_radius": as_float_array(np.broadcast_to(bounding_radius, (n,)), "bounding_radius"),
-            "obj_active": np.ones(n, dtype=np.int32),
+            "obj_shape_params": _checked_rows(as_float_array, shape_params, "shape_params", (n, 3)),
+            "obj_bounding_radius": _checked_rows(as_float_array, bounding_radius, "bounding_radius", (n,)),
+            "obj_active": np.broadcast_to(np.int32(1), (n,)),
             "obj_group": np.broadcast_to(np.asarray(group, dtype=np.int32), (n,)),
             "obj_no_collide_until": np.broadcast_to(np.asarray(no_collide_until, dtype=np.float64), (n,)),
             "obj_member": np.broadcast_to(np.asarray(member, dtype=np.int32), (n,)),
-            "obj_cd": as_float_array(np.broadcast_to(cd, (n,)), "cd"),
-            "obj_drag_area": as_float_array(np.broadcast_to(drag_area, (n,)), "drag_area"),
-            "obj_cr": as_float_array(np.broadcast_to(cr, (n,)), "cr"),
-            "obj_srp_area": as_float_array(np.broadcast_to(srp_area, (n,)), "srp_area"),
+            "obj_cd": _checked_rows(as_float_array, cd, "cd", (n,)),
+            "obj_drag_area": _checked_rows(as_float_array, drag_area, "drag_area", (n,)),
+            "obj_cr": _checked_rows(as_float_array, cr, "cr", (n,)),
+            "obj_srp_area": _checked_rows(as_float_array, srp_area, "srp_area", (n,)),
             "obj_aero_table": np.broadcast_to(np.asarray(aero_table, dtype=np.int32), (n,)),
-            "obj_aero_ref_area": as_float_array(np.broadcast_to(aero_ref_area, (n,)), "aero_ref_area"),
-            "obj_aero_ref_length": as_float_array(np.broadcast_to(aero_ref_length, (n,)), "aero_ref_length"),
-            "obj_aero_cop": as_float_array(np.broadcast_to(aero_cop, (n, 3)), "aero_cop"),
-            "obj_dry_mass": as_float_array(np.broadcast_to(dry_mass, (n,)), "dry_mass"),
-            "obj_dry_inertia": as_float_array(np.broadcast_to(dry_inertia, (n, 3)), "dry_inertia"),
-            "obj_inertia_per_kg": as_float_array(np.broadcast_to(inertia_per_kg, (n, 3)), "inertia_per_kg"),
-            "obj_burn_sync_t": np.full(n, float(burn_sync_t)),
+            "obj_aero_ref_area": _checked_rows(as_float_array, aero_ref_area, "aero_ref_area", (n,)),
+            "obj_aero_ref_length": _checked_rows(as_float_array, aero_ref_length, "aero_ref_length", (n,)),
+            "obj_aero_cop": _checked_rows(as_float_array, aero_cop, "aero_cop", (n, 3)),
+            "obj_dry_mass": _checked_rows(as_float_array, dry_mass, "dry_mass", (n,)),
+            "obj_dry_inertia": _checked_rows(as_float_array, dry_inertia, "dry_inertia", (n, 3)),
+            "obj_inertia_per_kg": _checked_rows(as_float_array, inertia_per_kg, "inertia_per_kg", (n, 3)),
+            "obj_burn_sync_t": np.broadcast_to(np.float64(burn_sync_t), (n,)),
         }
         for field, key, hi, unit in (("obj_cd", "cd", 100.0, ""), ("obj_drag_area", "drag_area", 1e6, " m^2"),
                                      ("obj_cr", "cr", 2.5, ""), ("obj_srp_area", "srp_area", 1e6, " m^2")):
-            bad = ~((columns[field] >= 0.0) & (columns[field] <= hi))  # NaN fails too
+            col = _head(columns[field])
+            bad = ~((col >= 0.0) & (col <= hi))  # NaN fails too
             if np.any(bad):
-                raise ValueError(f"{key} must be in [0, {hi:g}]{unit}, got {columns[field][bad][0]!r} "
+                raise ValueError(f"{key} must be in [0, {hi:g}]{unit}, got {col[bad][0]!r} "
                                  f"(row {int(np.argmax(bad))})")
-        if np.any(columns["obj_mass"] <= 0.0):
-            bad = columns["obj_mass"][columns["obj_mass"] <= 0.0][0]
+        mass_rows = _head(columns["obj_mass"])
+        if np.any(mass_rows <= 0.0):
+            bad = mass_rows[mass_rows <= 0.0][0]
             raise ValueError(f"mass must be > 0 kg, got {bad!r}")
         name = str(name)
         self._check_new_name(name, n)
