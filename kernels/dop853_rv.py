@@ -12,7 +12,7 @@ line (kernels/step_control.py), so both give the same (r, v) to round-off; q and
 import warp as wp
 
 from . import dop853_tableau as T
-from .dynamics import OUT_OF_LINE, DynParams, State, begin_burn_segment, burn_break, end_burns, has_burns
+from .dynamics import DynParams, State, begin_burn_segment, burn_break, end_burns, has_burns
 from .step_control import (ERR_REJECT, FAC_MAX, FAC_MIN, SAFETY, STATUS_MAX_STEPS, STATUS_NON_FINITE, STATUS_OK,
                            STATUS_REENTRY, STATUS_STEP_UNDERFLOW, dense_rest, dense_rows, group_scale,
                            height_over_stop, hermite_crossing, step_error)
@@ -54,9 +54,8 @@ def make_rv_interval(acc):
     """``rv_interval(...)``: one object's DOP853 interval on (r, v) around ``acc(p, t, y: State, obj, mass,
     inertia, cda, user) -> vec3d`` [m/s^2]; same arguments and outputs as the generic kernel, plus the row i."""
 
-    # out of line: the DOP853 kernel calls it at 16 sites, and NVRTC's time grows much faster than the body it
-    # inlines (CUDA compile of the DOP853 module > 10 min inlined, ~1.5 min out of line; CPU run time +4 %)
-    @wp.func(**OUT_OF_LINE)
+    # inlined (the heavy models inside are out of line on their own structs: kernels/inlining.py)
+    @wp.func
     def rate(p: DynParams, t: wp.float64, y: RV, frozen: State, obj: int, m: wp.float64,
              inert: wp.vec3d, cda: wp.float64, user: wp.array2d(dtype=wp.float64)) -> RV:
         """(v, a) at (t, y); ``frozen`` carries the object's q and omega for terms that read them."""

@@ -11,8 +11,6 @@ and Moon point-mass gravity and solar radiation pressure (kernels/third_body.py 
 ``p.third_body_on`` / ``p.srp_on``) and the user terms.
 """
 
-import inspect
-
 import warp as wp
 
 from . import ids
@@ -23,17 +21,13 @@ from .frames import (EARTH_ALL, EARTH_IERS, EARTH_SPIN, EARTH_TURN, EarthAt, Ear
                      earth_at, earth_part, ecf_to_eci, eci_to_ecf, omega_sim, rotate_z,  # rotate_z: re-exported
                      sim_to_ecf)
 from .propulsion import Propulsion, impulse_dv, inertia_at, mass_at, next_break, thrust_wrench
+from .inlining import OUT_OF_LINE  # noqa: F401  (re-exported)
 from .gravity import (GRAVITY_POINT, GRAVITY_ZONAL, GravityField, gravity_acc_axisymmetric, gravity_acc_ecf,
                       gravity_gradient_torque_body)
 from .third_body import Radiation, ThirdBodies, sun_moon_load
 
 FRAME_ECI = wp.constant(ids.FRAME_ECI)
 FRAME_ECF = wp.constant(ids.FRAME_ECF)
-
-
-OUT_OF_LINE = {"inline": False} if "inline" in inspect.signature(wp.func).parameters else {}
-"""``@wp.func(**OUT_OF_LINE)``: emit the function out of line where this Warp has ``@wp.func(inline=)``;
-older Warp inlines it as before (the same results, a slower CUDA compile)."""
 
 
 @wp.struct
@@ -150,17 +144,24 @@ def drag_acc(p: DynParams, ea: EarthAt, t: wp.float64, r: wp.vec3d, v: wp.vec3d,
     velocity relative to the co-rotating atmosphere (v - Omega_E x r in ECI, Omega_E in ECI components from
     ``ea``; v itself in ECF), rho from ``p.atmosphere`` at the Earth-fixed position. cda = Cd A [m^2]; 0 for
     an object without drag."""
-    out = wp.vec3d()
+    return drag_added(p.atmosphere, p.frame, ea, t, r, v, mass, cda, wp.vec3d())
+
+
+@wp.func(**OUT_OF_LINE)  # optional model: its own struct by value, no DynParams copy (kernels/inlining.py)
+def drag_added(atm: Atmosphere, frame: int, ea: EarthAt, t: wp.float64, r: wp.vec3d, v: wp.vec3d,
+               mass: wp.float64, cda: wp.float64, acc: wp.vec3d) -> wp.vec3d:
+    """acc [m/s^2] plus the cannonball drag of ``drag_acc`` (atmosphere ``atm``, simulation frame ``frame``)."""
+    out = acc
     if cda > wp.float64(0.0):
         r_ecf = r
         v_rel = v
-        if p.frame == FRAME_ECI:
+        if frame == FRAME_ECI:
             v_rel = v - wp.cross(ea.omega_eci, r)
             # the simple model's exponential density: geodetic height is the same for r (no sin/cos)
-            if p.atmosphere.kind != ATMOSPHERE_EXPONENTIAL or ea.kind == EARTH_IERS:
+            if atm.kind != ATMOSPHERE_EXPONENTIAL or ea.kind == EARTH_IERS:
                 r_ecf = eci_to_ecf(ea, r)
-        rho = atmosphere_density(p.atmosphere, r_ecf, ea.theta, t)
-        out = (wp.float64(-0.5) * rho * cda / mass * wp.length(v_rel)) * v_rel
+        rho = atmosphere_density(atm, r_ecf, ea.theta, t)
+        out = acc + (wp.float64(-0.5) * rho * cda / mass * wp.length(v_rel)) * v_rel
     return out
 
 
@@ -221,6 +222,37 @@ def thrust_load(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, ma
                                           mass)  # a stage's q is off the unit sphere
             out.acc = force / mass
             out.torque = torque
+    return out
+
+
+@wp.func
+def other_models_on(p: DynParams) -> int:
+    """1 when aerodynamic tables, burns, Sun/Moon gravity or radiation pressure act (``other_loads_added``)."""
+    if p.aero_on != 0 or p.thrust_on != 0 or p.third_body_on != 0 or p.srp_on != 0:
+        return 1
+    return 0
+
+
+@wp.func(**OUT_OF_LINE)  # optional models: one call, only where one is on (kernels/inlining.py)
+def other_loads_added(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, mass: wp.float64,
+                      loads_in: Loads) -> Loads:
+    """``loads_in`` plus, in this order, the aerodynamic table's, the burn's and the Sun/Moon/radiation
+    loads on object ``obj`` (mass [kg] at t): acceleration [m/s^2] in the simulation frame, torque [N m]
+    in body axes."""
+    out = loads_in
+    if p.aero_on != 0:
+        air = aero_load(p, ea, t, y, obj, mass)
+        out.acc = out.acc + air.acc
+        out.torque = out.torque + air.torque
+    if p.thrust_on != 0:
+        burn = thrust_load(p, ea, t, y, obj, mass)
+        out.acc = out.acc + burn.acc
+        out.torque = out.torque + burn.torque
+    if p.third_body_on != 0 or p.srp_on != 0:
+        env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, ea, t, y.r,
+                            wp.normalize(y.q), obj, mass)  # a stage's q is off the unit sphere
+        out.acc = out.acc + env.acc
+        out.torque = out.torque + env.torque
     return out
 
 
@@ -348,33 +380,20 @@ def make_derivative(user_term):
             # fictitious forces of the rotating frame: Coriolis and centrifugal (IERS: and the Euler term)
             acc = rotating_frame_acc(ea, y.r, y.v, gravity_acc_ecf(p.gravity, y.r))
         if p.drag_on != 0:
-            acc = acc + drag_acc(p, ea, t, y.r, y.v, mass, cda)
+            acc = drag_added(p.atmosphere, p.frame, ea, t, y.r, y.v, mass, cda, acc)
         wrench = user_term(x)
         out = Loads()
         out.acc = acc + wrench.force / mass
         out.torque = wrench.torque
-        if p.aero_on != 0:
-            air = aero_load(p, ea, t, y, obj, mass)
-            out.acc = out.acc + air.acc
-            out.torque = out.torque + air.torque
-        if p.thrust_on != 0:
-            burn = thrust_load(p, ea, t, y, obj, mass)
-            out.acc = out.acc + burn.acc
-            out.torque = out.torque + burn.torque
-        if p.third_body_on != 0 or p.srp_on != 0:
-            env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, ea, t, y.r,
-                                wp.normalize(y.q), obj, mass)  # a stage's q is off the unit sphere
-            out.acc = out.acc + env.acc
-            out.torque = out.torque + env.torque
+        if other_models_on(p) != 0:
+            out = other_loads_added(p, ea, t, y, obj, mass, out)
         if p.attitude != 0 and p.gradient_torque != 0:
             r_body = wp.quat_rotate_inv(y.q, x.r)
             out.torque = out.torque + gravity_gradient_torque_body(p.gravity, r_body, inertia)
         return out
 
-    # out of line: the DOP853 kernel calls it at 16 sites, and NVRTC's time grows much faster than the body it
-    # inlines (the DOP853 module's sm_90 build: > 10 CPU min inlined, 4.8 min wall out of line on a loaded 2-core
-    # machine; CPU run time +4 %, within noise)
-    @wp.func(**OUT_OF_LINE)
+    # inlined (the heavy models inside are out of line on their own structs: kernels/inlining.py)
+    @wp.func
     def derivative(
         p: DynParams,
         t: wp.float64,
@@ -465,9 +484,21 @@ def gravity_only_acc(
         acc = rotating_frame_acc(ea, y.r, y.v, gravity_acc_ecf(p.gravity, y.r))
     m = burning_mass(p, t, obj, mass)
     if p.drag_on != 0:
-        acc = acc + drag_acc(p, ea, t, y.r, y.v, m, cda)
+        acc = drag_added(p.atmosphere, p.frame, ea, t, y.r, y.v, m, cda, acc)
+    if other_models_on(p) != 0:
+        # 3DOF: q of y, the frozen attitude, orients the table
+        acc = other_acc_added(p, ea, t, y, obj, m, acc)
+    return acc
+
+
+@wp.func(**OUT_OF_LINE)  # optional models: one call, only where one is on (kernels/inlining.py)
+def other_acc_added(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, m: wp.float64,
+                    acc_in: wp.vec3d) -> wp.vec3d:
+    """``acc_in`` [m/s^2] plus, in this order, the accelerations of the aerodynamic table, the burn and the
+    Sun/Moon/radiation pressure (``other_loads_added`` without the torques)."""
+    acc = acc_in
     if p.aero_on != 0:
-        acc = acc + aero_load(p, ea, t, y, obj, m).acc  # 3DOF: q of y, the frozen attitude, orients the table
+        acc = acc + aero_load(p, ea, t, y, obj, m).acc
     if p.thrust_on != 0:
         acc = acc + thrust_load(p, ea, t, y, obj, m).acc
     if p.third_body_on != 0 or p.srp_on != 0:

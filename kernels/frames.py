@@ -26,6 +26,7 @@ Two models (``EarthRotation.kind``):
 import warp as wp
 
 from . import ids
+from .inlining import OUT_OF_LINE
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
@@ -144,7 +145,7 @@ def _small_turn(rho: wp.vec3d, node: wp.quatd) -> wp.quatd:
     return wp.quatd(half * rho[0], half * rho[1], half * rho[2], wp.float64(1.0)) * node
 
 
-@wp.func
+@wp.func(**OUT_OF_LINE)  # heavy, optional: kernels/inlining.py
 def _earth_iers(e: EarthRotation, t: wp.float64, part: int) -> EarthAt:
     """IERS orientation at t (see ``earth_at``), the fields of ``part`` (EARTH_ALL, EARTH_SPIN, EARTH_TURN)."""
     out = EarthAt()

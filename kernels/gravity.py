@@ -29,6 +29,7 @@ the host packs per j = 2..N+1 four float64 (ZONAL_STRIDE): (2j-1)/(j-1), j/(j-1)
 import warp as wp
 
 from . import ids
+from .inlining import OUT_OF_LINE
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
@@ -116,7 +117,7 @@ def gravity_acc_axisymmetric(field: GravityField, r: wp.vec3d) -> wp.vec3d:
     return _acc_point(field.mu, r)
 
 
-@wp.func
+@wp.func(**OUT_OF_LINE)  # heavy, optional: kernels/inlining.py
 def _acc_harmonics(field: GravityField, r_ecf: wp.vec3d):
     inv_r = wp.float64(1.0) / wp.sqrt(wp.dot(r_ecf, r_ecf))
     s = r_ecf[0] * inv_r

@@ -26,6 +26,7 @@ import warp as wp
 
 from . import ids
 from .frames import EarthAt, ecf_to_eci, eci_to_ecf
+from .inlining import OUT_OF_LINE
 
 wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
 
@@ -122,7 +123,7 @@ def finite_mass_step(pr: Propulsion, b: int, m: wp.float64, t_from: wp.float64, 
     return m * wp.exp(-(c1 - c0))
 
 
-@wp.func
+@wp.func(**OUT_OF_LINE)  # heavy, optional: kernels/inlining.py
 def mass_at(pr: Propulsion, obj: int, m_sync: wp.float64, tau: wp.float64, seg: wp.float64,
             include_seg: int) -> wp.float64:
     """Mass [kg] at time tau of a step starting at seg, from m_sync at obj_sync_t: the burns between, in
@@ -149,7 +150,7 @@ def mass_at(pr: Propulsion, obj: int, m_sync: wp.float64, tau: wp.float64, seg: 
     return m
 
 
-@wp.func
+@wp.func(**OUT_OF_LINE)  # heavy, optional: kernels/inlining.py
 def inertia_at(pr: Propulsion, obj: int, m: wp.float64) -> wp.vec3d:
     """Principal inertias [kg m^2] at mass m: dry + propellant, linear in the propellant mass."""
     return pr.obj_dry_inertia[obj] + (m - pr.obj_dry_mass[obj]) * pr.obj_inertia_per_kg[obj]

@@ -13,8 +13,11 @@ truncation is O(h^2) of the third derivatives, ~1e-10 relative for gravity, and 
 import warp as wp
 
 from .dynamics import DynParams, State
+from .inlining import OUT_OF_LINE
 
-wp.set_module_options({"enable_backward": False})  # forward only: no adjoint code to compile
+# forward only: no adjoint code to compile; loops not unrolled, so the Jacobian's 3 columns share one copy of
+# the acceleration's code (unrolled with the Jacobian inlined at the 4 stages: 52 copies, a > 10 min CUDA build)
+wp.set_module_options({"enable_backward": False, "max_unroll": 1})
 
 Mat66 = wp.types.matrix(shape=(6, 6), dtype=wp.float64)
 REL_STEP = wp.constant(wp.float64(1.0e-5))
@@ -23,7 +26,8 @@ REL_STEP = wp.constant(wp.float64(1.0e-5))
 def make_stm_kernel(acc):
     """``stm_rk4`` around ``acc(p, t, y: State, obj, mass, inertia, cda, user) -> vec3d`` [m/s^2]."""
 
-    @wp.func
+    # out of line: 12 accelerations per call amortise the by-value DynParams (kernels/inlining.py)
+    @wp.func(**OUT_OF_LINE)
     def jacobian(p: DynParams, t: wp.float64, y: State, obj: int, m: wp.float64, inert: wp.vec3d,
                  cda: wp.float64, user: wp.array2d(dtype=wp.float64)) -> Mat66:
         """A = d(v, a)/d(r, v) at (t, y), the acceleration's partials by central differences."""
