@@ -42,6 +42,8 @@ class AeroRows:
         """Population columns (aero_table, aero_ref_area, aero_ref_length, aero_cop) for ``n`` new objects
         from ``aero``: None, one ``Aero`` for all, or a sequence of n (each an ``Aero`` or None).
         ``drag_area`` (n,): their cannonball areas, which must be 0 where a table is given."""
+        if aero is None:  # no table on any row (most populations): no per-object list
+            return self._defaults(n)
         items = self._per_object(aero, n, "aero")
         given = np.array([a is not None for a in items], dtype=bool)
         if given.any() and atmosphere is None:
@@ -53,15 +55,20 @@ class AeroRows:
                              "cannonball drag), not both")
         return self._columns_of(items)
 
+    @staticmethod
+    def _defaults(n):
+        """The columns of n rows without a table."""
+        return {"aero_table": np.full(n, -1, dtype=np.int32), "aero_ref_area": np.zeros(n),
+                "aero_ref_length": np.ones(n), "aero_cop": np.zeros((n, 3))}
+
     def _columns_of(self, items):
-        n = len(items)
-        table = np.full(n, -1, dtype=np.int32)
-        area, length, cop = np.zeros(n), np.ones(n), np.zeros((n, 3))
+        cols = self._defaults(len(items))
+        table, area, length, cop = (cols[k] for k in ("aero_table", "aero_ref_area", "aero_ref_length", "aero_cop"))
         for k, a in enumerate(items):
             if a is not None:
                 table[k] = self.index(a.table)
                 area[k], length[k], cop[k] = a.ref_area, a.ref_length, a.cop_body
-        return {"aero_table": table, "aero_ref_area": area, "aero_ref_length": length, "aero_cop": cop}
+        return cols
 
     @staticmethod
     def _per_object(aero, n, key):

@@ -80,7 +80,8 @@ class RunChecks:
         self.events.validate(self, duration=duration)
         if self.collider is not None:
             self._check_collision_memory()
-            self.collider.check_overlaps()
+            if self.collider.config.mode != "conjunction":  # there it neither raises nor applies: skip its cost
+                self.collider.check_overlaps()
 
 
 def _as_utc(epoch):

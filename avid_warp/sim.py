@@ -440,7 +440,7 @@ class Simulation(Propulsion, Stepping, RunChecks):
         self._check_before_run(duration)
         sign = math.copysign(1.0, duration)
         pop = self.population
-        traj = Trajectory(self.frame, [pop.name(i) for i in range(min(pop.obj_count, 100_000))])
+        traj = Trajectory(self.frame, pop.names(100_000))
         meta = {"frame": self.frame, "duration": duration, "record_every": interval, "integrator": integ,
                 "t_start": self.t, "progress_every": piece}
         if record_times is not None:
@@ -548,7 +548,8 @@ class Simulation(Propulsion, Stepping, RunChecks):
                 self._print_progress(k + 1, n_intervals, wall)
         if progress:
             sys.stderr.write("\n")
-        report.propagator = np.full(pop.obj_count, self.propagator_name(integ))
+        # one name for every row: a read-only broadcast view (np.full of 1e5 strings is ~30 ms per run)
+        report.propagator = np.broadcast_to(np.array(self.propagator_name(integ)), (pop.obj_count,))
         report.steps = self._grown(self._steps)
         report.ends = self.ends
         if worst is not None:

@@ -12,6 +12,8 @@ def add_arguments(parser):
     parser.add_argument("--device", default="cpu", help="Warp device (cpu, cuda:0)")
     parser.add_argument("--max-batch", type=int, default=None, help="members per launch when batched (default: all)")
     parser.add_argument("--single", action="store_true", help="also time one member per launch (the baseline)")
+    parser.add_argument("--prefetch", action="store_true",
+                        help="also time batched with the next launch's members loaded in a thread meanwhile")
 
 
 def main(args):
@@ -20,10 +22,11 @@ def main(args):
                   duration=min(args.duration, 60.0))  # warm-up: kernel compile and load, not timed
     print(f"# bench members: {args.device}, {args.members} members x {args.objects} objects x {args.duration:g} s")
     print(f"{'mode':>8} {'members':>8} {'wall s':>9} {'members/s':>10} {'members/min':>12} {'obj-s/s':>10} failed")
-    modes = [("batched", True)] + ([("single", False)] if args.single else [])
+    modes = [("batched", True, False)] + ([("prefetch", True, True)] if args.prefetch else []) + (
+        [("single", False, False)] if args.single else [])
     rates = {}
-    for label, batch in modes:
-        out = bench_members(args.device, batch=batch, max_batch=args.max_batch, **kw)
+    for label, batch, prefetch in modes:
+        out = bench_members(args.device, batch=batch, max_batch=args.max_batch, prefetch=prefetch, **kw)
         rates[label] = out["members_per_s"]
         obj_s = out["members"] * args.objects * args.duration / out["seconds"]
         print(f"{label:>8} {out['members']:8d} {out['seconds']:9.2f} {out['members_per_s']:10.3g} "

@@ -259,7 +259,7 @@ def _run_chunk(chunk, results, names, device, miss_threshold):
 
 
 def bench_members(device=None, n_members=32, batch=True, objects_per_member=21, duration=600.0, *,
-                  max_batch=None, miss_threshold=1000.0, outcomes=None):
+                  max_batch=None, miss_threshold=1000.0, outcomes=None, prefetch=False):
     """Members per second of debris_field.toml members (1 satellite + ``objects_per_member`` - 1 debris,
     each member its own seed, ``duration`` [s], screened in mode "conjunction"), run ``batch``-ed
     (``max_batch`` per launch, default all) or one per launch, reporting ``outcomes`` (None: all; without
@@ -272,6 +272,7 @@ def bench_members(device=None, n_members=32, batch=True, objects_per_member=21, 
     members = [{"index": k, "seed": 1000 + k, "overrides": overrides} for k in range(int(n_members))]
     t0 = time.perf_counter()
     rows = run_members(path, members, device=device, batch=batch, max_batch=max_batch or max(int(n_members), 1),
+                       prefetch=prefetch,
                        miss_threshold=miss_threshold, outcomes=outcomes)
     seconds = time.perf_counter() - t0
     return {"members": int(n_members), "seconds": seconds, "members_per_s": n_members / seconds,

@@ -21,6 +21,9 @@ class Propulsion:
         prop = as_float_array(propellant, "propellant")
         if prop.ndim > 1 or (prop.ndim == 1 and prop.shape[0] != n):
             raise ValueError(f"propellant must be a scalar or have shape ({n},) (one per object), got {prop.shape}")
+        if prop.ndim == 0 and prop == 0.0 and dry_inertia is None and np.all(mass > 0.0):
+            # no propellant on any row (most populations): the columns below are all zero
+            return {"dry_mass": np.zeros(n), "dry_inertia": np.zeros((n, 3)), "inertia_per_kg": np.zeros((n, 3))}
         prop = np.broadcast_to(prop, (n,))
         bad = ~((prop >= 0.0) & (prop < mass))
         if np.any(bad):
