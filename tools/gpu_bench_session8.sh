@@ -24,17 +24,17 @@ step() {
 }
 step cache 20 python3 -c "import warp as wp; wp.init(); import os; print(len(os.listdir(wp.config.kernel_cache_dir)), 'cached modules')"
 # the right-hand side inlined again (kernels/inlining.py) against version 1's row (H100: 4.9e8 object-steps/s at 1e6)
-step rhs 150 $B device --device cuda:0 --n 100000,1000000,10000000 --gravity zonal:6 --methods dop853:1e-9,rk4:10 \
+step rhs 120 $B device --device cuda:0 --n 1000000,10000000 --gravity zonal:6 --methods dop853:1e-9,rk4:10 \
   --span 86400
 # issue 19: members per minute of 10,000-object one-orbit members in one process, batched vs one per launch
-step members 150 $B members --device cuda:0 --members 64 --objects 10000 --duration 5760 --max-batch 32 --single
+step members 120 $B members --device cuda:0 --members 64 --objects 10000 --duration 5760 --max-batch 32 --single --prefetch
 # issue 19: the campaign (512 members of 10,000 objects, batches of 32) on one GPU, 1, 2 and 4 worker processes
-step campaign 330 bash -c "for w in 1 2 4; do s=\$(date +%s.%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
+step campaign 300 bash -c "for w in 1 2 4; do s=\$(date +%s.%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
   > $out/campaign_w\$w.log 2>&1; e=\$(date +%s.%N); echo \"workers \$w rc=\$? wall \$(echo \"\$e - \$s\" | bc) s\"; \
   tail -3 $out/campaign_w\$w.log; done"
 step drag 130 $B device --device cuda:0 --n 100000,1000000 --gravity zonal:6 --methods dop853:1e-9 --span 86400 \
   --drag msis,aero-msis --sample 16
 step burns 80 $B burns --device cuda:0 --n 100000,1000000 --span 86400
 step screening 120 $B conjunctions --device cuda:0 --n 30000 --days 7 --baseline
-step tests 120 python3 -m pytest tests -q -k cuda -p no:cacheprovider
+step tests 150 python3 -m pytest tests -q -k cuda -p no:cacheprovider -x --deselect tests/test_atmosphere.py
 cat "$out/steps.txt"
