@@ -29,8 +29,8 @@ step rhs 120 $B device --device cuda:0 --n 1000000,10000000 --gravity zonal:6 --
 # issue 19: members per minute of 10,000-object one-orbit members in one process, batched vs one per launch
 step members 120 $B members --device cuda:0 --members 64 --objects 10000 --duration 5760 --max-batch 32 --single --prefetch
 # issue 19: the campaign (512 members of 10,000 objects, batches of 32) on one GPU, 1, 2 and 4 worker processes
-step campaign 300 bash -c "for w in 1 2 4; do s=\$(date +%s.%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
-  > $out/campaign_w\$w.log 2>&1; e=\$(date +%s.%N); echo \"workers \$w rc=\$? wall \$(echo \"\$e - \$s\" | bc) s\"; \
+step campaign 300 bash -c "for w in 1 2 4; do s=\$(date +%s%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
+  > $out/campaign_w\$w.log 2>&1; rc=\$?; e=\$(date +%s%N); echo \"workers \$w rc=\$rc command wall \$(( (e - s) / 1000000 )) ms\"; \
   tail -3 $out/campaign_w\$w.log; done"
 step drag 130 $B device --device cuda:0 --n 100000,1000000 --gravity zonal:6 --methods dop853:1e-9 --span 86400 \
   --drag msis,aero-msis --sample 16
