@@ -24,12 +24,12 @@ step() {
 }
 step cache 20 python3 -c "import warp as wp; wp.init(); import os; print(len(os.listdir(wp.config.kernel_cache_dir)), 'cached modules')"
 # the right-hand side inlined again (kernels/inlining.py) against version 1's row (H100: 4.9e8 object-steps/s at 1e6)
-step rhs 120 $B device --device cuda:0 --n 1000000,10000000 --gravity zonal:6 --methods dop853:1e-9,rk4:10 \
+step rhs 90 $B device --device cuda:0 --n 1000000 --gravity zonal:6 --methods dop853:1e-9,rk4:10 \
   --span 86400
 # issue 19: members per minute of 10,000-object one-orbit members in one process, batched vs one per launch
 step members 120 $B members --device cuda:0 --members 64 --objects 10000 --duration 5760 --max-batch 32 --single --prefetch
 # issue 19: the campaign (512 members of 10,000 objects, batches of 32) on one GPU, 1, 2 and 4 worker processes
-step campaign 300 bash -c "for w in 1 2 4; do s=\$(date +%s%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
+step campaign 240 bash -c "for w in 4 2 1; do s=\$(date +%s%N); $C --workers \$w --out $out/gpu_w\$w.campaign \
   > $out/campaign_w\$w.log 2>&1; rc=\$?; e=\$(date +%s%N); echo \"workers \$w rc=\$rc command wall \$(( (e - s) / 1000000 )) ms\"; \
   tail -3 $out/campaign_w\$w.log; done"
 step drag 130 $B device --device cuda:0 --n 100000,1000000 --gravity zonal:6 --methods dop853:1e-9 --span 86400 \
