@@ -247,8 +247,10 @@ def test_radial_shells_with_eccentric_objects_match_all_pairs(device):
     args = (times, dr, dv, da, pop.obj_bounding_radius, pop.obj_active, pop.obj_count)
     cfg = CollisionConfig(interval=30.0, mode="conjunction", conjunction_threshold=40e3)
     binned = Screener(cfg, device)
+    binned.cell_lists = True  # the cell lists on every device (CUDA's default is the hash grid, compared below)
     rec = binned.screen(*args)
     plain = Screener(cfg, device)
+    plain.cell_lists = True
     plain.radial_bins = False
     assert plain.screen(*args).tobytes() == rec.tobytes()
     for sort in (False, True):  # queries in (group, cell) order or not: the same records

@@ -12,14 +12,20 @@ def add_arguments(parser):
     parser.add_argument("--device", default="cpu", help="Warp device (cpu, cuda:0)")
     parser.add_argument("--max-batch", type=int, default=None, help="members per launch when batched (default: all)")
     parser.add_argument("--single", action="store_true", help="also time one member per launch (the baseline)")
+    parser.add_argument("--outcomes", default=None, metavar="NAMES",
+                        help="comma-separated outcomes each member reports (default all; without n_collisions "
+                             "only the satellite's pairs are screened, as in a campaign asking for collided, "
+                             "min_miss, t_collision)")
     parser.add_argument("--prefetch", action="store_true",
                         help="also time batched with the next launch's members loaded in a thread meanwhile")
 
 
 def main(args):
-    kw = {"n_members": args.members, "objects_per_member": args.objects, "duration": args.duration}
+    outcomes = None if args.outcomes is None else [name.strip() for name in args.outcomes.split(",") if name.strip()]
+    kw = {"n_members": args.members, "objects_per_member": args.objects, "duration": args.duration,
+          "outcomes": outcomes}
     bench_members(args.device, n_members=min(args.members, 2), objects_per_member=args.objects,
-                  duration=min(args.duration, 60.0))  # warm-up: kernel compile and load, not timed
+                  duration=min(args.duration, 60.0), outcomes=outcomes)  # warm-up: kernel compile and load, not timed
     print(f"# bench members: {args.device}, {args.members} members x {args.objects} objects x {args.duration:g} s")
     print(f"{'mode':>8} {'members':>8} {'wall s':>9} {'members/s':>10} {'members/min':>12} {'obj-s/s':>10} failed")
     modes = [("batched", True, False)] + ([("prefetch", True, True)] if args.prefetch else []) + (
