@@ -173,22 +173,21 @@ class Loads:
     torque: wp.vec3d
 
 
-@wp.func
-def aero_load(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, mass: wp.float64) -> Loads:
-    """Acceleration [m/s^2] (simulation frame) and torque [N m] (body axes) of the object's aerodynamic
-    table (zero for a row without one): the same relative wind and atmosphere as ``drag_acc``."""
-    out = Loads()
-    out.acc = wp.vec3d()
-    out.torque = wp.vec3d()
-    if p.aero_on != 0:
-        if p.aero.obj_table[obj] >= 0:
-            ecf = 0
-            if p.frame == FRAME_ECF:
-                ecf = 1
-            # the stage's q is off the unit sphere (the RK stages move it as a 4-vector): its direction is the attitude
-            f, m = aero_wrench(p.aero, p.atmosphere, ecf, ea, t, y.r, y.v, wp.normalize(y.q), obj)
-            out.acc = f / mass
-            out.torque = m
+@wp.func(**OUT_OF_LINE)  # optional model: its own structs by value, not DynParams (kernels/inlining.py)
+def aero_added(aero: AeroModel, atm: Atmosphere, frame: int, ea: EarthAt, t: wp.float64, y: State, obj: int,
+               mass: wp.float64, loads_in: Loads) -> Loads:
+    """``loads_in`` plus the acceleration [m/s^2] (simulation frame) and torque [N m] (body axes) of the
+    object's aerodynamic table (none for a row without one): the same relative wind and atmosphere as
+    ``drag_acc``."""
+    out = loads_in
+    if aero.obj_table[obj] >= 0:
+        ecf = 0
+        if frame == FRAME_ECF:
+            ecf = 1
+        # the stage's q is off the unit sphere (the RK stages move it as a 4-vector): its direction is the attitude
+        f, m = aero_wrench(aero, atm, ecf, ea, t, y.r, y.v, wp.normalize(y.q), obj)
+        out.acc = out.acc + f / mass
+        out.torque = out.torque + m
     return out
 
 
@@ -210,18 +209,29 @@ def burning_inertia(p: DynParams, obj: int, mass: wp.float64, m: wp.float64, ine
     return inertia
 
 
-@wp.func
-def thrust_load(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, mass: wp.float64) -> Loads:
-    """Acceleration [m/s^2] and body torque [N m] of the object's finite burn on at t (mass: at t)."""
-    out = Loads()
-    out.acc = wp.vec3d()
-    out.torque = wp.vec3d()
-    if p.thrust_on != 0:
-        if p.propulsion.obj_count[obj] > 0:
-            force, torque = thrust_wrench(p.propulsion, obj, p.frame, ea, t, y.r, y.v, wp.normalize(y.q),
-                                          mass)  # a stage's q is off the unit sphere
-            out.acc = force / mass
-            out.torque = torque
+@wp.func(**OUT_OF_LINE)  # optional model: its own struct by value, not DynParams (kernels/inlining.py)
+def thrust_added(prop: Propulsion, frame: int, ea: EarthAt, t: wp.float64, y: State, obj: int, mass: wp.float64,
+                 loads_in: Loads) -> Loads:
+    """``loads_in`` plus the acceleration [m/s^2] and body torque [N m] of the object's finite burn on at t
+    (mass: at t; none for a row without burns)."""
+    out = loads_in
+    if prop.obj_count[obj] > 0:
+        force, torque = thrust_wrench(prop, obj, frame, ea, t, y.r, y.v, wp.normalize(y.q),
+                                      mass)  # a stage's q is off the unit sphere
+        out.acc = out.acc + force / mass
+        out.torque = out.torque + torque
+    return out
+
+
+@wp.func(**OUT_OF_LINE)  # optional model: its own structs by value, not DynParams (kernels/inlining.py)
+def sun_moon_added(tb: ThirdBodies, rad: Radiation, gravity_on: int, srp_on: int, frame: int, ea: EarthAt,
+                   t: wp.float64, y: State, obj: int, mass: wp.float64, loads_in: Loads) -> Loads:
+    """``loads_in`` plus the Sun/Moon gravity and radiation-pressure loads (kernels/third_body.py)."""
+    env = sun_moon_load(tb, rad, gravity_on, srp_on, frame, ea, t, y.r, wp.normalize(y.q), obj,
+                        mass)  # a stage's q is off the unit sphere
+    out = loads_in
+    out.acc = out.acc + env.acc
+    out.torque = out.torque + env.torque
     return out
 
 
@@ -233,26 +243,20 @@ def other_models_on(p: DynParams) -> int:
     return 0
 
 
-@wp.func(**OUT_OF_LINE)  # optional models: one call, only where one is on (kernels/inlining.py)
+@wp.func
 def other_loads_added(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, mass: wp.float64,
                       loads_in: Loads) -> Loads:
     """``loads_in`` plus, in this order, the aerodynamic table's, the burn's and the Sun/Moon/radiation
     loads on object ``obj`` (mass [kg] at t): acceleration [m/s^2] in the simulation frame, torque [N m]
-    in body axes."""
+    in body axes. One out-of-line call per model that is on, each on its own structs: the stack frame is
+    the largest of theirs, not a copy of DynParams (kernels/inlining.py)."""
     out = loads_in
     if p.aero_on != 0:
-        air = aero_load(p, ea, t, y, obj, mass)
-        out.acc = out.acc + air.acc
-        out.torque = out.torque + air.torque
+        out = aero_added(p.aero, p.atmosphere, p.frame, ea, t, y, obj, mass, out)
     if p.thrust_on != 0:
-        burn = thrust_load(p, ea, t, y, obj, mass)
-        out.acc = out.acc + burn.acc
-        out.torque = out.torque + burn.torque
+        out = thrust_added(p.propulsion, p.frame, ea, t, y, obj, mass, out)
     if p.third_body_on != 0 or p.srp_on != 0:
-        env = sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, ea, t, y.r,
-                            wp.normalize(y.q), obj, mass)  # a stage's q is off the unit sphere
-        out.acc = out.acc + env.acc
-        out.torque = out.torque + env.torque
+        out = sun_moon_added(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, ea, t, y, obj, mass, out)
     return out
 
 
@@ -491,20 +495,15 @@ def gravity_only_acc(
     return acc
 
 
-@wp.func(**OUT_OF_LINE)  # optional models: one call, only where one is on (kernels/inlining.py)
+@wp.func
 def other_acc_added(p: DynParams, ea: EarthAt, t: wp.float64, y: State, obj: int, m: wp.float64,
                     acc_in: wp.vec3d) -> wp.vec3d:
     """``acc_in`` [m/s^2] plus, in this order, the accelerations of the aerodynamic table, the burn and the
     Sun/Moon/radiation pressure (``other_loads_added`` without the torques)."""
-    acc = acc_in
-    if p.aero_on != 0:
-        acc = acc + aero_load(p, ea, t, y, obj, m).acc
-    if p.thrust_on != 0:
-        acc = acc + thrust_load(p, ea, t, y, obj, m).acc
-    if p.third_body_on != 0 or p.srp_on != 0:
-        acc = acc + sun_moon_load(p.third_body, p.srp, p.third_body_on, p.srp_on, p.frame, ea, t, y.r,
-                                  wp.normalize(y.q), obj, m).acc
-    return acc
+    loads = Loads()
+    loads.acc = acc_in
+    loads.torque = wp.vec3d()
+    return other_loads_added(p, ea, t, y, obj, m, loads).acc
 
 
 def make_translational_acc(derivative):

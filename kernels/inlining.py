@@ -6,9 +6,11 @@ sites of the DOP853 kernel. Inlined with every model's code, NVRTC did not finis
 local-memory copy at each of the 16 calls per step: the GPU step ran ~10x slower than version 1.
 
 So the right-hand side is inlined (a gravity-only run reads the few fields it needs from registers), and
-each heavy, optional model is one out-of-line function taking only its own struct: spherical harmonics,
-the IERS orientation, tabulated atmospheres, aerodynamic tables, burns, Sun/Moon and radiation pressure.
-Its by-value copy is paid only where that model is on, next to work much larger than the copy.
+each heavy, optional model is one out-of-line function taking only its own structs: spherical harmonics,
+the IERS orientation, drag's atmosphere, aerodynamic tables, burns, propellant mass, Sun/Moon and
+radiation pressure. Its by-value copy is paid only where that model is on, next to work much larger than
+the copy; never pass ``DynParams`` itself out of line: the callee's frame (3.3 kB of stack per thread) is
+reserved even where the call is not taken (``cuobjdump --dump-resource-usage`` on the cubin shows it).
 """
 
 import inspect
