@@ -21,22 +21,13 @@ from avid_warp.constants import EGM2008_GM as MU
 from avid_warp.attitude import matrix_to_quat, qconj, qmul, quat_to_matrix
 from avid_warp.earth_orientation import IersEarth
 from avid_warp.frames import eci_from_ecf, ecf_from_eci
-from avid_warp.kernels.dynamics import TermInput, Wrench, ecf_to_sim
+from user_terms import air_damping
 from avid_warp import iers as I
 
 EPOCH = dt.datetime(2026, 3, 1, 5, 17, 0)
 R0 = np.array([[6.9e6, 1.0e5, -2.0e5], [1.0e5, -7.0e6, 3.0e5]])  # GCRF [m]
 V0 = np.array([[10.0, 7500.0, 1200.0], [7400.0, 0.0, 900.0]])  # GCRF [m/s]
 ORBITS3 = 3 * 5800.0  # [s]
-
-
-@wp.func
-def air_damping(x: TermInput) -> Wrench:
-    """F = -c m v_rel in ECF components (c = user column 0 [1/s]), turned into the simulation frame."""
-    out = Wrench()
-    out.force = ecf_to_sim(x, -x.user[x.obj, 0] * x.mass * x.v_ecf)
-    out.torque = wp.vec3d()
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -11,19 +11,11 @@ import avid_warp
 from avid_warp.dynamics.integrators import DOP853
 from avid_warp.dynamics.stiff import Rosenbrock, advance_population, interval_inputs, stiff_kernel_for
 from avid_warp.dynamics.forces import kernels_for
-from avid_warp.kernels.dynamics import TermInput, Wrench, ecf_to_sim
+from avid_warp.kernels.dynamics import TermInput, Wrench
+from user_terms import air_damping
 
 A_ORBIT = 6778137.0  # 400 km circular orbit radius [m]
 DAMPING = 1e4  # c/m of the stiff case [1/s]: DOP853's stable step is ~6.4e-4 s (measured)
-
-
-@wp.func
-def air_damping(x: TermInput) -> Wrench:
-    """Linear damping against the co-rotating air, F = -c m v_rel, c = user column 0 [1/s] (a stiff term)."""
-    out = Wrench()
-    out.force = ecf_to_sim(x, -x.user[x.obj, 0] * x.mass * x.v_ecf)
-    out.torque = wp.vec3d()
-    return out
 
 
 @wp.func
